@@ -1,1 +1,107 @@
-fn main() {}
+//! `actor`: steps pouring environments, evaluates checkpoints, runs scripted baselines.
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use pour_common::ObsMode;
+use pour_common::cli::not_yet_implemented;
+
+/// Steps rapier3d pouring environments (UR5 arm, cup, objects, cameras) and publishes
+/// transitions; evaluates checkpoints with the thesis's protocol; runs scripted baselines.
+#[derive(Parser)]
+#[command(name = "actor", version)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run as an actor process of a distributed run (started by the supervisor).
+    Run {
+        /// The run directory (config, logs, checkpoints).
+        #[arg(long)]
+        run_dir: PathBuf,
+        /// This actor's id within the run (its seed is the run seed + id).
+        #[arg(long)]
+        id: u32,
+    },
+    /// Evaluate a checkpoint: 200 episodes, outliers μ and σ, total and acceptable successes.
+    Eval {
+        /// The checkpoint to evaluate (safetensors + its config).
+        #[arg(long)]
+        checkpoint: PathBuf,
+        /// training or testing (testing uses the unseen amounts and sizes).
+        #[arg(long, default_value = "testing")]
+        setting: String,
+        /// Object shapes, comma separated: cuboid,cylinder,sphere.
+        #[arg(long)]
+        shapes: Option<String>,
+        /// Episodes to run.
+        #[arg(long, default_value_t = 200)]
+        episodes: u32,
+        /// First evaluation seed (episodes use seed, seed+1, …; paired across agents).
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Print one JSON object on the last line.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Run a scripted policy: `stay` pours where the arm starts, `grid` searches pour positions.
+    Baseline {
+        /// stay or grid.
+        #[arg(long)]
+        policy: String,
+        /// training or testing.
+        #[arg(long, default_value = "testing")]
+        setting: String,
+        /// Episodes per position.
+        #[arg(long, default_value_t = 50)]
+        episodes: u32,
+        /// Print one JSON object on the last line.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Measure environment steps per second.
+    Bench {
+        /// Observation mode: nonvisual, nonvisual-kappa, cam1, cam2, cam1-cam2, structural.
+        #[arg(long, default_value_t = ObsMode::NonvisualKappa)]
+        obs: ObsMode,
+        /// Objects in the cup.
+        #[arg(long, default_value_t = 40)]
+        objects: u32,
+        /// Print one JSON object on the last line.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Check that the physics engine works here: drop an ice cube on a floor.
+    Selfcheck,
+}
+
+fn main() -> ExitCode {
+    match Cli::parse().command {
+        Command::Run { .. } => not_yet_implemented("actor run", 5),
+        Command::Eval { .. } => not_yet_implemented("actor eval", 4),
+        Command::Baseline { .. } => not_yet_implemented("actor baseline", 3),
+        Command::Bench { .. } => not_yet_implemented("actor bench", 3),
+        Command::Selfcheck => selfcheck(),
+    }
+}
+
+fn selfcheck() -> ExitCode {
+    use pour_actor::selfcheck::{CUBE_SIDE, drop_cube};
+    let r = drop_cube(3.0);
+    let ok = (r.rest_z - CUBE_SIDE / 2.0).abs() < 0.001 && r.rest_speed < 1e-2;
+    println!(
+        "rapier3d: 25 mm ice cube dropped 30 cm rests at z = {:.4} m (expected {:.4}), speed {:.1e} m/s: {}",
+        r.rest_z,
+        CUBE_SIDE / 2.0,
+        r.rest_speed,
+        if ok { "ok" } else { "FAILED" }
+    );
+    if ok {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    }
+}

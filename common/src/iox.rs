@@ -51,7 +51,9 @@ pub enum IoxError {
     #[error("receiving on service {service:?} failed: {detail}")]
     Receive { service: String, detail: String },
     /// Fewer records than expected arrived before the deadline.
-    #[error("timed out on service {service:?}: received {received} of {expected} records in {waited:?}")]
+    #[error(
+        "timed out on service {service:?}: received {received} of {expected} records in {waited:?}"
+    )]
     Timeout {
         service: String,
         received: u64,
@@ -119,8 +121,8 @@ impl RunPrefix {
     pub fn config(&self) -> Result<Config, IoxError> {
         let mut config = Config::default();
         let prefix = format!("pour_{}_", self.0);
-        config.global.prefix =
-            FileName::new(prefix.as_bytes()).map_err(|_| IoxError::InvalidPrefix(self.0.clone()))?;
+        config.global.prefix = FileName::new(prefix.as_bytes())
+            .map_err(|_| IoxError::InvalidPrefix(self.0.clone()))?;
         Ok(config)
     }
 }
@@ -316,7 +318,10 @@ impl ProbeSender {
         };
         let start = Instant::now();
         loop {
-            let sample = self.publisher.loan_uninit().map_err(|e| err(e.to_string()))?;
+            let sample = self
+                .publisher
+                .loan_uninit()
+                .map_err(|e| err(e.to_string()))?;
             let delivered_to = sample
                 .write_payload(record)
                 .send()
@@ -341,7 +346,10 @@ impl ProbeSender {
         while start.elapsed() < deadline {
             let got = self
                 .ack
-                .timed_wait(|_| {}, (deadline - start.elapsed()).min(Duration::from_millis(200)))
+                .timed_wait(
+                    |_| {},
+                    (deadline - start.elapsed()).min(Duration::from_millis(200)),
+                )
                 .map_err(|e| IoxError::Receive {
                     service: format!("{}/ack", self.service),
                     detail: e.to_string(),

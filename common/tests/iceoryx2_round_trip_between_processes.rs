@@ -56,7 +56,11 @@ fn records_cross_processes_complete_and_in_order() {
     assert_eq!(report.received, RECORDS);
     assert_eq!(report.intact, RECORDS, "corrupted records");
     assert_eq!(report.in_order, RECORDS, "lost or reordered records");
-    assert_eq!(report.senders, vec![child.id()], "records from another process");
+    assert_eq!(
+        report.senders,
+        vec![child.id()],
+        "records from another process"
+    );
     assert_ne!(child.id(), std::process::id());
 
     drop((receiver, service, node));

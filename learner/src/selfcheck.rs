@@ -57,7 +57,11 @@ pub fn fit_regression(seed: i64, steps: usize) -> Result<FitReport, SelfCheckErr
         loss.f_backward()?;
         if step == 0 {
             for var in vs.trainable_variables() {
-                first_grad_abs_sum += var.grad().f_abs()?.f_sum(Kind::Double)?.f_double_value(&[])?;
+                first_grad_abs_sum += var
+                    .grad()
+                    .f_abs()?
+                    .f_sum(Kind::Double)?
+                    .f_double_value(&[])?;
             }
         }
         opt.step();

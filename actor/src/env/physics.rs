@@ -1,0 +1,89 @@
+//! The rapier3d world the pouring scene lives in: z up, SI units (m, kg, s), a fixed time step.
+use rapier3d::prelude::*;
+
+/// Standard gravity, m/s², along −z.
+pub const GRAVITY: f32 = 9.81;
+
+/// Every rapier3d structure one simulation needs, stepped together.
+pub struct World {
+    /// The bodies (fixed, kinematic, dynamic).
+    pub bodies: RigidBodySet,
+    /// The colliders attached to the bodies.
+    pub colliders: ColliderSet,
+    /// Integration settings; `dt` is the frame length.
+    pub params: IntegrationParameters,
+    gravity: Vector,
+    pipeline: PhysicsPipeline,
+    islands: IslandManager,
+    broad_phase: BroadPhaseBvh,
+    narrow_phase: NarrowPhase,
+    impulse_joints: ImpulseJointSet,
+    multibody_joints: MultibodyJointSet,
+    soft_bodies: SoftBodySet,
+    ccd: CCDSolver,
+}
+
+impl World {
+    /// An empty world with gravity along −z and frames of `dt` seconds.
+    pub fn new(dt: f32) -> Self {
+        let params = IntegrationParameters {
+            dt,
+            ..IntegrationParameters::default()
+        };
+        Self {
+            bodies: RigidBodySet::new(),
+            colliders: ColliderSet::new(),
+            params,
+            gravity: Vector::new(0.0, 0.0, -GRAVITY),
+            pipeline: PhysicsPipeline::new(),
+            islands: IslandManager::new(),
+            broad_phase: BroadPhaseBvh::new(),
+            narrow_phase: NarrowPhase::new(),
+            impulse_joints: ImpulseJointSet::new(),
+            multibody_joints: MultibodyJointSet::new(),
+            soft_bodies: SoftBodySet::new(),
+            ccd: CCDSolver::new(),
+        }
+    }
+
+    /// Adds a fixed body with one collider.
+    pub fn add_fixed(&mut self, at: Vector, collider: ColliderBuilder) -> RigidBodyHandle {
+        let body = self
+            .bodies
+            .insert(RigidBodyBuilder::fixed().translation(at));
+        self.colliders
+            .insert_with_parent(collider, body, &mut self.bodies);
+        body
+    }
+
+    /// Adds a dynamic body with one collider.
+    pub fn add_dynamic(
+        &mut self,
+        body: RigidBodyBuilder,
+        collider: ColliderBuilder,
+    ) -> RigidBodyHandle {
+        let body = self.bodies.insert(body);
+        self.colliders
+            .insert_with_parent(collider, body, &mut self.bodies);
+        body
+    }
+
+    /// Advances the simulation by one frame of `params.dt`.
+    pub fn step(&mut self) {
+        self.pipeline.step(
+            self.gravity,
+            &self.params,
+            &mut self.islands,
+            &mut self.broad_phase,
+            &mut self.narrow_phase,
+            &mut self.bodies,
+            &mut self.colliders,
+            &mut self.impulse_joints,
+            &mut self.multibody_joints,
+            &mut self.soft_bodies,
+            &mut self.ccd,
+            &(),
+            &(),
+        );
+    }
+}

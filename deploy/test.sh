@@ -1,0 +1,24 @@
+#!/usr/bin/env bash
+# The test command (`make test`, and so CI): set-up, format check, build, clippy, tests.
+# Prints how long each stage took.
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$root"
+
+declare -a report=()
+stage() { # name command...
+  local name="$1"
+  shift
+  local start=$SECONDS
+  echo "==> $name: $*" >&2
+  "$@"
+  report+=("$(printf '%-8s %4ds' "$name" $((SECONDS - start)))")
+}
+total_start=$SECONDS
+trap 'echo "==> timings:" >&2; printf "    %s\n" "${report[@]}" >&2; echo "    total    $((SECONDS - total_start))s" >&2' EXIT
+
+stage setup deploy/setup.sh
+stage fmt cargo fmt --all -- --check
+stage build cargo test --workspace --no-run --locked
+stage clippy cargo clippy --workspace --all-targets --locked -- -D warnings
+stage tests cargo test --workspace --locked

@@ -1,0 +1,53 @@
+//! Invariant: the supervisor's command line answers `--help` and `--version`, refuses bad values
+//! with a message naming the choices, and a command that does not exist yet says so with a
+//! non-zero exit instead of pretending to work.
+use std::process::Command;
+
+fn supervisor(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_supervisor"))
+        .args(args)
+        .output()
+        .expect("run supervisor");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn help_and_version_answer() {
+    let (code, out, _) = supervisor(&["--help"]);
+    assert_eq!(code, 0);
+    for sub in ["start", "status", "stop", "selfcheck"] {
+        assert!(out.contains(sub), "--help lacks {sub}: {out}");
+    }
+    let (code, out, _) = supervisor(&["--version"]);
+    assert_eq!(code, 0);
+    assert_eq!(
+        out.trim(),
+        format!("supervisor {}", env!("CARGO_PKG_VERSION"))
+    );
+    let (code, out, _) = supervisor(&["start", "--help"]);
+    assert_eq!(code, 0);
+    assert!(
+        out.contains("--actors") && out.contains("--serial"),
+        "{out}"
+    );
+}
+
+#[test]
+fn bad_values_are_refused_with_the_choices() {
+    let (code, _, err) = supervisor(&["start", "--obs", "cam3"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("cam3") && err.contains("cam1-cam2"), "{err}");
+}
+
+#[test]
+fn unimplemented_commands_say_so_and_fail() {
+    for cmd in ["start", "status", "stop"] {
+        let (code, _, err) = supervisor(&[cmd]);
+        assert_eq!(code, i32::from(pour_common::cli::NOT_IMPLEMENTED), "{cmd}");
+        assert!(err.contains("not yet implemented"), "{cmd}: {err}");
+    }
+}
