@@ -53,14 +53,38 @@ enum Command {
         #[arg(long)]
         policy: String,
         /// training or testing.
-        #[arg(long, default_value = "testing")]
+        #[arg(long, default_value = "training")]
         setting: String,
-        /// Episodes per position.
-        #[arg(long, default_value_t = 50)]
+        /// Episodes (per grid position for `grid`).
+        #[arg(long, default_value_t = 10)]
         episodes: u32,
+        /// Grid points per axis for `grid`.
+        #[arg(long, default_value_t = 5)]
+        points: u32,
+        /// First episode seed.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
         /// Print one JSON object on the last line.
         #[arg(long)]
         json: bool,
+    },
+    /// Draw an episode as a PNG strip of side views (one frame every few steps).
+    Render {
+        /// Episode seed.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Pour from this ready position (y, z in m, world) instead of where the arm starts.
+        #[arg(long, num_args = 2, value_names = ["Y", "Z"])]
+        at: Option<Vec<f32>>,
+        /// training or testing.
+        #[arg(long, default_value = "training")]
+        setting: String,
+        /// Steps between frames.
+        #[arg(long, default_value_t = 4)]
+        every: u32,
+        /// Output PNG.
+        #[arg(long, default_value = "episode.png")]
+        out: PathBuf,
     },
     /// Measure environment steps per second.
     Bench {
@@ -82,9 +106,37 @@ fn main() -> ExitCode {
     match Cli::parse().command {
         Command::Run { .. } => not_yet_implemented("actor run", 5),
         Command::Eval { .. } => not_yet_implemented("actor eval", 4),
-        Command::Baseline { .. } => not_yet_implemented("actor baseline", 3),
-        Command::Bench { .. } => not_yet_implemented("actor bench", 3),
+        Command::Baseline {
+            policy,
+            setting,
+            episodes,
+            points,
+            seed,
+            json,
+        } => report(cmd::baseline(
+            &policy, &setting, episodes, points, seed, json,
+        )),
+        Command::Bench { obs, objects, json } => report(cmd::bench(obs, objects, json)),
+        Command::Render {
+            seed,
+            at,
+            setting,
+            every,
+            out,
+        } => report(cmd::render(seed, at, &setting, every, &out)),
         Command::Selfcheck => selfcheck(),
+    }
+}
+
+mod cmd;
+
+fn report(result: anyhow::Result<()>) -> ExitCode {
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
     }
 }
 

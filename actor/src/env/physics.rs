@@ -68,6 +68,17 @@ impl World {
         body
     }
 
+    /// Removes a collider (its body stays).
+    pub fn remove_collider(&mut self, handle: ColliderHandle) {
+        self.colliders.remove(
+            handle,
+            &mut self.islands,
+            &mut self.bodies,
+            &mut self.soft_bodies,
+            true,
+        );
+    }
+
     /// Advances the simulation by one frame of `params.dt`.
     pub fn step(&mut self) {
         self.pipeline.step(

@@ -1,0 +1,114 @@
+//! Scripted policies: `stay` pours where the arm starts; `grid` pours from each of a grid of
+//! fixed ready positions in the movement plane and maps the outliers — the ceiling for a
+//! non-visual policy, which can only choose where to pour.
+use crate::env::{Action, EnvError, PourEnv};
+
+/// The outcome of one episode.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EpisodeResult {
+    /// The seed the episode was reset with.
+    pub seed: u64,
+    /// Objects of the episode.
+    pub total: u32,
+    /// Objects in the box at the end.
+    pub in_box: u32,
+    /// Objects left in the cup at the end.
+    pub in_cup: u32,
+    /// Objects elsewhere at the end.
+    pub outliers: u32,
+    /// Sum of the rewards.
+    pub reward: f32,
+    /// Steps taken.
+    pub steps: u32,
+    /// Whether it ended by timeout.
+    pub truncated: bool,
+    /// Cube side of the pile, m.
+    pub side: f32,
+}
+
+/// Runs one episode with `policy` (observation, cup centre (y, z) → action).
+pub fn run_episode(
+    env: &mut PourEnv,
+    seed: u64,
+    mut policy: impl FnMut(&[f32], [f32; 2]) -> Action,
+) -> Result<EpisodeResult, EnvError> {
+    let mut obs = env.reset(seed)?;
+    let mut reward = 0.0;
+    loop {
+        let step = env.step(policy(&obs, env.cup()))?;
+        reward += step.reward;
+        if step.terminated || step.truncated {
+            let c = step.info.counts;
+            return Ok(EpisodeResult {
+                seed,
+                total: c.total(),
+                in_box: c.in_box,
+                in_cup: c.in_cup,
+                outliers: c.outliers,
+                reward,
+                steps: step.info.steps,
+                truncated: step.truncated,
+                side: step.info.pile.map_or(0.0, |p| p.side),
+            });
+        }
+        obs = step.observation;
+    }
+}
+
+/// `stay`: never moves; pours where the episode starts.
+pub fn stay(env: &mut PourEnv, seed: u64) -> Result<EpisodeResult, EnvError> {
+    run_episode(env, seed, |_, _| Action::default())
+}
+
+/// Pours from the fixed ready position (y, z) (world, m): each step moves toward it (at most
+/// the action bound per axis); the cup pours at the fixed ω whenever it is not moving.
+pub fn pour_at(env: &mut PourEnv, seed: u64, y: f32, z: f32) -> Result<EpisodeResult, EnvError> {
+    run_episode(env, seed, |_, cup| {
+        Action::continuous(&[y - cup[0], z - cup[1]])
+    })
+}
+
+/// Summary of many episodes, in the thesis's terms.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Summary {
+    /// Episodes.
+    pub episodes: usize,
+    /// Mean outliers per episode.
+    pub mean_outliers: f64,
+    /// Standard deviation of the outliers (population).
+    pub std_outliers: f64,
+    /// Outliers over objects, all episodes.
+    pub outlier_fraction: f64,
+    /// Episodes with 0 outliers.
+    pub total_successes: usize,
+    /// Episodes with outliers < 5 % of the objects.
+    pub acceptable_successes: usize,
+    /// Mean episode reward.
+    pub mean_reward: f64,
+}
+
+impl Summary {
+    /// Summarises episode results.
+    pub fn of(results: &[EpisodeResult]) -> Summary {
+        let n = results.len();
+        if n == 0 {
+            return Summary::default();
+        }
+        let outliers: Vec<f64> = results.iter().map(|r| r.outliers as f64).collect();
+        let mean = outliers.iter().sum::<f64>() / n as f64;
+        let var = outliers.iter().map(|o| (o - mean).powi(2)).sum::<f64>() / n as f64;
+        let objects: u64 = results.iter().map(|r| r.total as u64).sum();
+        Summary {
+            episodes: n,
+            mean_outliers: mean,
+            std_outliers: var.sqrt(),
+            outlier_fraction: outliers.iter().sum::<f64>() / objects.max(1) as f64,
+            total_successes: results.iter().filter(|r| r.outliers == 0).count(),
+            acceptable_successes: results
+                .iter()
+                .filter(|r| (r.outliers as f64) < 0.05 * r.total as f64)
+                .count(),
+            mean_reward: results.iter().map(|r| r.reward as f64).sum::<f64>() / n as f64,
+        }
+    }
+}

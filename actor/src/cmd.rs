@@ -1,0 +1,232 @@
+//! The `actor` subcommands that drive the environment: baseline, bench, render.
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use pour_actor::baseline::{self, EpisodeResult, Summary};
+use pour_actor::env::{Action, EnvConfig, PourEnv, Setting};
+use pour_actor::render;
+use pour_common::ObsMode;
+
+fn env_for(setting: &str) -> Result<PourEnv> {
+    let setting: Setting = setting.parse().map_err(anyhow::Error::msg)?;
+    Ok(PourEnv::new(EnvConfig {
+        setting,
+        ..EnvConfig::default()
+    })?)
+}
+
+fn summary_json(s: &Summary) -> serde_json::Value {
+    serde_json::json!({
+        "episodes": s.episodes,
+        "mean_outliers": s.mean_outliers,
+        "std_outliers": s.std_outliers,
+        "outlier_fraction": s.outlier_fraction,
+        "total_successes": s.total_successes,
+        "acceptable_successes": s.acceptable_successes,
+        "mean_reward": s.mean_reward,
+    })
+}
+
+/// `actor baseline --policy stay|grid`.
+pub fn baseline(
+    policy: &str,
+    setting: &str,
+    episodes: u32,
+    points: u32,
+    seed: u64,
+    json: bool,
+) -> Result<()> {
+    let mut env = env_for(setting)?;
+    if episodes == 0 {
+        bail!("--episodes must be at least 1");
+    }
+    match policy {
+        "stay" => {
+            let mut results = Vec::new();
+            for i in 0..episodes as u64 {
+                let r = baseline::stay(&mut env, seed + i)?;
+                eprintln!(
+                    "episode {:>3}: {:>2} of {:>2} outside ({} in box), {} steps",
+                    i + 1,
+                    r.outliers,
+                    r.total,
+                    r.in_box,
+                    r.steps
+                );
+                results.push(r);
+            }
+            let s = Summary::of(&results);
+            print_summary("stay", &s);
+            if json {
+                println!("{}", summary_json(&s));
+            }
+        }
+        "grid" => {
+            if points < 2 {
+                bail!("--points must be at least 2");
+            }
+            let [[y0, y1], [z0, z1]] = env.square();
+            let mut cells: Vec<(f32, f32, Summary)> = Vec::new();
+            let start = Instant::now();
+            for iz in (0..points).rev() {
+                for iy in 0..points {
+                    let y = y0 + (y1 - y0) * iy as f32 / (points - 1) as f32;
+                    let z = z0 + (z1 - z0) * iz as f32 / (points - 1) as f32;
+                    let results: Vec<EpisodeResult> = (0..episodes as u64)
+                        .map(|i| baseline::pour_at(&mut env, seed + i, y, z))
+                        .collect::<Result<_, _>>()?;
+                    let s = Summary::of(&results);
+                    eprintln!(
+                        "y {y:.3} z {z:.3}: outlier fraction {:.3} ({} of {} cells, {:.0} s)",
+                        s.outlier_fraction,
+                        cells.len() + 1,
+                        points * points,
+                        start.elapsed().as_secs_f32()
+                    );
+                    cells.push((y, z, s));
+                }
+            }
+            let best = cells
+                .iter()
+                .min_by(|a, b| a.2.outlier_fraction.total_cmp(&b.2.outlier_fraction))
+                .expect("at least 4 cells");
+            let worst = cells
+                .iter()
+                .map(|c| c.2.outlier_fraction)
+                .fold(0.0, f64::max);
+            println!(
+                "outlier fraction over the movement square (rows: z high to low; columns: y toward the box)"
+            );
+            print!("{:>8}", "z \\ y");
+            for cell in &cells[..points as usize] {
+                print!("{:>8.3}", cell.0);
+            }
+            println!();
+            for row in cells.chunks(points as usize) {
+                print!("{:>8.3}", row[0].1);
+                for c in row {
+                    print!("{:>8.3}", c.2.outlier_fraction);
+                }
+                println!();
+            }
+            let box_y = env.scene().map_or(0.21, |s| s.box_base.y);
+            let box_z = env
+                .scene()
+                .map_or(0.0, |s| s.box_base.z + s.config.box_height / 2.0);
+            println!(
+                "best position y {:.3} z {:.3} (box-relative {:+.3}, {:+.3}): outlier fraction {:.3}; worst {:.3}",
+                best.0,
+                best.1,
+                best.0 - box_y,
+                best.1 - box_z,
+                best.2.outlier_fraction,
+                worst
+            );
+            print_summary("grid best", &best.2);
+            if json {
+                let mut v = summary_json(&best.2);
+                v["best_y"] = (best.0 - box_y).into();
+                v["best_z"] = (best.1 - box_z).into();
+                v["worst_outlier_fraction"] = worst.into();
+                v["grid"] = cells
+                    .iter()
+                    .map(|c| {
+                        serde_json::json!({"y": c.0 - box_y, "z": c.1 - box_z, "outlier_fraction": c.2.outlier_fraction})
+                    })
+                    .collect();
+                println!("{v}");
+            }
+        }
+        other => bail!("unknown policy {other:?}; expected stay or grid"),
+    }
+    Ok(())
+}
+
+fn print_summary(name: &str, s: &Summary) {
+    println!(
+        "{name}: {} episodes, outliers mean {:.2} σ {:.2} ({:.1} % of objects), total successes {}, acceptable successes {}, mean reward {:.1}",
+        s.episodes,
+        s.mean_outliers,
+        s.std_outliers,
+        100.0 * s.outlier_fraction,
+        s.total_successes,
+        s.acceptable_successes,
+        s.mean_reward
+    );
+}
+
+/// `actor bench`: steps/s of full episodes (reset excluded) with the training setting's largest
+/// pile, pouring where the arm starts.
+pub fn bench(obs: ObsMode, objects: u32, json: bool) -> Result<()> {
+    let mut env = PourEnv::new(EnvConfig {
+        obs,
+        ..EnvConfig::default()
+    })?;
+    let (mut steps, mut frames, mut busy) = (0u64, 0u64, 0.0f64);
+    let per_step = env.config().frames_per_step as u64;
+    let mut seed = 0;
+    while busy < 5.0 {
+        env.reset_with_amount(seed, objects)?;
+        seed += 1;
+        let t = Instant::now();
+        loop {
+            let s = env.step(Action::default())?;
+            steps += 1;
+            frames += per_step;
+            if s.terminated || s.truncated {
+                break;
+            }
+        }
+        busy += t.elapsed().as_secs_f64();
+    }
+    let sps = steps as f64 / busy;
+    println!(
+        "{obs}: {objects} objects, {sps:.1} steps/s, {:.0} frames/s (one thread, episodes of the stay policy, settling included, resets excluded)",
+        frames as f64 / busy
+    );
+    if json {
+        println!(
+            "{}",
+            serde_json::json!({"mode": obs.name(), "objects": objects, "steps_per_second": sps, "frames_per_second": frames as f64 / busy})
+        );
+    }
+    Ok(())
+}
+
+/// `actor render`: a PNG strip of an episode.
+pub fn render(
+    seed: u64,
+    at: Option<Vec<f32>>,
+    setting: &str,
+    every: u32,
+    out: &Path,
+) -> Result<()> {
+    let mut env = env_for(setting)?;
+    env.reset(seed)?;
+    let view = render::View::default();
+    let mut frames = vec![render::frame(env.scene().expect("reset"), &view)];
+    let every = every.max(1);
+    loop {
+        let cup = env.cup();
+        let action = match &at {
+            Some(p) => Action::continuous(&[p[0] - cup[0], p[1] - cup[1]]),
+            None => Action::default(),
+        };
+        let s = env.step(action)?;
+        if s.info.steps % every == 0 || s.terminated || s.truncated {
+            frames.push(render::frame(env.scene().expect("reset"), &view));
+        }
+        if s.terminated || s.truncated {
+            eprintln!(
+                "{} steps: {} in the box, {} in the cup, {} outliers",
+                s.info.steps, s.info.counts.in_box, s.info.counts.in_cup, s.info.counts.outliers
+            );
+            break;
+        }
+    }
+    let file = std::fs::File::create(out).with_context(|| format!("creating {}", out.display()))?;
+    render::write_strip(&frames, std::io::BufWriter::new(file))?;
+    eprintln!("wrote {} frames to {}", frames.len(), out.display());
+    Ok(())
+}

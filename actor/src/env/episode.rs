@@ -1,0 +1,499 @@
+//! The MDP of the thesis (§3.1, §3.3.1, §3.4.1, Algorithms 3.1–3.2) on the rapier scene.
+//!
+//! One step is `frames_per_step` frames (10 at 60 Hz = 0.1667 s). Within a step the arm first
+//! moves the cup to its target (IK, joint speeds ≤ 3.14 rad/s, no rotation while it moves), then
+//! the wrist rotates at ω for the rest of the step. An episode terminates when the cup has
+//! rotated past 100° or is empty; it is truncated (a timeout, −200) after 80 steps. Outliers are
+//! counted once the poured objects have come to rest (or `settle_max_s` has passed).
+use pour_common::ObsMode;
+use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
+use rapier3d::prelude::*;
+
+use super::actions::Action;
+use super::arm::{self, ArmConfig, PlanePose};
+use super::reward::{Movement, RewardConfig, Settlement};
+use super::scene::{Counts, Scene, SceneConfig};
+use super::sensors;
+use super::settings::{Pile, Setting, Shape};
+
+/// Every number of the environment; defaults are the thesis's unless a field says otherwise.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EnvConfig {
+    /// Cup, box, objects and materials.
+    pub scene: SceneConfig,
+    /// Where the robot stands and how it holds the cup.
+    pub arm: ArmConfig,
+    /// Reward weights.
+    pub rewards: RewardConfig,
+    /// Which object set episodes draw from.
+    pub setting: Setting,
+    /// Which shapes episodes draw from (one per episode).
+    pub shapes: Vec<Shape>,
+    /// What the agent observes.
+    pub obs: ObsMode,
+    /// Physics frames per second (thesis §3.2: 60 Hz).
+    pub frame_rate: f32,
+    /// Frames per RL step (thesis §3.5: 10 frames, 0.1667 s).
+    pub frames_per_step: usize,
+    /// Steps before the timeout (thesis §3.3.1: t > 80 → −200).
+    pub max_steps: u32,
+    /// Angular velocity at the start of an episode, rad/s (thesis §3.1: −0.4, fixed for
+    /// non-visual models).
+    pub omega_initial: f32,
+    /// Largest |ω| and largest joint speed, rad/s (thesis §3.1: 3.14).
+    pub speed_limit: f32,
+    /// Smallest rotation angle θ, rad (thesis §3.1: −2.8; θ ≤ 0).
+    pub theta_min: f32,
+    /// |θ| past which the episode is done, rad (thesis §3.3.1: 100°).
+    pub done_angle: f32,
+    /// Centre of the movement square relative to the cup centre's start (y, z), m (thesis §3.2:
+    /// 10 cm toward the box and 10 cm lower).
+    pub square_offset: [f32; 2],
+    /// Half side of the movement square, m (thesis §3.1: ±0.1 m).
+    pub square_half: f32,
+    /// Largest random rotation of joints 2 and 3 at the start, degrees (thesis Algorithm 3.1).
+    pub start_perturbation_deg: f32,
+    /// Frames the dropped objects get to settle before the first step (ours: 1.5 s).
+    pub fill_frames: usize,
+    /// Longest wait for poured objects to come to rest at the end of an episode, s (ours).
+    pub settle_max_s: f32,
+    /// Speed under which an object counts as at rest, m/s (ours).
+    pub rest_speed: f32,
+    /// Factor applied to κ in the observation (the thesis's code divides κ by 500).
+    pub kappa_scale: f32,
+}
+
+impl Default for EnvConfig {
+    fn default() -> Self {
+        Self {
+            scene: SceneConfig::default(),
+            arm: ArmConfig::default(),
+            rewards: RewardConfig::default(),
+            setting: Setting::Training,
+            shapes: vec![Shape::Cuboid],
+            obs: ObsMode::NonvisualKappa,
+            frame_rate: 60.0,
+            frames_per_step: 10,
+            max_steps: 80,
+            omega_initial: -0.4,
+            speed_limit: arm::JOINT_SPEED_LIMIT as f32,
+            theta_min: -2.8,
+            done_angle: 100f32.to_radians(),
+            square_offset: [0.10, -0.10],
+            square_half: 0.10,
+            start_perturbation_deg: 5.0,
+            fill_frames: 90,
+            settle_max_s: 3.0,
+            rest_speed: 0.02,
+            kappa_scale: 1.0 / 500.0,
+        }
+    }
+}
+
+/// Errors of the environment.
+#[derive(Debug, thiserror::Error)]
+pub enum EnvError {
+    /// `step` before `reset`, or after the episode ended.
+    #[error("the episode is not running: call reset first")]
+    NotRunning,
+    /// The arm cannot reach a pose the environment asked for.
+    #[error("inverse kinematics failed: {0}")]
+    Kinematics(#[from] arm::IkError),
+    /// A configuration value is out of its range.
+    #[error("invalid environment config: {0}")]
+    Config(String),
+}
+
+/// The thesis's stages of a pour (§3.4.1), as far as the environment can tell them apart.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Phase {
+    /// Moving to the ready position; the cup has not rotated yet.
+    #[default]
+    Ready,
+    /// The cup is rotating (θ < 0).
+    Pouring,
+    /// The episode has ended and the objects were counted.
+    Final,
+}
+
+/// What one step reports besides the observation and reward.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StepInfo {
+    /// Objects in the box, in the cup, and elsewhere (outliers); final counts once the episode
+    /// has ended.
+    pub counts: Counts,
+    /// Axes whose target left the square this step (clipped), 0–2.
+    pub beta: u32,
+    /// The stage of the pour.
+    pub phase: Phase,
+    /// Rotation angle after the step, rad.
+    pub theta: f32,
+    /// Angular velocity after the step, rad/s.
+    pub omega: f32,
+    /// Steps taken in this episode.
+    pub steps: u32,
+    /// The cup centre after the step, (y, z) world, m.
+    pub cup: [f32; 2],
+    /// The episode's pile.
+    pub pile: Option<Pile>,
+}
+
+/// One step's outcome.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Step {
+    /// The observation after the step (layout: [`PourEnv::observation_names`]).
+    pub observation: Vec<f32>,
+    /// Movement reward, plus the settlement reward on the last step.
+    pub reward: f32,
+    /// The episode ended by itself (rotated past 100°, or the cup is empty).
+    pub terminated: bool,
+    /// The episode was cut off by the step limit (not a terminal state for bootstrapping).
+    pub truncated: bool,
+    /// Counts, β, phase.
+    pub info: StepInfo,
+}
+
+/// The pouring environment.
+pub struct PourEnv {
+    config: EnvConfig,
+    scene: Option<Scene>,
+    q: [f64; 6],
+    theta_sign: f64,
+    omega: f32,
+    steps: u32,
+    pile: Option<Pile>,
+    done: bool,
+    square: [[f32; 2]; 2],
+    target: [f32; 3],
+}
+
+impl PourEnv {
+    /// An environment with this config (no episode yet: call [`PourEnv::reset`]).
+    pub fn new(config: EnvConfig) -> Result<PourEnv, EnvError> {
+        if config.frames_per_step == 0 || config.frame_rate.is_nan() || config.frame_rate <= 0.0 {
+            return Err(EnvError::Config(
+                "frames_per_step and frame_rate must be positive".into(),
+            ));
+        }
+        if config.shapes.is_empty() {
+            return Err(EnvError::Config("no object shape".into()));
+        }
+        let start_q = config.arm.start_joints()?;
+        let start = config.arm.plane_pose(&start_q);
+        let (cy, cz) = (
+            start.y as f32 + config.square_offset[0],
+            start.z as f32 + config.square_offset[1],
+        );
+        let h = config.square_half;
+        let box_base = config
+            .scene
+            .box_base(Vector::new(0.0, start.y as f32, start.z as f32));
+        let target = [box_base.x, box_base.y, box_base.z + config.scene.box_height];
+        Ok(PourEnv {
+            q: start_q,
+            square: [[cy - h, cy + h], [cz - h, cz + h]],
+            config,
+            scene: None,
+            theta_sign: 1.0,
+            omega: 0.0,
+            steps: 0,
+            pile: None,
+            done: true,
+            target,
+        })
+    }
+
+    /// The config.
+    pub fn config(&self) -> &EnvConfig {
+        &self.config
+    }
+
+    /// The cup centre (y, z), world, m.
+    pub fn cup(&self) -> [f32; 2] {
+        let p = self.config.arm.plane_pose(&self.q);
+        [p.y as f32, p.z as f32]
+    }
+
+    /// The movement square: [[y_min, y_max], [z_min, z_max]], world, m.
+    pub fn square(&self) -> [[f32; 2]; 2] {
+        self.square
+    }
+
+    /// The scene of the running (or last) episode.
+    pub fn scene(&self) -> Option<&Scene> {
+        self.scene.as_ref()
+    }
+
+    /// Whether the observation mode includes the visual action Δω.
+    pub fn visual(&self) -> bool {
+        !matches!(
+            self.config.obs,
+            ObsMode::Nonvisual | ObsMode::NonvisualKappa
+        )
+    }
+
+    /// Dimension of the continuous action: 2 (Δy, Δz) or 3 (with Δω).
+    pub fn action_dim(&self) -> usize {
+        if self.visual() { 3 } else { 2 }
+    }
+
+    /// Number of discrete actions for Double-DQN: 9 or 27 (Appendix A).
+    pub fn discrete_actions(&self) -> usize {
+        if self.visual() { 27 } else { 9 }
+    }
+
+    /// Names of the observation's components, in order; its length is the fixed dimension.
+    pub fn observation_names(&self) -> Vec<String> {
+        observation_names(self.config.obs)
+    }
+
+    /// Starts an episode: draws the pile, perturbs joints 2 and 3, drops the objects into the
+    /// cup and lets them settle. Everything random comes from `seed`.
+    pub fn reset(&mut self, seed: u64) -> Result<Vec<f32>, EnvError> {
+        self.reset_inner(seed, None)
+    }
+
+    /// Like [`PourEnv::reset`] but with `amount` objects whatever the setting says (benchmarks,
+    /// tests); the size and shape still come from the setting and `seed`.
+    pub fn reset_with_amount(&mut self, seed: u64, amount: u32) -> Result<Vec<f32>, EnvError> {
+        self.reset_inner(seed, Some(amount))
+    }
+
+    fn reset_inner(&mut self, seed: u64, amount: Option<u32>) -> Result<Vec<f32>, EnvError> {
+        let mut rng = StdRng::seed_from_u64(seed);
+        let c = &self.config;
+        let mut pile = Pile::draw(c.setting, &c.shapes, &mut rng);
+        if let Some(amount) = amount {
+            pile.amount = amount;
+        }
+        let p = c.start_perturbation_deg.to_radians() as f64;
+        let d2 = rng.random_range(-p..=p);
+        let d3 = rng.random_range(-p..=p);
+        self.q = c.arm.perturbed_start(d2, d3)?;
+        let start = c.arm.plane_pose(&c.arm.start_joints()?);
+        let mut q6 = self.q;
+        q6[5] += 1e-3;
+        self.theta_sign =
+            ((c.arm.plane_pose(&q6).theta - c.arm.plane_pose(&self.q).theta) / 1e-3).signum();
+        let mut scene = Scene::new(
+            c.scene.clone(),
+            1.0 / c.frame_rate,
+            Vector::new(0.0, start.y as f32, start.z as f32),
+            cup_pose(&c.arm, &self.q),
+        );
+        scene.fill(&pile, c.fill_frames, &mut rng);
+        self.scene = Some(scene);
+        self.pile = Some(pile);
+        self.omega = c.omega_initial;
+        self.steps = 0;
+        self.done = false;
+        Ok(self.observe())
+    }
+
+    /// Takes one step. Continuous policies pass [`Action::continuous`], Double-DQN
+    /// [`actions::discrete`]; for non-visual modes Δω is ignored (ω stays fixed).
+    pub fn step(&mut self, action: Action) -> Result<Step, EnvError> {
+        if self.done || self.scene.is_none() {
+            return Err(EnvError::NotRunning);
+        }
+        let c = self.config.clone();
+        let visual = self.visual();
+        let dt = 1.0 / c.frame_rate;
+        let before = c.arm.plane_pose(&self.q);
+
+        // Target of the cup centre; clip to the square and count clipped axes in β.
+        let mut beta = 0;
+        let mut clip = |v: f32, range: [f32; 2]| {
+            if v < range[0] || v > range[1] {
+                beta += 1;
+            }
+            v.clamp(range[0], range[1])
+        };
+        let ty = clip(before.y as f32 + action.dy, self.square[0]);
+        let tz = clip(before.z as f32 + action.dz, self.square[1]);
+        let domega = if visual { action.domega } else { 0.0 };
+        self.omega = (self.omega + domega).clamp(-c.speed_limit, c.speed_limit);
+
+        let target = c.arm.ik(
+            PlanePose {
+                y: ty as f64,
+                z: tz as f64,
+                theta: before.theta,
+            },
+            &self.q,
+        )?;
+        let scene = self.scene.as_mut().expect("checked above");
+        let mut arrived = false;
+        for _ in 0..c.frames_per_step {
+            if !arrived {
+                let (q, reached) =
+                    arm::move_towards(&self.q, &target, c.speed_limit as f64, dt as f64);
+                self.q = q;
+                arrived = reached;
+            } else {
+                // Rotate the wrist at ω, keeping θ within [θ_min, 0].
+                let theta = c.arm.plane_pose(&self.q).theta as f32;
+                let next = (theta + self.omega * dt).clamp(c.theta_min, 0.0);
+                self.q[5] += self.theta_sign * (next - theta) as f64;
+            }
+            scene.world.bodies[scene.cup].set_next_kinematic_position(cup_pose(&c.arm, &self.q));
+            scene.world.step();
+        }
+        self.steps += 1;
+        let after = c.arm.plane_pose(&self.q);
+        let displacement =
+            (((after.y - before.y).powi(2) + (after.z - before.z).powi(2)) as f32).sqrt();
+        let mut reward = c.rewards.movement(
+            &Movement {
+                beta,
+                displacement,
+                delta_omega: domega,
+                omega: self.omega,
+            },
+            visual,
+        );
+
+        let counts = scene.count();
+        let terminated = (after.theta as f32) < -c.done_angle || counts.in_cup == 0;
+        let truncated = !terminated && self.steps >= c.max_steps;
+        let mut counts_out = counts;
+        let mut phase = if after.theta < 0.0 {
+            Phase::Pouring
+        } else {
+            Phase::Ready
+        };
+        if terminated || truncated {
+            // Hold the cup still until what was poured has come to rest.
+            let max_frames = (c.settle_max_s * c.frame_rate) as usize;
+            for _ in 0..max_frames {
+                if scene.poured_objects_at_rest(c.rest_speed) {
+                    break;
+                }
+                scene.world.bodies[scene.cup]
+                    .set_next_kinematic_position(cup_pose(&c.arm, &self.q));
+                scene.world.step();
+            }
+            counts_out = scene.count();
+            reward += c.rewards.settlement(&Settlement {
+                inside: counts_out.in_box,
+                outliers: counts_out.outliers,
+                total: counts_out.total(),
+                timed_out: truncated,
+            });
+            phase = Phase::Final;
+            self.done = true;
+        }
+        let info = StepInfo {
+            counts: counts_out,
+            beta,
+            phase,
+            theta: after.theta as f32,
+            omega: self.omega,
+            steps: self.steps,
+            cup: [after.y as f32, after.z as f32],
+            pile: self.pile,
+        };
+        Ok(Step {
+            observation: self.observe(),
+            reward,
+            terminated,
+            truncated,
+            info,
+        })
+    }
+
+    /// The current observation (see [`PourEnv::observation_names`]).
+    pub fn observe(&self) -> Vec<f32> {
+        let c = &self.config;
+        let pose = c.arm.plane_pose(&self.q);
+        let dy = pose.y as f32 - self.target[1];
+        let dz = pose.z as f32 - self.target[2];
+        let mut obs = vec![
+            pose.theta as f32,
+            self.omega,
+            dy,
+            dz,
+            (dy * dy + dz * dz).sqrt(),
+        ];
+        let scene = self.scene.as_ref();
+        let with_cam1 = matches!(c.obs, ObsMode::Cam1 | ObsMode::Cam1Cam2);
+        let with_cam2 = matches!(
+            c.obs,
+            ObsMode::Cam2 | ObsMode::Cam1Cam2 | ObsMode::Structural
+        );
+        let with_kappa = matches!(c.obs, ObsMode::NonvisualKappa | ObsMode::Structural);
+        if with_cam1 {
+            match scene {
+                Some(s) => obs.extend_from_slice(&sensors::cam1::pooled_depth(
+                    s,
+                    &sensors::cam1::Cam1Config::default(),
+                )),
+                None => obs.extend(std::iter::repeat_n(
+                    1.0,
+                    sensors::cam1::POOLED * sensors::cam1::POOLED,
+                )),
+            }
+        }
+        if with_cam2 {
+            match scene {
+                Some(s) => obs.extend_from_slice(&sensors::cam2::sections(
+                    s,
+                    &sensors::cam2::Cam2Config::default(),
+                )),
+                None => obs.extend([0.0; sensors::cam2::SECTIONS]),
+            }
+        }
+        if with_kappa {
+            obs.push(self.pile.map_or(0.0, |p| p.kappa()) * c.kappa_scale);
+        }
+        obs
+    }
+}
+
+/// The observation layout of a mode: θ, ω, Δy, Δz, s, then Cam1's 256 pooled depths (row-major
+/// 16×16), Cam2's 7 sections, κ.
+pub fn observation_names(mode: ObsMode) -> Vec<String> {
+    let mut names: Vec<String> = ["theta", "omega", "dy", "dz", "s"]
+        .map(String::from)
+        .to_vec();
+    if matches!(mode, ObsMode::Cam1 | ObsMode::Cam1Cam2) {
+        let n = sensors::cam1::POOLED;
+        for r in 0..n {
+            for col in 0..n {
+                names.push(format!("cam1_{r}_{col}"));
+            }
+        }
+    }
+    if matches!(
+        mode,
+        ObsMode::Cam2 | ObsMode::Cam1Cam2 | ObsMode::Structural
+    ) {
+        for k in 0..sensors::cam2::SECTIONS {
+            names.push(format!("cam2_{k}"));
+        }
+    }
+    if matches!(mode, ObsMode::NonvisualKappa | ObsMode::Structural) {
+        names.push("kappa".into());
+    }
+    names
+}
+
+/// The cup body's pose (rapier) for joints `q`.
+pub fn cup_pose(arm: &ArmConfig, q: &[f64; 6]) -> Pose {
+    let p = arm.cup_pose(q);
+    let r = p.rotation;
+    let m = Mat3::from_cols(
+        Vector::new(r[0][0] as f32, r[1][0] as f32, r[2][0] as f32),
+        Vector::new(r[0][1] as f32, r[1][1] as f32, r[2][1] as f32),
+        Vector::new(r[0][2] as f32, r[1][2] as f32, r[2][2] as f32),
+    );
+    Pose::from_parts(
+        Vector::new(
+            p.translation[0] as f32,
+            p.translation[1] as f32,
+            p.translation[2] as f32,
+        ),
+        Rotation::from_mat3(&m).normalize(),
+    )
+}

@@ -1,0 +1,151 @@
+//! The rewards of the thesis (§3.3.1 and §3.4.1), each term a named weight of [`RewardConfig`].
+
+/// Weights of the reward terms; the defaults are the thesis's.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RewardConfig {
+    /// Penalty per axis whose target left the movement square (β ≤ 2): −2β.
+    pub out_of_bounds: f32,
+    /// Penalty on the square root of the end-effector's displacement this step (m): −0.01·√Δx.
+    pub displacement: f32,
+    /// Penalty on |Δω| (rad/s), visual models only: −0.01·|Δω|.
+    pub delta_omega: f32,
+    /// Penalty on ω itself (rad/s), visual models only: −0.01·ω, a reward for clockwise
+    /// (negative) pouring speed.
+    pub omega: f32,
+    /// Penalty per outlier (an object poured neither into the box nor kept in the cup): −20Ω.
+    pub outlier: f32,
+    /// Reward per object in the box: +10I.
+    pub inside: f32,
+    /// Bonus when the outliers are fewer than `bonus_fraction` of the objects: +100.
+    pub bonus: f32,
+    /// The outlier fraction under which the bonus is paid (5 %).
+    pub bonus_fraction: f32,
+    /// Penalty when the episode times out (t > 80 steps): −200.
+    pub timeout: f32,
+}
+
+impl Default for RewardConfig {
+    fn default() -> Self {
+        Self {
+            out_of_bounds: 2.0,
+            displacement: 0.01,
+            delta_omega: 0.01,
+            omega: 0.01,
+            outlier: 20.0,
+            inside: 10.0,
+            bonus: 100.0,
+            bonus_fraction: 0.05,
+            timeout: 200.0,
+        }
+    }
+}
+
+/// The movement-phase inputs of one step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Movement {
+    /// Axes whose target was outside the square and was clipped (0, 1 or 2).
+    pub beta: u32,
+    /// Distance the end-effector (the cup centre) travelled this step, m.
+    pub displacement: f32,
+    /// Change of angular velocity applied this step, rad/s.
+    pub delta_omega: f32,
+    /// Angular velocity after the step, rad/s (negative pours toward the box).
+    pub omega: f32,
+}
+
+/// How an episode ended, for the settlement reward.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Settlement {
+    /// Objects in the target box.
+    pub inside: u32,
+    /// Objects neither in the box nor in the cup.
+    pub outliers: u32,
+    /// All objects of the episode.
+    pub total: u32,
+    /// Whether the episode hit the step limit.
+    pub timed_out: bool,
+}
+
+impl RewardConfig {
+    /// The movement reward of one step; `visual` adds the two ω terms (thesis §3.3.1 vs §3.4.1).
+    pub fn movement(&self, m: &Movement, visual: bool) -> f32 {
+        let mut r = -self.out_of_bounds * m.beta.min(2) as f32
+            - self.displacement * m.displacement.max(0.0).sqrt();
+        if visual {
+            r -= self.delta_omega * m.delta_omega.abs() + self.omega * m.omega;
+        }
+        r
+    }
+
+    /// The settlement reward, paid once when the episode ends.
+    pub fn settlement(&self, s: &Settlement) -> f32 {
+        let mut r = -self.outlier * s.outliers as f32 + self.inside * s.inside as f32;
+        if s.total > 0 && (s.outliers as f32) < self.bonus_fraction * s.total as f32 {
+            r += self.bonus;
+        }
+        if s.timed_out {
+            r -= self.timeout;
+        }
+        r
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn close(a: f32, b: f32) -> bool {
+        (a - b).abs() < 1e-5
+    }
+
+    #[test]
+    fn movement_terms_match_hand_computed_values() {
+        let c = RewardConfig::default();
+        let m = Movement {
+            beta: 1,
+            displacement: 0.04,
+            delta_omega: -0.1,
+            omega: -0.5,
+        };
+        // −2·1 − 0.01·√0.04 = −2.002
+        assert!(close(c.movement(&m, false), -2.002));
+        // visual: −2.002 − 0.01·0.1 − 0.01·(−0.5) = −2.002 − 0.001 + 0.005 = −1.998
+        assert!(close(c.movement(&m, true), -1.998));
+        let still = Movement::default();
+        assert_eq!(c.movement(&still, false), 0.0);
+        let both = Movement {
+            beta: 2,
+            ..Movement::default()
+        };
+        assert!(close(c.movement(&both, false), -4.0));
+    }
+
+    #[test]
+    fn settlement_terms_match_hand_computed_values() {
+        let c = RewardConfig::default();
+        // 40 objects, 1 outlier (2.5 % < 5 %): −20 + 390 + 100 = 470
+        let s = Settlement {
+            inside: 39,
+            outliers: 1,
+            total: 40,
+            timed_out: false,
+        };
+        assert!(close(c.settlement(&s), 470.0));
+        // 2 of 40 is exactly 5 %: no bonus (the thesis says "less than"): −40 + 380 = 340
+        let s = Settlement {
+            inside: 38,
+            outliers: 2,
+            total: 40,
+            timed_out: false,
+        };
+        assert!(close(c.settlement(&s), 340.0));
+        // timeout with 10 still in the cup: −20·5 + 10·25 + 0 − 200 = −50
+        let s = Settlement {
+            inside: 25,
+            outliers: 5,
+            total: 40,
+            timed_out: true,
+        };
+        assert!(close(c.settlement(&s), -50.0));
+    }
+}

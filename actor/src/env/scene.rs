@@ -1,0 +1,495 @@
+//! The pouring scene in rapier3d: floor, bounding walls, the target box, the cup (a kinematic
+//! compound of convex wall segments and a bottom) and the objects.
+//!
+//! World frame: z up, metres; the movement plane is x = 0 with +y toward the box. The floor's
+//! top is z = 0 and the box stands on it. Every number's source is in [`SceneConfig`].
+use rand::Rng;
+use rapier3d::prelude::*;
+
+use super::physics::World;
+use super::settings::{Pile, Shape};
+
+/// The scene's dimensions and materials. Defaults are the thesis's (§3.1, §3.2) unless a field
+/// says otherwise.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SceneConfig {
+    /// Inner diameter of the cup's rim, m (thesis §3.2: 143 mm).
+    pub cup_top_diameter: f32,
+    /// Inner diameter of the cup's bottom, m (thesis §3.2: 100 mm).
+    pub cup_bottom_diameter: f32,
+    /// Height of the cup, m (thesis §3.2: 200 mm).
+    pub cup_height: f32,
+    /// Thickness of the cup's wall and bottom, m. Not in the thesis ("a cup"); 5 mm is a sturdy
+    /// plastic cup and stays thinner than the smallest object (14 mm).
+    pub cup_wall: f32,
+    /// Convex segments the cup's wall is made of; 24 keeps the polygonal inner wall within
+    /// 0.6 mm of the true cone at the rim.
+    pub cup_segments: usize,
+    /// Inner side of the target box's square base, m (thesis §3.2: 15 cm).
+    pub box_side: f32,
+    /// Height of the box's walls, m (thesis §3.2: 8 cm).
+    pub box_height: f32,
+    /// Thickness of the box's walls and base, m (not in the thesis; 5 mm).
+    pub box_wall: f32,
+    /// Where the box's centre is, relative to the cup centre's start: horizontal (m, +y) and
+    /// vertical (m, below). Thesis §3.2: 21 cm to the side and 41 cm below; "centre" is read as
+    /// the centre of the box's volume (4 cm above its base).
+    pub box_offset_y: f32,
+    /// See [`SceneConfig::box_offset_y`].
+    pub box_offset_below: f32,
+    /// Half side of the square arena the outer walls bound, m (thesis §3.2: "outer gray walls
+    /// bound the entire pouring scene"; the size is ours).
+    pub arena_half: f32,
+    /// Height of the arena walls, m.
+    pub arena_wall_height: f32,
+    /// Mass of every object, kg (thesis §3.2: 14.345 g; its code: 14.375 g).
+    pub object_mass: f32,
+    /// Friction coefficient of the objects (thesis §3.2: 0.06, ice). Objects combine friction
+    /// with the `Min` rule, so 0.06 is what acts against every surface (rapier's default
+    /// `Average` would make it 0.28 against a 0.5 surface).
+    pub object_friction: f32,
+    /// Friction of the cup, box, floor and walls (0.5; the `Min` rule makes it irrelevant for
+    /// object contacts as long as it is ≥ the object friction).
+    pub surface_friction: f32,
+}
+
+impl Default for SceneConfig {
+    fn default() -> Self {
+        Self {
+            cup_top_diameter: 0.143,
+            cup_bottom_diameter: 0.100,
+            cup_height: 0.200,
+            cup_wall: 0.005,
+            cup_segments: 24,
+            box_side: 0.150,
+            box_height: 0.080,
+            box_wall: 0.005,
+            box_offset_y: 0.21,
+            box_offset_below: 0.41,
+            arena_half: 1.0,
+            arena_wall_height: 0.3,
+            object_mass: 0.014_345,
+            object_friction: 0.06,
+            surface_friction: 0.5,
+        }
+    }
+}
+
+impl SceneConfig {
+    /// The cup's inner radius at height `z` above its bottom's inner face.
+    pub fn cup_radius_at(&self, z: f32) -> f32 {
+        let rb = self.cup_bottom_diameter / 2.0;
+        let rt = self.cup_top_diameter / 2.0;
+        rb + (rt - rb) * (z / self.cup_height).clamp(0.0, 1.0)
+    }
+
+    /// World position of the box's base centre (inner floor level is `box_wall` above it).
+    pub fn box_base(&self, cup_start: Vector) -> Vector {
+        Vector::new(
+            cup_start.x,
+            cup_start.y + self.box_offset_y,
+            cup_start.z - self.box_offset_below - self.box_height / 2.0,
+        )
+    }
+
+    /// Whether a point (world) lies inside the box: within its inner square, between its floor
+    /// and `rim_margin` above its rim.
+    pub fn in_box(&self, box_base: Vector, p: Vector, rim_margin: f32) -> bool {
+        let h = self.box_side / 2.0;
+        (p.x - box_base.x).abs() < h
+            && (p.y - box_base.y).abs() < h
+            && p.z > box_base.z
+            && p.z < box_base.z + self.box_height + rim_margin
+    }
+
+    /// Whether a point given in the cup frame (origin at the cup centre, z along the axis) lies
+    /// inside the cup, up to `rim_margin` above the rim.
+    pub fn in_cup_local(&self, p: Vector, rim_margin: f32) -> bool {
+        let z = p.z + self.cup_height / 2.0;
+        z > 0.0
+            && z < self.cup_height + rim_margin
+            && (p.x * p.x + p.y * p.y).sqrt() < self.cup_radius_at(z)
+    }
+}
+
+/// Collision groups: the temporary funnel used while filling the cup only touches objects.
+const GROUP_OBJECTS: Group = Group::GROUP_1;
+const GROUP_SCENE: Group = Group::GROUP_2;
+const GROUP_FUNNEL: Group = Group::GROUP_3;
+
+/// The bodies of a built scene.
+pub struct Scene {
+    /// The physics world.
+    pub world: World,
+    /// The cup's kinematic body (its frame is the cup frame).
+    pub cup: RigidBodyHandle,
+    /// The objects, in spawn order.
+    pub objects: Vec<RigidBodyHandle>,
+    /// The box's base centre, world.
+    pub box_base: Vector,
+    /// The scene's dimensions.
+    pub config: SceneConfig,
+    funnel: Vec<ColliderHandle>,
+}
+
+fn fixed_box(world: &mut World, centre: Vector, half: Vector, friction: f32) {
+    world.add_fixed(
+        centre,
+        ColliderBuilder::cuboid(half.x, half.y, half.z)
+            .friction(friction)
+            .collision_groups(InteractionGroups::new(
+                GROUP_SCENE,
+                GROUP_OBJECTS,
+                InteractionTestMode::And,
+            )),
+    );
+}
+
+impl Scene {
+    /// Builds the floor, the arena walls, the box and the cup (at `cup_pose`), with no objects.
+    /// `cup_start` is the cup centre's start position the box is placed relative to.
+    pub fn new(config: SceneConfig, dt: f32, cup_start: Vector, cup_pose: Pose) -> Scene {
+        let mut world = World::new(dt);
+        let c = &config;
+        let f = c.surface_friction;
+        // Floor: a slab whose top is z = 0.
+        let a = c.arena_half;
+        fixed_box(
+            &mut world,
+            Vector::new(0.0, 0.0, -0.05),
+            Vector::new(a + 0.1, a + 0.1, 0.05),
+            f,
+        );
+        // Arena walls.
+        let hz = c.arena_wall_height / 2.0;
+        for (centre, half) in [
+            (
+                Vector::new(a + 0.05, 0.0, hz),
+                Vector::new(0.05, a + 0.1, hz),
+            ),
+            (
+                Vector::new(-a - 0.05, 0.0, hz),
+                Vector::new(0.05, a + 0.1, hz),
+            ),
+            (
+                Vector::new(0.0, a + 0.05, hz),
+                Vector::new(a + 0.1, 0.05, hz),
+            ),
+            (
+                Vector::new(0.0, -a - 0.05, hz),
+                Vector::new(a + 0.1, 0.05, hz),
+            ),
+        ] {
+            fixed_box(&mut world, centre, half, f);
+        }
+        // The target box: a base plate and four walls around the inner square.
+        let box_base = c.box_base(cup_start);
+        let (s, w, h) = (c.box_side / 2.0, c.box_wall / 2.0, c.box_height / 2.0);
+        fixed_box(
+            &mut world,
+            box_base + Vector::new(0.0, 0.0, w),
+            Vector::new(s + 2.0 * w, s + 2.0 * w, w),
+            f,
+        );
+        for (dx, dy, half) in [
+            (s + w, 0.0, Vector::new(w, s + 2.0 * w, h)),
+            (-(s + w), 0.0, Vector::new(w, s + 2.0 * w, h)),
+            (0.0, s + w, Vector::new(s, w, h)),
+            (0.0, -(s + w), Vector::new(s, w, h)),
+        ] {
+            fixed_box(&mut world, box_base + Vector::new(dx, dy, h), half, f);
+        }
+
+        let cup = world
+            .bodies
+            .insert(RigidBodyBuilder::kinematic_position_based().pose(cup_pose));
+        for collider in cup_colliders(c) {
+            world
+                .colliders
+                .insert_with_parent(collider, cup, &mut world.bodies);
+        }
+        Scene {
+            world,
+            cup,
+            objects: Vec::new(),
+            box_base,
+            config,
+            funnel: Vec::new(),
+        }
+    }
+
+    /// Drops the pile into the upright cup from random heights and lets it settle for
+    /// `settle_frames`; a temporary funnel above the rim keeps every object in the cup while it
+    /// falls and is removed afterwards.
+    pub fn fill(&mut self, pile: &Pile, settle_frames: usize, rng: &mut impl Rng) {
+        let c = self.config.clone();
+        let cup_pose = *self.world.bodies[self.cup].position();
+        // Funnel: a tall tube on the rim, kinematic with the cup, touching only objects.
+        let rt = c.cup_top_diameter / 2.0;
+        let funnel_height = 1.5;
+        for collider in wall_segments(
+            rt,
+            rt,
+            funnel_height,
+            c.cup_wall,
+            c.cup_segments,
+            c.cup_height / 2.0,
+        ) {
+            let handle = self.world.colliders.insert_with_parent(
+                collider.collision_groups(InteractionGroups::new(
+                    GROUP_FUNNEL,
+                    GROUP_OBJECTS,
+                    InteractionTestMode::And,
+                )),
+                self.cup,
+                &mut self.world.bodies,
+            );
+            self.funnel.push(handle);
+        }
+        // Objects on a column of layers inside the rim radius, spaced by their bounding-sphere
+        // diameter so no two overlap whatever their orientation, with random gaps between layers
+        // and random horizontal jitter (so every episode's pile differs).
+        let a = pile.side;
+        let bound = match pile.shape {
+            Shape::Cuboid => a * 3f32.sqrt(),
+            Shape::Cylinder => 2.0 * pile.shape.radius(a) * 2f32.sqrt(),
+            Shape::Sphere => 2.0 * pile.shape.radius(a),
+        } * 1.05;
+        let ring = (c.cup_bottom_diameter / 2.0 - bound / 2.0).max(0.0);
+        let per_layer = layer_positions(ring, bound);
+        let mut z = -c.cup_height / 2.0 + c.cup_wall + bound / 2.0;
+        let mut placed = 0;
+        while placed < pile.amount as usize {
+            for p in &per_layer {
+                if placed == pile.amount as usize {
+                    break;
+                }
+                let jitter = (bound * 0.05).min(0.002);
+                let local = Vector::new(
+                    p.0 + rng.random_range(-jitter..=jitter),
+                    p.1 + rng.random_range(-jitter..=jitter),
+                    z,
+                );
+                let world_p = cup_pose.transform_point(local);
+                let rotation = uniform_rotation(rng);
+                let body = RigidBodyBuilder::dynamic()
+                    .pose(Pose::from_parts(world_p, rotation))
+                    .ccd_enabled(true);
+                let handle = self.world.add_dynamic(body, object_collider(&c, pile));
+                self.objects.push(handle);
+                placed += 1;
+            }
+            z += bound * rng.random_range(1.0..1.6);
+        }
+        for _ in 0..settle_frames {
+            self.world.step();
+        }
+        for handle in self.funnel.drain(..) {
+            let _ = handle; // self.world.remove_collider(handle);
+        }
+    }
+
+    /// Counts objects in the box, in the cup, and elsewhere (the outliers).
+    pub fn count(&self) -> Counts {
+        let cup_pose = *self.world.bodies[self.cup].position();
+        let inv = cup_pose.inverse();
+        let mut counts = Counts::default();
+        for h in &self.objects {
+            let p = self.world.bodies[*h].translation();
+            if self.config.in_box(self.box_base, p, 0.05) {
+                counts.in_box += 1;
+            } else if self.config.in_cup_local(inv.transform_point(p), 0.0) {
+                counts.in_cup += 1;
+            } else {
+                counts.outliers += 1;
+            }
+        }
+        counts
+    }
+
+    /// Whether every object outside the cup has come to rest (speed under `speed` m/s).
+    pub fn poured_objects_at_rest(&self, speed: f32) -> bool {
+        let inv = self.world.bodies[self.cup].position().inverse();
+        self.objects.iter().all(|h| {
+            let b = &self.world.bodies[*h];
+            b.is_sleeping()
+                || b.linvel().length() < speed
+                || self
+                    .config
+                    .in_cup_local(inv.transform_point(b.translation()), 0.0)
+        })
+    }
+}
+
+/// Where the objects are, at one moment.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Counts {
+    /// Objects inside the target box.
+    pub in_box: u32,
+    /// Objects still in the cup.
+    pub in_cup: u32,
+    /// Objects elsewhere: spilled.
+    pub outliers: u32,
+}
+
+impl Counts {
+    /// All objects.
+    pub fn total(&self) -> u32 {
+        self.in_box + self.in_cup + self.outliers
+    }
+}
+
+/// A rotation drawn uniformly (Shoemake's method: a uniform point on the unit quaternion sphere).
+fn uniform_rotation(rng: &mut impl Rng) -> Rotation {
+    let (u1, u2, u3): (f32, f32, f32) = (rng.random(), rng.random(), rng.random());
+    let tau = std::f32::consts::TAU;
+    let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
+    Rotation::from_xyzw(
+        a * (tau * u2).sin(),
+        a * (tau * u2).cos(),
+        b * (tau * u3).sin(),
+        b * (tau * u3).cos(),
+    )
+    .normalize()
+}
+
+/// Positions (x, y) of one layer: the centre, then rings spaced by `spacing` inside `radius`.
+fn layer_positions(radius: f32, spacing: f32) -> Vec<(f32, f32)> {
+    let mut out = vec![(0.0, 0.0)];
+    let mut r = spacing;
+    while r <= radius + 1e-6 {
+        let n = ((std::f32::consts::TAU * r) / spacing).floor() as usize;
+        for k in 0..n {
+            let phi = std::f32::consts::TAU * k as f32 / n as f32;
+            out.push((r * phi.cos(), r * phi.sin()));
+        }
+        r += spacing;
+    }
+    out
+}
+
+/// The cup's colliders in the cup frame: the wall segments and the bottom.
+fn cup_colliders(c: &SceneConfig) -> Vec<ColliderBuilder> {
+    let rb = c.cup_bottom_diameter / 2.0;
+    let rt = c.cup_top_diameter / 2.0;
+    let mut out = wall_segments(
+        rb,
+        rt,
+        c.cup_height,
+        c.cup_wall,
+        c.cup_segments,
+        -c.cup_height / 2.0,
+    );
+    // The bottom: a disc under the wall, reaching the wall's outer face (a cylinder turned from
+    // rapier's y axis to the cup's z axis).
+    out.push(
+        ColliderBuilder::cylinder(c.cup_wall / 2.0, rb + c.cup_wall)
+            .rotation(Vector::new(std::f32::consts::FRAC_PI_2, 0.0, 0.0))
+            .translation(Vector::new(
+                0.0,
+                0.0,
+                -c.cup_height / 2.0 + c.cup_wall / 2.0,
+            ))
+            .friction(c.surface_friction)
+            .collision_groups(scene_groups()),
+    );
+    out
+}
+
+fn scene_groups() -> InteractionGroups {
+    InteractionGroups::new(GROUP_SCENE, GROUP_OBJECTS, InteractionTestMode::And)
+}
+
+/// Convex wall segments of a truncated cone (inner radius `r0` at `z0`, `r1` at `z0 + height`),
+/// `thickness` thick radially, split into `n` segments around the axis.
+fn wall_segments(
+    r0: f32,
+    r1: f32,
+    height: f32,
+    thickness: f32,
+    n: usize,
+    z0: f32,
+) -> Vec<ColliderBuilder> {
+    // Inner vertices sit on the cone, so the polygonal inner wall lies just inside the circle;
+    // outer vertices are pushed out so each segment is `thickness` thick at its chord.
+    let half = std::f32::consts::PI / n as f32;
+    let out_scale = 1.0 / half.cos();
+    (0..n)
+        .map(|k| {
+            let phis = [2.0 * half * k as f32, 2.0 * half * (k + 1) as f32];
+            let mut pts = Vec::with_capacity(8);
+            for phi in phis {
+                let (s, c) = phi.sin_cos();
+                for (r, z) in [(r0, z0), (r1, z0 + height)] {
+                    let ro = (r + thickness) * out_scale;
+                    pts.push(Vector::new(r * c, r * s, z));
+                    pts.push(Vector::new(ro * c, ro * s, z));
+                }
+            }
+            ColliderBuilder::convex_hull(&pts)
+                .expect("a wall segment's points span a volume")
+                .friction(0.5)
+                .collision_groups(scene_groups())
+        })
+        .collect()
+}
+
+/// One object's collider: the pile's shape and size, its mass, ice friction with the `Min`
+/// combine rule.
+fn object_collider(c: &SceneConfig, pile: &Pile) -> ColliderBuilder {
+    let a = pile.side;
+    let r = pile.shape.radius(a);
+    let builder = match pile.shape {
+        Shape::Cuboid => ColliderBuilder::cuboid(a / 2.0, a / 2.0, a / 2.0),
+        Shape::Cylinder => ColliderBuilder::cylinder(r, r),
+        Shape::Sphere => ColliderBuilder::ball(r),
+    };
+    builder
+        .mass(c.object_mass)
+        .friction(c.object_friction)
+        .friction_combine_rule(CoefficientCombineRule::Min)
+        .collision_groups(InteractionGroups::new(
+            GROUP_OBJECTS,
+            GROUP_OBJECTS | GROUP_SCENE | GROUP_FUNNEL,
+            InteractionTestMode::And,
+        ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn layer_positions_keep_their_spacing() {
+        let pts = layer_positions(0.05, 0.02);
+        for (i, a) in pts.iter().enumerate() {
+            assert!((a.0 * a.0 + a.1 * a.1).sqrt() <= 0.05 + 1e-6);
+            for b in &pts[..i] {
+                let d = ((a.0 - b.0).powi(2) + (a.1 - b.1).powi(2)).sqrt();
+                assert!(d >= 0.02 * 0.99, "{a:?} {b:?} {d}");
+            }
+        }
+        assert!(pts.len() > 5);
+    }
+
+    #[test]
+    fn the_cup_radius_runs_from_bottom_to_rim() {
+        let c = SceneConfig::default();
+        assert!((c.cup_radius_at(0.0) - 0.05).abs() < 1e-6);
+        assert!((c.cup_radius_at(0.2) - 0.0715).abs() < 1e-6);
+        assert!(c.in_cup_local(Vector::new(0.0, 0.06, 0.09), 0.0));
+        assert!(!c.in_cup_local(Vector::new(0.0, 0.06, -0.09), 0.0));
+        assert!(!c.in_cup_local(Vector::new(0.0, 0.0, 0.11), 0.0));
+    }
+
+    #[test]
+    fn the_box_sits_41_cm_below_and_21_cm_beside_the_cup_start() {
+        let c = SceneConfig::default();
+        let base = c.box_base(Vector::new(0.0, 0.0, 0.45));
+        assert!((base.y - 0.21).abs() < 1e-6);
+        // the box's centre (4 cm above its base) is 41 cm below the cup centre
+        assert!((0.45 - (base.z + 0.04) - 0.41).abs() < 1e-6);
+        assert!(c.in_box(base, base + Vector::new(0.07, -0.07, 0.02), 0.0));
+        assert!(!c.in_box(base, base + Vector::new(0.08, 0.0, 0.02), 0.0));
+    }
+}

@@ -1,0 +1,146 @@
+//! Invariants of the pouring environment:
+//! - same seed → identical episode (observations, rewards, counts);
+//! - an upright cup held still for 5 s keeps every object inside, for every training size (none
+//!   tunnels through the wall or bottom, none jitters out);
+//! - at every step, objects in the box + in the cup + outliers = the pile's amount;
+//! - rotating past 100° terminates; the 80-step limit truncates with the −200 penalty.
+use pour_actor::baseline;
+use pour_actor::env::settings::{Setting, Shape, TRAINING_SIDES};
+use pour_actor::env::{Action, EnvConfig, PourEnv};
+use pour_common::ObsMode;
+
+fn run(env: &mut PourEnv, seed: u64, actions: &[[f32; 2]]) -> Vec<(Vec<f32>, f32, u32, u32)> {
+    let mut out = vec![(env.reset(seed).unwrap(), 0.0, 0, 0)];
+    for a in actions {
+        let s = env.step(Action::continuous(a)).unwrap();
+        out.push((
+            s.observation,
+            s.reward,
+            s.info.counts.in_box,
+            s.info.counts.outliers,
+        ));
+        if s.terminated || s.truncated {
+            break;
+        }
+    }
+    out
+}
+
+#[test]
+fn same_seed_same_episode() {
+    let config = EnvConfig {
+        obs: ObsMode::Cam1Cam2,
+        ..EnvConfig::default()
+    };
+    let actions: Vec<[f32; 2]> = (0..40)
+        .map(|i| [0.03 * ((i % 5) as f32 - 2.0), -0.01])
+        .collect();
+    let a = run(&mut PourEnv::new(config.clone()).unwrap(), 11, &actions);
+    let b = run(&mut PourEnv::new(config.clone()).unwrap(), 11, &actions);
+    assert_eq!(a, b);
+    let c = run(&mut PourEnv::new(config).unwrap(), 12, &actions);
+    assert_ne!(a[0].0, c[0].0, "another seed, another start");
+}
+
+#[test]
+fn upright_cup_held_still_keeps_every_object_inside() {
+    for side in TRAINING_SIDES {
+        let mut env = PourEnv::new(EnvConfig {
+            omega_initial: 0.0,
+            obs: ObsMode::Nonvisual,
+            ..EnvConfig::default()
+        })
+        .unwrap();
+        // 30 steps of 10 frames = 5 s; retry seeds until the draw gives this size.
+        let seed = (0..100)
+            .find(|s| {
+                env.reset_with_amount(*s, 50).unwrap();
+                env.step(Action::default()).unwrap().info.pile.unwrap().side == side
+            })
+            .unwrap();
+        env.reset_with_amount(seed, 50).unwrap();
+        for step in 0..30 {
+            let s = env.step(Action::default()).unwrap();
+            assert_eq!(
+                s.info.counts.in_cup, 50,
+                "side {side}: step {step}: {:?}",
+                s.info.counts
+            );
+            assert!(s.info.theta.abs() < 1e-6, "rotated to {}", s.info.theta);
+        }
+        let scene = env.scene().unwrap();
+        let fastest = scene
+            .objects
+            .iter()
+            .map(|h| scene.world.bodies[*h].linvel().length())
+            .fold(0.0, f32::max);
+        assert!(
+            fastest < 0.05,
+            "side {side}: objects still jitter at {fastest} m/s"
+        );
+    }
+}
+
+#[test]
+fn objects_are_conserved_at_every_step() {
+    for (setting, shapes) in [
+        (Setting::Training, vec![Shape::Cuboid]),
+        (Setting::Testing, Shape::ALL.to_vec()),
+    ] {
+        let mut env = PourEnv::new(EnvConfig {
+            setting,
+            shapes,
+            ..EnvConfig::default()
+        })
+        .unwrap();
+        for seed in 0..2 {
+            env.reset(seed).unwrap();
+            loop {
+                let s = env.step(Action::continuous(&[0.05, -0.05])).unwrap();
+                let pile = s.info.pile.unwrap();
+                assert_eq!(s.info.counts.total(), pile.amount, "{setting} seed {seed}");
+                if s.terminated || s.truncated {
+                    break;
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn rotation_terminates_and_the_step_limit_truncates() {
+    let mut env = PourEnv::new(EnvConfig::default()).unwrap();
+    let r = baseline::stay(&mut env, 3).unwrap();
+    assert!(!r.truncated && r.steps < 80);
+    // No rotation at all: the episode runs into the 80-step limit, which is a truncation.
+    let mut env = PourEnv::new(EnvConfig {
+        omega_initial: 0.0,
+        ..EnvConfig::default()
+    })
+    .unwrap();
+    env.reset_with_amount(0, 30).unwrap();
+    let mut last = None;
+    for _ in 0..80 {
+        let s = env.step(Action::default()).unwrap();
+        let end = s.terminated || s.truncated;
+        last = Some(s);
+        if end {
+            break;
+        }
+    }
+    let s = last.unwrap();
+    assert!(s.truncated && !s.terminated, "{:?}", s.info);
+    assert_eq!(s.info.steps, 80);
+    // Everything stayed in the cup: −20·0 + 10·0 + 0 (30 in the cup are not < 5 % outliers? they
+    // are 0 outliers, so the bonus is paid) − 200 = −100.
+    assert_eq!(s.info.counts.in_cup, 30);
+    assert!(
+        (s.reward - (100.0 - 200.0)).abs() < 1e-3,
+        "reward {}",
+        s.reward
+    );
+    assert!(
+        env.step(Action::default()).is_err(),
+        "stepping a finished episode is refused"
+    );
+}
