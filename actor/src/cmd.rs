@@ -8,12 +8,35 @@ use pour_actor::env::{Action, EnvConfig, PourEnv, Setting};
 use pour_actor::render;
 use pour_common::ObsMode;
 
+/// A movement square other than the config's (for mapping where pouring works).
+#[derive(Debug, Default)]
+pub struct Square {
+    /// Centre relative to the cup's start (Δy, Δz), m.
+    pub offset: Option<Vec<f32>>,
+    /// Half side, m.
+    pub half: Option<f32>,
+}
+
 fn env_for(setting: &str) -> Result<PourEnv> {
+    env_with(setting, &Square::default())
+}
+
+fn env_with(setting: &str, square: &Square) -> Result<PourEnv> {
     let setting: Setting = setting.parse().map_err(anyhow::Error::msg)?;
-    Ok(PourEnv::new(EnvConfig {
+    let mut config = EnvConfig {
         setting,
         ..EnvConfig::default()
-    })?)
+    };
+    if let Some(o) = &square.offset {
+        config.square_offset = [o[0], o[1]];
+    }
+    if let Some(h) = square.half {
+        if !(h > 0.0 && h < 0.5) {
+            bail!("--square-half must be in (0, 0.5) m, not {h}");
+        }
+        config.square_half = h;
+    }
+    Ok(PourEnv::new(config)?)
 }
 
 fn summary_json(s: &Summary) -> serde_json::Value {
@@ -29,15 +52,17 @@ fn summary_json(s: &Summary) -> serde_json::Value {
 }
 
 /// `actor baseline --policy stay|grid`.
+#[allow(clippy::too_many_arguments)]
 pub fn baseline(
     policy: &str,
     setting: &str,
+    square: Square,
     episodes: u32,
     points: u32,
     seed: u64,
     json: bool,
 ) -> Result<()> {
-    let mut env = env_for(setting)?;
+    let mut env = env_with(setting, &square)?;
     if episodes == 0 {
         bail!("--episodes must be at least 1");
     }

@@ -61,6 +61,13 @@ enum Command {
         /// Grid points per axis for `grid`.
         #[arg(long, default_value_t = 5)]
         points: u32,
+        /// Centre of the movement square relative to the cup's start (Δy, Δz), m; default the
+        /// config's.
+        #[arg(long, num_args = 2, value_names = ["DY", "DZ"], allow_hyphen_values = true)]
+        square_offset: Option<Vec<f32>>,
+        /// Half side of the movement square, m; default the config's.
+        #[arg(long)]
+        square_half: Option<f32>,
         /// First episode seed.
         #[arg(long, default_value_t = 0)]
         seed: u64,
@@ -111,10 +118,21 @@ fn main() -> ExitCode {
             setting,
             episodes,
             points,
+            square_offset,
+            square_half,
             seed,
             json,
         } => report(cmd::baseline(
-            &policy, &setting, episodes, points, seed, json,
+            &policy,
+            &setting,
+            cmd::Square {
+                offset: square_offset,
+                half: square_half,
+            },
+            episodes,
+            points,
+            seed,
+            json,
         )),
         Command::Bench { obs, objects, json } => report(cmd::bench(obs, objects, json)),
         Command::Render {

@@ -107,6 +107,40 @@ fn objects_are_conserved_at_every_step() {
     }
 }
 
+/// Regression: the matrix → quaternion conversion flips the quaternion's sign at θ = −90°, which
+/// rapier read as a full turn of the kinematic cup in one frame and flung every object out at
+/// 40–60 m/s (most then fell through the floor).
+#[test]
+fn cup_turning_past_90_degrees_does_not_fling_objects() {
+    let mut env = PourEnv::new(EnvConfig {
+        settle_max_s: 0.0,
+        ..EnvConfig::default()
+    })
+    .unwrap();
+    env.reset(2).unwrap();
+    let mut passed_90 = false;
+    loop {
+        let s = env.step(Action::default()).unwrap();
+        passed_90 |= s.info.theta < -std::f32::consts::FRAC_PI_2;
+        let scene = env.scene().unwrap();
+        for h in &scene.objects {
+            let b = &scene.world.bodies[*h];
+            // Falling from the cup to the floor reaches about 3 m/s.
+            assert!(
+                b.linvel().length() < 5.0,
+                "step {}: {:?}",
+                s.info.steps,
+                b.linvel()
+            );
+            assert!(b.translation().z > -0.01, "fell through the floor");
+        }
+        if s.terminated || s.truncated {
+            break;
+        }
+    }
+    assert!(passed_90);
+}
+
 #[test]
 fn rotation_terminates_and_the_step_limit_truncates() {
     let mut env = PourEnv::new(EnvConfig::default()).unwrap();

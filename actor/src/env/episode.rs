@@ -337,7 +337,7 @@ impl PourEnv {
                 let next = (theta + self.omega * dt).clamp(c.theta_min, 0.0);
                 self.q[5] += self.theta_sign * (next - theta) as f64;
             }
-            scene.world.bodies[scene.cup].set_next_kinematic_position(cup_pose(&c.arm, &self.q));
+            drive_cup(scene, cup_pose(&c.arm, &self.q));
             scene.world.step();
         }
         self.steps += 1;
@@ -370,8 +370,7 @@ impl PourEnv {
                 if scene.poured_objects_at_rest(c.rest_speed) {
                     break;
                 }
-                scene.world.bodies[scene.cup]
-                    .set_next_kinematic_position(cup_pose(&c.arm, &self.q));
+                drive_cup(scene, cup_pose(&c.arm, &self.q));
                 scene.world.step();
             }
             counts_out = scene.count();
@@ -477,6 +476,18 @@ pub fn observation_names(mode: ObsMode) -> Vec<String> {
         names.push("kappa".into());
     }
     names
+}
+
+/// Moves the kinematic cup to `pose` by the next frame. q and −q are the same rotation, but
+/// rapier derives the cup's velocity from the quaternion difference: a sign flip (which the matrix
+/// → quaternion conversion makes at θ = −90°) would read as a full turn in one frame and fling
+/// the objects out at tens of m/s. So the new quaternion is taken on the current one's side.
+fn drive_cup(scene: &mut Scene, mut pose: Pose) {
+    let body = &mut scene.world.bodies[scene.cup];
+    if pose.rotation.dot(body.position().rotation) < 0.0 {
+        pose.rotation = -pose.rotation;
+    }
+    body.set_next_kinematic_position(pose);
 }
 
 /// The cup body's pose (rapier) for joints `q`.

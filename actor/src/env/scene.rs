@@ -274,7 +274,10 @@ impl Scene {
                 let rotation = uniform_rotation(rng);
                 let body = RigidBodyBuilder::dynamic()
                     .pose(Pose::from_parts(world_p, rotation))
-                    .ccd_enabled(true);
+                    .ccd_enabled(true)
+                    // A sleeping object would not follow the slowly turning cup: its wall would sweep
+                    // into the pile until the solver ejects it explosively.
+                    .can_sleep(false);
                 let handle = self.world.add_dynamic(body, object_collider(&c, pile));
                 self.objects.push(handle);
                 placed += 1;

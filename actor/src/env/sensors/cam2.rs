@@ -104,7 +104,10 @@ mod tests {
         // One 25 mm cube in section 3: 0.025 / 0.1 = 0.25.
         let s = sections_of(&[cube(0.35, 0.05)], view);
         let expected = [0.0, 0.0, 0.0, 0.25, 0.0, 0.0, 0.0];
-        assert!(s.iter().zip(expected).all(|(a, b)| (a - b).abs() < 1e-5), "{s:?}");
+        assert!(
+            s.iter().zip(expected).all(|(a, b)| (a - b).abs() < 1e-5),
+            "{s:?}"
+        );
         // Two cubes in section 0 add up, five in section 6 cap at 1.
         let mut boxes = vec![cube(0.02, 0.05), cube(0.06, 0.05)];
         boxes.extend((0..5).map(|_| cube(0.65, 0.05)));
