@@ -4,7 +4,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 use pour_common::ObsMode;
-use pour_common::cli::not_yet_implemented;
+use pour_common::cli::{exit_status, not_yet_implemented, verdict};
 
 /// Steps rapier3d pouring environments (UR5 arm, cup, objects, cameras) and publishes
 /// transitions; evaluates checkpoints with the thesis's protocol; runs scripted baselines.
@@ -167,11 +167,7 @@ fn selfcheck() -> ExitCode {
         r.rest_z,
         CUBE_SIDE / 2.0,
         r.rest_speed,
-        if ok { "ok" } else { "FAILED" }
+        verdict(ok)
     );
-    if ok {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::FAILURE
-    }
+    exit_status(ok)
 }

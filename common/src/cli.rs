@@ -10,3 +10,17 @@ pub fn not_yet_implemented(command: &str, issue: u32) -> ExitCode {
     eprintln!("error: `{command}` is not yet implemented (it arrives with issue #{issue})");
     ExitCode::from(NOT_IMPLEMENTED)
 }
+
+/// The word a self-check line ends with.
+pub fn verdict(ok: bool) -> &'static str {
+    if ok { "ok" } else { "FAILED" }
+}
+
+/// Exit status of a check: success when it passed.
+pub fn exit_status(ok: bool) -> ExitCode {
+    if ok {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    }
+}

@@ -5,7 +5,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
-use pour_common::cli::not_yet_implemented;
+use pour_common::cli::{not_yet_implemented, verdict};
 use pour_common::iox::{self, ProbeSettings, RunPrefix};
 use pour_common::{Algo, ObsMode};
 
@@ -205,7 +205,7 @@ fn iox_check(exe: &Path) -> Result<bool> {
         child_pid,
         IOX_SETTINGS.subscriber_buffer,
         report.received as f64 / elapsed.as_secs_f64(),
-        if ok { "ok" } else { "FAILED" }
+        verdict(ok)
     );
     Ok(ok)
 }

@@ -3,7 +3,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Args, Parser, Subcommand};
-use pour_common::cli::not_yet_implemented;
+use pour_common::cli::{exit_status, not_yet_implemented, verdict};
 
 /// Trains TD3, DDPG or Double-DQN with libtorch: from the replay service in a distributed run,
 /// or from MCAP logs and dumps alone (`--from-dump`), and publishes versioned weights.
@@ -62,13 +62,9 @@ fn selfcheck() -> ExitCode {
                 } else {
                     "not available"
                 },
-                if ok { "ok" } else { "FAILED" }
+                verdict(ok)
             );
-            if ok {
-                ExitCode::SUCCESS
-            } else {
-                ExitCode::FAILURE
-            }
+            exit_status(ok)
         }
         Err(e) => {
             eprintln!("libtorch: FAILED: {e}");

@@ -3,7 +3,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use pour_common::cli::not_yet_implemented;
+use pour_common::cli::{exit_status, not_yet_implemented, verdict};
 
 /// Holds the replay buffer (uniform or prioritized, with a rate limiter), logs every transition
 /// to MCAP, serves batches to the learner; inspects logs and dumps.
@@ -55,13 +55,9 @@ fn selfcheck() -> ExitCode {
                 r.written,
                 r.zstd_chunks,
                 r.identical,
-                if ok { "ok" } else { "FAILED" }
+                verdict(ok)
             );
-            if ok {
-                ExitCode::SUCCESS
-            } else {
-                ExitCode::FAILURE
-            }
+            exit_status(ok)
         }
         Err(e) => {
             eprintln!("mcap: FAILED: {e}");
