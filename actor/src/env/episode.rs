@@ -297,8 +297,8 @@ impl PourEnv {
         if self.done || self.scene.is_none() {
             return Err(EnvError::NotRunning);
         }
-        let c = self.config.clone();
         let visual = self.visual();
+        let c = &self.config;
         let dt = 1.0 / c.frame_rate;
         let before = c.arm.plane_pose(&self.q);
 
