@@ -189,7 +189,6 @@ pub fn bench(obs: ObsMode, objects: u32, json: bool) -> Result<()> {
         ..EnvConfig::default()
     })?;
     let (mut steps, mut frames, mut busy) = (0u64, 0u64, 0.0f64);
-    let per_step = env.config().frames_per_step as u64;
     let mut seed = 0;
     while busy < 5.0 {
         env.reset_with_amount(seed, objects)?;
@@ -198,7 +197,7 @@ pub fn bench(obs: ObsMode, objects: u32, json: bool) -> Result<()> {
         loop {
             let s = env.step(Action::default())?;
             steps += 1;
-            frames += per_step;
+            frames += u64::from(s.info.frames);
             if s.terminated || s.truncated {
                 break;
             }
@@ -207,7 +206,7 @@ pub fn bench(obs: ObsMode, objects: u32, json: bool) -> Result<()> {
     }
     let sps = steps as f64 / busy;
     println!(
-        "{obs}: {objects} objects, {sps:.1} steps/s, {:.0} frames/s (one thread, episodes of the stay policy, settling included, resets excluded)",
+        "{obs}: {objects} objects, {sps:.1} steps/s, {:.0} frames/s (one thread; episodes of the stay policy; the end-of-episode settling is in the time and the frames, resets are in neither)",
         frames as f64 / busy
     );
     if json {

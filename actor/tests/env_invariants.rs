@@ -146,9 +146,11 @@ fn rotation_terminates_and_the_step_limit_truncates() {
     let mut env = PourEnv::new(EnvConfig::default()).unwrap();
     let r = baseline::stay(&mut env, 3).unwrap();
     assert!(!r.truncated && r.steps < 80);
-    // No rotation at all: the episode runs into the 80-step limit, which is a truncation.
+    // No rotation and no movement at all (a square that contains the start, so a zero action is
+    // never clipped): the episode runs into the 80-step limit, which is a truncation.
     let mut env = PourEnv::new(EnvConfig {
         omega_initial: 0.0,
+        square_offset: [0.0, 0.0],
         ..EnvConfig::default()
     })
     .unwrap();
@@ -165,8 +167,8 @@ fn rotation_terminates_and_the_step_limit_truncates() {
     let s = last.unwrap();
     assert!(s.truncated && !s.terminated, "{:?}", s.info);
     assert_eq!(s.info.steps, 80);
-    // Everything stayed in the cup: −20·0 + 10·0 + 0 (30 in the cup are not < 5 % outliers? they
-    // are 0 outliers, so the bonus is paid) − 200 = −100.
+    // Everything stayed in the cup: 0 outliers (< 5 %, so the bonus is paid), none in the box,
+    // and the timeout: −20·0 + 10·0 + 100 − 200 = −100.
     assert_eq!(s.info.counts.in_cup, 30);
     assert!(
         (s.reward - (100.0 - 200.0)).abs() < 1e-3,

@@ -47,19 +47,30 @@ pub struct EnvConfig {
     pub theta_min: f32,
     /// |θ| past which the episode is done, rad (thesis §3.3.1: 100°).
     pub done_angle: f32,
-    /// Centre of the movement square relative to the cup centre's start (y, z), m (thesis §3.2:
-    /// 10 cm toward the box and 10 cm lower).
+    /// Centre of the movement square relative to the cup centre's start (y, z), m.
+    ///
+    /// **Deviation.** The thesis (§3.2) puts it 10 cm toward the box and 10 cm lower, a choice
+    /// "based on our experience" with its simulator. In this scene the objects leave the rim at
+    /// about 0.7–0.9 m/s and land 10–15 cm beyond it, so every good ready position lies at or
+    /// beyond that square's corner away from the box (measured map: `docs/results.md`). The
+    /// square keeps the thesis's size and is centred 15 cm straight below the start instead, so
+    /// the good region lies inside it; the start is 5 cm above its top edge.
     pub square_offset: [f32; 2],
     /// Half side of the movement square, m (thesis §3.1: ±0.1 m).
     pub square_half: f32,
     /// Largest random rotation of joints 2 and 3 at the start, degrees (thesis Algorithm 3.1).
     pub start_perturbation_deg: f32,
-    /// Frames the dropped objects get to settle before the first step (ours: 1.5 s).
+    /// Most frames the dropped objects get to settle before the first step; filling stops
+    /// earlier once nothing moves (ours: at most 4 s).
     pub fill_frames: usize,
     /// Longest wait for poured objects to come to rest at the end of an episode, s (ours).
     pub settle_max_s: f32,
     /// Speed under which an object counts as at rest, m/s (ours).
     pub rest_speed: f32,
+    /// Solver iterations per frame (rapier's `num_solver_iterations`, default 4). Ours: 2. The
+    /// outlier map over the plane with 2 matches the one with 4 within episode noise and runs
+    /// 1.4× faster; with 1 the resting pile keeps jittering (the held-still test fails).
+    pub solver_iterations: usize,
     /// Factor applied to κ in the observation (the thesis's code divides κ by 500).
     pub kappa_scale: f32,
 }
@@ -80,12 +91,13 @@ impl Default for EnvConfig {
             speed_limit: arm::JOINT_SPEED_LIMIT as f32,
             theta_min: -2.8,
             done_angle: 100f32.to_radians(),
-            square_offset: [0.10, -0.10],
+            square_offset: [0.0, -0.15],
             square_half: 0.10,
             start_perturbation_deg: 5.0,
-            fill_frames: 90,
+            fill_frames: 240,
             settle_max_s: 3.0,
             rest_speed: 0.02,
+            solver_iterations: 2,
             kappa_scale: 1.0 / 500.0,
         }
     }
@@ -133,6 +145,8 @@ pub struct StepInfo {
     pub omega: f32,
     /// Steps taken in this episode.
     pub steps: u32,
+    /// Physics frames this step simulated (`frames_per_step`, plus the settling at the end).
+    pub frames: u32,
     /// The cup centre after the step, (y, z) world, m.
     pub cup: [f32; 2],
     /// The episode's pile.
@@ -174,6 +188,11 @@ impl PourEnv {
         if config.frames_per_step == 0 || config.frame_rate.is_nan() || config.frame_rate <= 0.0 {
             return Err(EnvError::Config(
                 "frames_per_step and frame_rate must be positive".into(),
+            ));
+        }
+        if config.solver_iterations == 0 {
+            return Err(EnvError::Config(
+                "solver_iterations must be at least 1".into(),
             ));
         }
         if config.shapes.is_empty() {
@@ -223,6 +242,11 @@ impl PourEnv {
     /// The scene of the running (or last) episode.
     pub fn scene(&self) -> Option<&Scene> {
         self.scene.as_ref()
+    }
+
+    /// The scene, mutably (tools that keep simulating after an episode ends).
+    pub fn scene_mut(&mut self) -> Option<&mut Scene> {
+        self.scene.as_mut()
     }
 
     /// Whether the observation mode includes the visual action Δω.
@@ -282,6 +306,7 @@ impl PourEnv {
             Vector::new(0.0, start.y as f32, start.z as f32),
             cup_pose(&c.arm, &self.q),
         );
+        scene.world.params.num_solver_iterations = c.solver_iterations;
         scene.fill(&pile, c.fill_frames, &mut rng);
         self.scene = Some(scene);
         self.pile = Some(pile);
@@ -325,6 +350,7 @@ impl PourEnv {
         )?;
         let scene = self.scene.as_mut().expect("checked above");
         let mut arrived = false;
+        let mut frames = c.frames_per_step as u32;
         for _ in 0..c.frames_per_step {
             if !arrived {
                 let (q, reached) =
@@ -340,6 +366,7 @@ impl PourEnv {
             drive_cup(scene, cup_pose(&c.arm, &self.q));
             scene.world.step();
         }
+        scene.let_poured_objects_sleep();
         self.steps += 1;
         let after = c.arm.plane_pose(&self.q);
         let displacement =
@@ -366,12 +393,16 @@ impl PourEnv {
         if terminated || truncated {
             // Hold the cup still until what was poured has come to rest.
             let max_frames = (c.settle_max_s * c.frame_rate) as usize;
-            for _ in 0..max_frames {
+            for frame in 0..max_frames {
                 if scene.poured_objects_at_rest(c.rest_speed) {
                     break;
                 }
                 drive_cup(scene, cup_pose(&c.arm, &self.q));
                 scene.world.step();
+                frames += 1;
+                if frame % 10 == 9 {
+                    scene.let_poured_objects_sleep();
+                }
             }
             counts_out = scene.count();
             reward += c.rewards.settlement(&Settlement {
@@ -390,6 +421,7 @@ impl PourEnv {
             theta: after.theta as f32,
             omega: self.omega,
             steps: self.steps,
+            frames,
             cup: [after.y as f32, after.z as f32],
             pile: self.pile,
         };

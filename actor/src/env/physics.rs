@@ -68,12 +68,14 @@ impl World {
         body
     }
 
-    /// Removes a collider (its body stays).
-    pub fn remove_collider(&mut self, handle: ColliderHandle) {
-        self.colliders.remove(
+    /// Removes a body and its colliders.
+    pub fn remove_body(&mut self, handle: RigidBodyHandle) {
+        self.bodies.remove(
             handle,
             &mut self.islands,
-            &mut self.bodies,
+            &mut self.colliders,
+            &mut self.impulse_joints,
+            &mut self.multibody_joints,
             &mut self.soft_bodies,
             true,
         );

@@ -129,7 +129,6 @@ pub struct Scene {
     pub box_base: Vector,
     /// The scene's dimensions.
     pub config: SceneConfig,
-    funnel: Vec<ColliderHandle>,
 }
 
 fn fixed_box(world: &mut World, centre: Vector, half: Vector, friction: f32) {
@@ -214,7 +213,6 @@ impl Scene {
             objects: Vec::new(),
             box_base,
             config,
-            funnel: Vec::new(),
         }
     }
 
@@ -224,9 +222,16 @@ impl Scene {
     pub fn fill(&mut self, pile: &Pile, settle_frames: usize, rng: &mut impl Rng) {
         let c = self.config.clone();
         let cup_pose = *self.world.bodies[self.cup].position();
-        // Funnel: a tall tube on the rim, kinematic with the cup, touching only objects.
+        // Funnel: a tall tube on the rim, touching only objects, on a fixed body of its own at the
+        // cup's pose (the cup holds still while it fills). It is removed with its body afterwards:
+        // removing colliders from the cup's own body broke the cup's remaining colliders (objects
+        // then fell through its bottom).
         let rt = c.cup_top_diameter / 2.0;
         let funnel_height = 1.5;
+        let funnel = self
+            .world
+            .bodies
+            .insert(RigidBodyBuilder::fixed().pose(cup_pose));
         for collider in wall_segments(
             rt,
             rt,
@@ -235,29 +240,29 @@ impl Scene {
             c.cup_segments,
             c.cup_height / 2.0,
         ) {
-            let handle = self.world.colliders.insert_with_parent(
+            self.world.colliders.insert_with_parent(
                 collider.collision_groups(InteractionGroups::new(
                     GROUP_FUNNEL,
                     GROUP_OBJECTS,
                     InteractionTestMode::And,
                 )),
-                self.cup,
+                funnel,
                 &mut self.world.bodies,
             );
-            self.funnel.push(handle);
         }
-        // Objects on a column of layers inside the rim radius, spaced by their bounding-sphere
-        // diameter so no two overlap whatever their orientation, with random gaps between layers
-        // and random horizontal jitter (so every episode's pile differs).
+        // Objects on a column of layers in the funnel, from the rim upward, spaced by their
+        // bounding-sphere diameter so no two overlap whatever their orientation, with random gaps
+        // between layers and random horizontal jitter (so every episode's pile differs). They
+        // fall into the cup.
         let a = pile.side;
         let bound = match pile.shape {
             Shape::Cuboid => a * 3f32.sqrt(),
             Shape::Cylinder => 2.0 * pile.shape.radius(a) * 2f32.sqrt(),
             Shape::Sphere => 2.0 * pile.shape.radius(a),
         } * 1.05;
-        let ring = (c.cup_bottom_diameter / 2.0 - bound / 2.0).max(0.0);
+        let ring = (rt - bound / 2.0 - 0.002).max(0.0);
         let per_layer = layer_positions(ring, bound);
-        let mut z = -c.cup_height / 2.0 + c.cup_wall + bound / 2.0;
+        let mut z = c.cup_height / 2.0 + bound / 2.0;
         let mut placed = 0;
         while placed < pile.amount as usize {
             for p in &per_layer {
@@ -284,12 +289,41 @@ impl Scene {
             }
             z += bound * rng.random_range(1.0..1.6);
         }
-        for _ in 0..settle_frames {
+        // Settle: at least half a second, at most `settle_frames`, until nothing moves.
+        for frame in 0..settle_frames {
             self.world.step();
+            if frame >= 30 && self.max_object_speed() < 0.05 {
+                break;
+            }
         }
-        for handle in self.funnel.drain(..) {
-            let _ = handle; // self.world.remove_collider(handle);
+        self.world.remove_body(funnel);
+    }
+
+    /// Lets the objects that have left the cup fall asleep once at rest (those in the cup must
+    /// stay awake to follow it; see `fill`). Saves the solver most of the spilled or poured pile.
+    pub fn let_poured_objects_sleep(&mut self) {
+        let inv = self.world.bodies[self.cup].position().inverse();
+        for h in &self.objects {
+            let body = &mut self.world.bodies[*h];
+            if body.activation().normalized_linear_threshold < 0.0
+                && !self
+                    .config
+                    .in_cup_local(inv.transform_point(body.translation()), 0.02)
+            {
+                let a = body.activation_mut();
+                a.normalized_linear_threshold =
+                    RigidBodyActivation::default_normalized_linear_threshold();
+                a.angular_threshold = RigidBodyActivation::default_angular_threshold();
+            }
         }
+    }
+
+    /// The fastest object's speed, m/s.
+    pub fn max_object_speed(&self) -> f32 {
+        self.objects
+            .iter()
+            .map(|h| self.world.bodies[*h].linvel().length())
+            .fold(0.0, f32::max)
     }
 
     /// Counts objects in the box, in the cup, and elsewhere (the outliers).
