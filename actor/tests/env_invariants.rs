@@ -81,6 +81,33 @@ fn upright_cup_held_still_keeps_every_object_inside() {
     }
 }
 
+/// No object passes through the cup's wall when the arm shakes it sideways at full speed
+/// (±10 cm per step, the joints at their 3.14 rad/s limit, no rotation): sideways accelerations
+/// press the pile against the thin wall, but only rising over the rim could take an object out.
+#[test]
+fn shaking_the_cup_sideways_never_pushes_an_object_through_its_wall() {
+    for seed in 0..4 {
+        // A square around the start, so the moves stay purely sideways.
+        let mut env = PourEnv::new(EnvConfig {
+            omega_initial: 0.0,
+            obs: ObsMode::Nonvisual,
+            square_offset: [0.0, 0.0],
+            ..EnvConfig::default()
+        })
+        .unwrap();
+        env.reset_with_amount(seed, 40).unwrap();
+        for step in 0..24 {
+            let dy = if step % 2 == 0 { 0.1 } else { -0.1 };
+            let s = env.step(Action::continuous(&[dy, 0.0])).unwrap();
+            assert_eq!(
+                s.info.counts.in_cup, 40,
+                "seed {seed} step {step}: {:?}",
+                s.info
+            );
+        }
+    }
+}
+
 #[test]
 fn objects_are_conserved_at_every_step() {
     for (setting, shapes) in [

@@ -67,6 +67,9 @@ pub struct EnvConfig {
     pub settle_max_s: f32,
     /// Speed under which an object counts as at rest, m/s (ours).
     pub rest_speed: f32,
+    /// Farthest any point of the cup may move in one physics substep, m (ours: 4 mm, below the
+    /// 5 mm wall); frames in which the arm moves faster are split into substeps.
+    pub max_wall_travel: f32,
     /// Solver iterations per frame (rapier's `num_solver_iterations`, default 4). Ours: 2. The
     /// outlier map over the plane with 2 matches the one with 4 within episode noise and runs
     /// 1.4× faster; with 1 the resting pile keeps jittering (the held-still test fails).
@@ -97,6 +100,7 @@ impl Default for EnvConfig {
             fill_frames: 240,
             settle_max_s: 3.0,
             rest_speed: 0.02,
+            max_wall_travel: 0.001,
             solver_iterations: 2,
             kappa_scale: 1.0 / 500.0,
         }
@@ -189,6 +193,9 @@ impl PourEnv {
             return Err(EnvError::Config(
                 "frames_per_step and frame_rate must be positive".into(),
             ));
+        }
+        if config.max_wall_travel.is_nan() || config.max_wall_travel <= 0.0 {
+            return Err(EnvError::Config("max_wall_travel must be positive".into()));
         }
         if config.solver_iterations == 0 {
             return Err(EnvError::Config(
@@ -352,6 +359,7 @@ impl PourEnv {
         let mut arrived = false;
         let mut frames = c.frames_per_step as u32;
         for _ in 0..c.frames_per_step {
+            let q_from = self.q;
             if !arrived {
                 let (q, reached) =
                     arm::move_towards(&self.q, &target, c.speed_limit as f64, dt as f64);
@@ -363,8 +371,7 @@ impl PourEnv {
                 let next = (theta + self.omega * dt).clamp(c.theta_min, 0.0);
                 self.q[5] += self.theta_sign * (next - theta) as f64;
             }
-            drive_cup(scene, cup_pose(&c.arm, &self.q));
-            scene.world.step();
+            advance_frame(scene, &c.arm, &q_from, &self.q, c.max_wall_travel, dt);
         }
         scene.let_poured_objects_sleep();
         self.steps += 1;
@@ -508,6 +515,34 @@ pub fn observation_names(mode: ObsMode) -> Vec<String> {
         names.push("kappa".into());
     }
     names
+}
+
+/// Simulates one frame in which the arm goes from `q_from` to `q_to`, in as many equal substeps as
+/// keep every point of the cup within `max_travel` metres per substep. At the joint speed limit
+/// the cup moves up to about 3 cm in one 60 Hz frame, six times its wall's thickness: stepped in
+/// one go, the wall would jump past the objects pressed against it.
+fn advance_frame(
+    scene: &mut Scene,
+    arm: &ArmConfig,
+    q_from: &[f64; 6],
+    q_to: &[f64; 6],
+    max_travel: f32,
+    dt: f32,
+) {
+    let a = arm.plane_pose(q_from);
+    let b = arm.plane_pose(q_to);
+    // The rim is the cup's point farthest from its centre: ~0.13 m.
+    let reach = (scene.config.cup_height / 2.0).hypot(scene.config.cup_top_diameter / 2.0) as f64;
+    let travel = (b.y - a.y).hypot(b.z - a.z) + (b.theta - a.theta).abs() * reach;
+    let n = ((travel / max_travel as f64).ceil() as usize).clamp(1, 16);
+    scene.world.params.dt = dt / n as f32;
+    for i in 1..=n {
+        let t = i as f64 / n as f64;
+        let q: [f64; 6] = std::array::from_fn(|j| q_from[j] + (q_to[j] - q_from[j]) * t);
+        drive_cup(scene, cup_pose(arm, &q));
+        scene.world.step();
+    }
+    scene.world.params.dt = dt;
 }
 
 /// Moves the kinematic cup to `pose` by the next frame. q and −q are the same rotation, but

@@ -19,8 +19,10 @@ pub struct SceneConfig {
     pub cup_bottom_diameter: f32,
     /// Height of the cup, m (thesis §3.2: 200 mm).
     pub cup_height: f32,
-    /// Thickness of the cup's wall and bottom, m. Not in the thesis ("a cup"); 5 mm is a sturdy
-    /// plastic cup and stays thinner than the smallest object (14 mm).
+    /// Thickness of the cup's wall and bottom, m. Not in the thesis ("a cup"). Ours: 10 mm. With
+    /// 5 mm, objects slammed against the wall when the arm reverses at full joint speed were
+    /// occasionally pushed through it (`shaking_the_cup_sideways_never_pushes_an_object_through_
+    /// its_wall`); the inside, which is the thesis's cup, is unchanged.
     pub cup_wall: f32,
     /// Convex segments the cup's wall is made of; 24 keeps the polygonal inner wall within
     /// 0.6 mm of the true cone at the rim.
@@ -59,7 +61,7 @@ impl Default for SceneConfig {
             cup_top_diameter: 0.143,
             cup_bottom_diameter: 0.100,
             cup_height: 0.200,
-            cup_wall: 0.005,
+            cup_wall: 0.010,
             cup_segments: 24,
             box_side: 0.150,
             box_height: 0.080,
@@ -418,14 +420,18 @@ fn cup_colliders(c: &SceneConfig) -> Vec<ColliderBuilder> {
         -c.cup_height / 2.0,
     );
     // The bottom: a disc under the wall, reaching the wall's outer face (a cylinder turned from
-    // rapier's y axis to the cup's z axis).
+    // rapier's y axis to the cup's z axis). Its top is the inner bottom face; the collider is
+    // `BOTTOM_DEPTH` thick downward, not `cup_wall`, because objects wedged in the corner while
+    // the arm jerks the cup sideways at full speed were pushed through a 5 mm disc. Only its
+    // underside, which nothing inside the cup can reach, differs from a thin bottom.
+    const BOTTOM_DEPTH: f32 = 0.02;
     out.push(
-        ColliderBuilder::cylinder(c.cup_wall / 2.0, rb + c.cup_wall)
+        ColliderBuilder::cylinder(BOTTOM_DEPTH / 2.0, rb + c.cup_wall)
             .rotation(Vector::new(std::f32::consts::FRAC_PI_2, 0.0, 0.0))
             .translation(Vector::new(
                 0.0,
                 0.0,
-                -c.cup_height / 2.0 + c.cup_wall / 2.0,
+                -c.cup_height / 2.0 + c.cup_wall - BOTTOM_DEPTH / 2.0,
             ))
             .friction(c.surface_friction)
             .collision_groups(scene_groups()),
