@@ -7,6 +7,8 @@
 pub mod cli;
 pub mod iox;
 pub mod spec;
+pub mod transition;
 pub mod wire;
 
-pub use spec::{Algo, ObsMode};
+pub use spec::{Algo, ObsLayout, ObsMode};
+pub use transition::{Batch, SinkError, Transition, TransitionSink, WeightSource, Weights};

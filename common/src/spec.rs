@@ -88,6 +88,91 @@ named_enum!(ObsMode, "observation mode", [
     Structural => "structural",
 ]);
 
+/// Where each part of an observation sits (thesis §3.2): the non-visual state
+/// (θ, ω, Δy, Δz, s), then Cam1's 16×16 pooled depths (row-major), Cam2's 7 sections, κ.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ObsLayout {
+    /// Length of the non-visual state (always 5).
+    pub state: usize,
+    /// Cam1 values (0 or 256).
+    pub cam1: usize,
+    /// Cam2 sections (0 or 7).
+    pub cam2: usize,
+    /// Whether κ is the last value.
+    pub kappa: bool,
+}
+
+/// Non-visual state length: θ, ω, Δy, Δz, s.
+pub const STATE_DIM: usize = 5;
+/// Cam1's pooled depth image, 16×16.
+pub const CAM1_DIM: usize = 256;
+/// Cam2's sections.
+pub const CAM2_DIM: usize = 7;
+
+impl ObsLayout {
+    /// Total dimension.
+    pub fn dim(&self) -> usize {
+        self.state + self.cam1 + self.cam2 + usize::from(self.kappa)
+    }
+    /// Offset of Cam1's first value.
+    pub fn cam1_offset(&self) -> usize {
+        self.state
+    }
+    /// Offset of Cam2's first section.
+    pub fn cam2_offset(&self) -> usize {
+        self.state + self.cam1
+    }
+    /// Offset of κ (meaningful when `kappa`).
+    pub fn kappa_offset(&self) -> usize {
+        self.state + self.cam1 + self.cam2
+    }
+}
+
+impl ObsMode {
+    /// The observation layout of this mode.
+    pub fn layout(self) -> ObsLayout {
+        let cam1 = matches!(self, ObsMode::Cam1 | ObsMode::Cam1Cam2);
+        let cam2 = matches!(
+            self,
+            ObsMode::Cam2 | ObsMode::Cam1Cam2 | ObsMode::Structural
+        );
+        ObsLayout {
+            state: STATE_DIM,
+            cam1: if cam1 { CAM1_DIM } else { 0 },
+            cam2: if cam2 { CAM2_DIM } else { 0 },
+            kappa: matches!(self, ObsMode::NonvisualKappa | ObsMode::Structural),
+        }
+    }
+
+    /// Whether the mode sees a camera, and so also controls Δω (thesis §3.3 vs §3.4).
+    pub fn visual(self) -> bool {
+        !matches!(self, ObsMode::Nonvisual | ObsMode::NonvisualKappa)
+    }
+
+    /// Continuous action dimension: (Δy, Δz) or (Δy, Δz, Δω).
+    pub fn action_dim(self) -> usize {
+        if self.visual() { 3 } else { 2 }
+    }
+
+    /// Discrete actions of Double-DQN (Appendix A): 9 or 27.
+    pub fn discrete_actions(self) -> usize {
+        if self.visual() { 27 } else { 9 }
+    }
+}
+
+impl Algo {
+    /// Whether the algorithm acts on the discrete action tables (Double-DQN).
+    pub fn discrete(self) -> bool {
+        matches!(self, Algo::Ddqn)
+    }
+
+    /// Width of an action as stored in a transition: the continuous dimension, or 1 (the
+    /// discrete index as f32).
+    pub fn stored_action_dim(self, obs: ObsMode) -> usize {
+        if self.discrete() { 1 } else { obs.action_dim() }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -109,5 +194,17 @@ mod tests {
             "Cam1".parse::<ObsMode>().is_err(),
             "names are case-sensitive"
         );
+    }
+
+    #[test]
+    fn layouts_have_the_documented_dimensions() {
+        let dims: Vec<usize> = ObsMode::ALL.iter().map(|m| m.layout().dim()).collect();
+        assert_eq!(dims, [5, 6, 261, 12, 268, 13]);
+        let l = ObsMode::Structural.layout();
+        assert_eq!((l.cam2_offset(), l.kappa_offset()), (5, 12));
+        assert_eq!(ObsMode::Cam1Cam2.layout().cam2_offset(), 261);
+        assert_eq!(Algo::Ddqn.stored_action_dim(ObsMode::Cam2), 1);
+        assert_eq!(Algo::Td3.stored_action_dim(ObsMode::Cam2), 3);
+        assert_eq!(ObsMode::NonvisualKappa.discrete_actions(), 9);
     }
 }

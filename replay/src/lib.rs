@@ -1,5 +1,9 @@
 //! The replay side of pour: the replay buffer and service, the rate limiter, and the MCAP
 //! transition logs and dumps (later issues fill these rooms).
 //!
-//! For now it holds [`selfcheck`], the proof that MCAP files are written and read back whole.
+//! [`buffer`] holds the replay buffer (a preallocated ring, sampled uniformly or by proportional
+//! prioritized replay over a [`sumtree`]); [`selfcheck`] is the proof that MCAP files are written
+//! and read back whole.
+pub mod buffer;
 pub mod selfcheck;
+pub mod sumtree;

@@ -1,0 +1,143 @@
+//! DDPG, Deep Deterministic Policy Gradient (thesis §3.5.2, Table 3.3; Lillicrap et al. 2016).
+//!
+//! Per update, on a batch (s, a, r, s', done): the critic regresses to
+//! y = r + γ(1 − done)·Q_t(s', π_t(s')); the actor ascends Q(s, π(s)); both targets move by τ
+//! (eq. 3.4). Unlike TD3: one critic, no target smoothing, the actor updates every time.
+use pour_common::Batch;
+use rand::SeedableRng;
+use rand::rngs::StdRng;
+use tch::nn::{self, OptimizerConfig, VarStore};
+use tch::{Device, Kind};
+
+use super::{Agent, BatchTensors, Losses, finite, td_target, to_vec, weighted_mse};
+use crate::LearnerError;
+use crate::config::AgentConfig;
+use crate::nets::{ActorNet, CriticNet};
+use crate::params::{hard_copy, soft_update};
+
+/// A DDPG agent.
+pub struct Ddpg {
+    config: AgentConfig,
+    device: Device,
+    actor_vs: VarStore,
+    actor: ActorNet,
+    actor_target_vs: VarStore,
+    actor_target: ActorNet,
+    critic_vs: VarStore,
+    critic: CriticNet,
+    critic_target_vs: VarStore,
+    critic_target: CriticNet,
+    actor_opt: nn::Optimizer,
+    critic_opt: nn::Optimizer,
+    updates: u64,
+}
+
+impl Ddpg {
+    /// A fresh agent; initial weights come from `config.seed`, targets start as copies.
+    pub fn new(config: AgentConfig, device: Device) -> Ddpg {
+        let mut rng = StdRng::seed_from_u64(config.seed);
+        let layout = config.obs.layout();
+        let bounds = config.bounds();
+        let net = &config.net;
+        let actor_vs = VarStore::new(device);
+        let actor = ActorNet::new(&actor_vs.root(), layout, &bounds, net, &mut rng);
+        let actor_target_vs = VarStore::new(device);
+        let actor_target = ActorNet::new(&actor_target_vs.root(), layout, &bounds, net, &mut rng);
+        hard_copy(&actor_target_vs, &actor_vs);
+        let critic_vs = VarStore::new(device);
+        let critic = CriticNet::new(&critic_vs.root(), layout, &bounds, net, &mut rng);
+        let critic_target_vs = VarStore::new(device);
+        let critic_target =
+            CriticNet::new(&critic_target_vs.root(), layout, &bounds, net, &mut rng);
+        hard_copy(&critic_target_vs, &critic_vs);
+        let adam = nn::Adam::default();
+        let actor_opt = adam
+            .build(&actor_vs, config.ddpg.actor_lr)
+            .expect("Adam on a CPU store");
+        let critic_opt = adam
+            .build(&critic_vs, config.ddpg.critic_lr)
+            .expect("Adam on a CPU store");
+        Ddpg {
+            config,
+            device,
+            actor_vs,
+            actor,
+            actor_target_vs,
+            actor_target,
+            critic_vs,
+            critic,
+            critic_target_vs,
+            critic_target,
+            actor_opt,
+            critic_opt,
+            updates: 0,
+        }
+    }
+}
+
+impl Agent for Ddpg {
+    fn config(&self) -> &AgentConfig {
+        &self.config
+    }
+
+    fn update(&mut self, batch: &Batch) -> Result<Losses, LearnerError> {
+        let b = BatchTensors::new(batch, &self.config, self.device)?;
+        let gamma = self.config.gamma;
+        let target = tch::no_grad(|| {
+            let a2 = self.actor_target.forward(&b.next_obs);
+            let q = self.critic_target.forward(&b.next_obs, &a2);
+            td_target(&b.rewards, &b.terminated, &q, gamma)
+        });
+        let q = self.critic.forward(&b.obs, &b.actions);
+        let (critic_loss, err) = weighted_mse(&q, &target, &b.weights);
+        let critic = finite(&critic_loss, "critic loss")?;
+        self.critic_opt.backward_step(&critic_loss);
+
+        let actor_loss = -self
+            .critic
+            .forward(&b.obs, &self.actor.forward(&b.obs))
+            .mean(Kind::Float);
+        let actor = finite(&actor_loss, "actor loss")?;
+        self.actor_opt.backward_step(&actor_loss);
+        let tau = self.config.ddpg.tau;
+        soft_update(&self.actor_target_vs, &self.actor_vs, tau);
+        soft_update(&self.critic_target_vs, &self.critic_vs, tau);
+        self.updates += 1;
+        Ok(Losses {
+            critic,
+            actor: Some(actor),
+            q_mean: q.detach().mean(Kind::Float).double_value(&[]) as f32,
+            td_errors: to_vec(&err),
+        })
+    }
+
+    fn updates(&self) -> u64 {
+        self.updates
+    }
+
+    fn policy(&self) -> &VarStore {
+        &self.actor_vs
+    }
+
+    fn stores(&self) -> Vec<(&'static str, &VarStore)> {
+        vec![
+            ("policy", &self.actor_vs),
+            ("actor_target", &self.actor_target_vs),
+            ("critics", &self.critic_vs),
+            ("critic_targets", &self.critic_target_vs),
+        ]
+    }
+
+    fn stores_mut(&mut self) -> Vec<(&'static str, &mut VarStore)> {
+        vec![
+            ("policy", &mut self.actor_vs),
+            ("actor_target", &mut self.actor_target_vs),
+            ("critics", &mut self.critic_vs),
+            ("critic_targets", &mut self.critic_target_vs),
+        ]
+    }
+
+    fn set_updates(&mut self, updates: u64) {
+        self.updates = updates;
+    }
+}

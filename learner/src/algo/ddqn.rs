@@ -1,0 +1,130 @@
+//! Double-DQN (thesis §3.5.3, Table 3.4; van Hasselt et al. 2016) over the discrete actions
+//! of Appendix A.
+//!
+//! Per update, on a batch (s, a, r, s', done): the online network picks a* = argmax_a Q(s', a),
+//! the target network values it: y = r + γ(1 − done)·Q_t(s', a*); Q(s, a) regresses to y. The
+//! target network is a copy of the online one, refreshed every `target_update_every` updates.
+//! Exploration (ε-greedy) is the actor's job; the schedule is [`crate::config::DdqnConfig::epsilon`].
+use pour_common::Batch;
+use rand::SeedableRng;
+use rand::rngs::StdRng;
+use tch::nn::{self, OptimizerConfig, VarStore};
+use tch::{Device, Kind, Tensor};
+
+use super::{Agent, BatchTensors, Losses, ddqn_target, finite, to_vec, weighted_mse};
+use crate::LearnerError;
+use crate::config::AgentConfig;
+use crate::nets::QNet;
+use crate::params::hard_copy;
+
+/// A Double-DQN agent.
+pub struct Ddqn {
+    config: AgentConfig,
+    device: Device,
+    online_vs: VarStore,
+    online: QNet,
+    target_vs: VarStore,
+    target: QNet,
+    opt: nn::Optimizer,
+    n_actions: i64,
+    updates: u64,
+}
+
+impl Ddqn {
+    /// A fresh agent; initial weights come from `config.seed`, the target starts as a copy.
+    pub fn new(config: AgentConfig, device: Device) -> Ddqn {
+        let mut rng = StdRng::seed_from_u64(config.seed);
+        let layout = config.obs.layout();
+        let n = config.n_actions();
+        let online_vs = VarStore::new(device);
+        let online = QNet::new(&online_vs.root(), layout, n, &config.net, &mut rng);
+        let target_vs = VarStore::new(device);
+        let target = QNet::new(&target_vs.root(), layout, n, &config.net, &mut rng);
+        hard_copy(&target_vs, &online_vs);
+        let opt = nn::Adam::default()
+            .build(&online_vs, config.ddqn.lr)
+            .expect("Adam on a CPU store");
+        Ddqn {
+            config,
+            device,
+            online_vs,
+            online,
+            target_vs,
+            target,
+            opt,
+            n_actions: n as i64,
+            updates: 0,
+        }
+    }
+
+    /// Q values of a batch of observations, `[B, n]` (tests, diagnostics).
+    pub fn q_values(&self, obs: &Tensor) -> Tensor {
+        tch::no_grad(|| self.online.forward(obs))
+    }
+}
+
+impl Agent for Ddqn {
+    fn config(&self) -> &AgentConfig {
+        &self.config
+    }
+
+    fn update(&mut self, batch: &Batch) -> Result<Losses, LearnerError> {
+        let b = BatchTensors::new(batch, &self.config, self.device)?;
+        let index = b.actions.squeeze_dim(1).round().to_kind(Kind::Int64);
+        let (lo, hi) = (index.min().int64_value(&[]), index.max().int64_value(&[]));
+        if lo < 0 || hi >= self.n_actions {
+            return Err(LearnerError::BatchShape(format!(
+                "discrete action index {} outside 0..{}",
+                if lo < 0 { lo } else { hi },
+                self.n_actions
+            )));
+        }
+        let gamma = self.config.gamma;
+        let y = tch::no_grad(|| {
+            let online_next = self.online.forward(&b.next_obs);
+            let target_next = self.target.forward(&b.next_obs);
+            ddqn_target(&b.rewards, &b.terminated, &online_next, &target_next, gamma)
+        });
+        let q = self
+            .online
+            .forward(&b.obs)
+            .gather(1, &index.unsqueeze(1), false)
+            .squeeze_dim(1);
+        let (loss, err) = weighted_mse(&q, &y, &b.weights);
+        let critic = finite(&loss, "Q loss")?;
+        self.opt.backward_step(&loss);
+        self.updates += 1;
+        if self.updates % self.config.ddqn.target_update_every == 0 {
+            hard_copy(&self.target_vs, &self.online_vs);
+        }
+        Ok(Losses {
+            critic,
+            actor: None,
+            q_mean: q.detach().mean(Kind::Float).double_value(&[]) as f32,
+            td_errors: to_vec(&err),
+        })
+    }
+
+    fn updates(&self) -> u64 {
+        self.updates
+    }
+
+    fn policy(&self) -> &VarStore {
+        &self.online_vs
+    }
+
+    fn stores(&self) -> Vec<(&'static str, &VarStore)> {
+        vec![("policy", &self.online_vs), ("target", &self.target_vs)]
+    }
+
+    fn stores_mut(&mut self) -> Vec<(&'static str, &mut VarStore)> {
+        vec![
+            ("policy", &mut self.online_vs),
+            ("target", &mut self.target_vs),
+        ]
+    }
+
+    fn set_updates(&mut self, updates: u64) {
+        self.updates = updates;
+    }
+}

@@ -1,0 +1,192 @@
+//! TD3, Twin Delayed DDPG (thesis §3.5.1, eqs. 3.1–3.4, Table 3.2; Fujimoto et al. 2018).
+//!
+//! Per update, on a batch (s, a, r, s', done):
+//! 1. target policy smoothing: a' = clip(π_t(s') + clip(ε, ±c), ±bound), ε ~ N(0, σ²);
+//! 2. twin target: y = r + γ(1 − done)·min(Q1_t(s', a'), Q2_t(s', a'))  (eq. 3.1);
+//! 3. both critics regress to y;
+//! 4. every `policy_delay` updates: the actor ascends Q1(s, π(s)), and every target network
+//!    moves by τ toward its online network (eq. 3.4).
+use pour_common::Batch;
+use rand::SeedableRng;
+use rand::rngs::StdRng;
+use tch::nn::{self, OptimizerConfig, VarStore};
+use tch::{Device, Kind, Tensor};
+
+use super::{Agent, BatchTensors, Losses, finite, td3_target, to_vec, weighted_mse};
+use crate::LearnerError;
+use crate::config::AgentConfig;
+use crate::nets::{ActorNet, CriticNet};
+use crate::params::{hard_copy, normals, soft_update};
+
+/// A TD3 agent: actor, twin critics, their targets and optimisers.
+pub struct Td3 {
+    config: AgentConfig,
+    device: Device,
+    actor_vs: VarStore,
+    actor: ActorNet,
+    actor_target_vs: VarStore,
+    actor_target: ActorNet,
+    critic_vs: VarStore,
+    critics: [CriticNet; 2],
+    critic_target_vs: VarStore,
+    critic_targets: [CriticNet; 2],
+    actor_opt: nn::Optimizer,
+    critic_opt: nn::Optimizer,
+    bounds: Tensor,
+    rng: StdRng,
+    updates: u64,
+}
+
+impl Td3 {
+    /// A fresh agent; every initial weight and noise draw comes from `config.seed`. Each network
+    /// gets its own initial weights (thesis: "each network has different initial weights");
+    /// targets start as copies.
+    pub fn new(config: AgentConfig, device: Device) -> Td3 {
+        let mut rng = StdRng::seed_from_u64(config.seed);
+        let layout = config.obs.layout();
+        let bounds = config.bounds();
+        let net = &config.net;
+        let actor_vs = VarStore::new(device);
+        let actor = ActorNet::new(&actor_vs.root(), layout, &bounds, net, &mut rng);
+        let actor_target_vs = VarStore::new(device);
+        let actor_target = ActorNet::new(&actor_target_vs.root(), layout, &bounds, net, &mut rng);
+        hard_copy(&actor_target_vs, &actor_vs);
+        let critic_vs = VarStore::new(device);
+        let critics = [
+            CriticNet::new(&(critic_vs.root() / "q1"), layout, &bounds, net, &mut rng),
+            CriticNet::new(&(critic_vs.root() / "q2"), layout, &bounds, net, &mut rng),
+        ];
+        let critic_target_vs = VarStore::new(device);
+        let critic_targets = [
+            CriticNet::new(
+                &(critic_target_vs.root() / "q1"),
+                layout,
+                &bounds,
+                net,
+                &mut rng,
+            ),
+            CriticNet::new(
+                &(critic_target_vs.root() / "q2"),
+                layout,
+                &bounds,
+                net,
+                &mut rng,
+            ),
+        ];
+        hard_copy(&critic_target_vs, &critic_vs);
+        let adam = nn::Adam::default();
+        let actor_opt = adam
+            .build(&actor_vs, config.td3.actor_lr)
+            .expect("Adam on a CPU store");
+        let critic_opt = adam
+            .build(&critic_vs, config.td3.critic_lr)
+            .expect("Adam on a CPU store");
+        Td3 {
+            bounds: Tensor::from_slice(&bounds).to_device(device),
+            config,
+            device,
+            actor_vs,
+            actor,
+            actor_target_vs,
+            actor_target,
+            critic_vs,
+            critics,
+            critic_target_vs,
+            critic_targets,
+            actor_opt,
+            critic_opt,
+            rng,
+            updates: 0,
+        }
+    }
+
+    /// The actor's actions for a batch of observations (tests, diagnostics).
+    pub fn act(&self, obs: &Tensor) -> Tensor {
+        tch::no_grad(|| self.actor.forward(obs))
+    }
+
+    /// The clipped smoothing noise for `shape`, from the agent's generator.
+    fn smoothing_noise(&mut self, rows: i64, cols: i64) -> Tensor {
+        let c = &self.config.td3;
+        let raw = normals(&mut self.rng, (rows * cols) as usize);
+        let clip = c.target_noise_clip as f64;
+        (Tensor::from_slice(&raw).view([rows, cols]) * c.target_noise as f64)
+            .clamp(-clip, clip)
+            .to_device(self.device)
+    }
+}
+
+impl Agent for Td3 {
+    fn config(&self) -> &AgentConfig {
+        &self.config
+    }
+
+    fn update(&mut self, batch: &Batch) -> Result<Losses, LearnerError> {
+        let b = BatchTensors::new(batch, &self.config, self.device)?;
+        let size = b.actions.size();
+        let noise = self.smoothing_noise(size[0], size[1]);
+        let gamma = self.config.gamma;
+        let target = tch::no_grad(|| {
+            let a2 = self.actor_target.forward(&b.next_obs) + noise;
+            let a2 = a2.maximum(&-&self.bounds).minimum(&self.bounds);
+            let q1 = self.critic_targets[0].forward(&b.next_obs, &a2);
+            let q2 = self.critic_targets[1].forward(&b.next_obs, &a2);
+            td3_target(&b.rewards, &b.terminated, &q1, &q2, gamma)
+        });
+        let q1 = self.critics[0].forward(&b.obs, &b.actions);
+        let q2 = self.critics[1].forward(&b.obs, &b.actions);
+        let (l1, err) = weighted_mse(&q1, &target, &b.weights);
+        let (l2, _) = weighted_mse(&q2, &target, &b.weights);
+        let critic_loss = l1 + l2;
+        let critic = finite(&critic_loss, "critic loss")?;
+        self.critic_opt.backward_step(&critic_loss);
+        self.updates += 1;
+
+        let mut actor = None;
+        if self.updates % self.config.td3.policy_delay == 0 {
+            let q = self.critics[0].forward(&b.obs, &self.actor.forward(&b.obs));
+            let actor_loss = -q.mean(Kind::Float);
+            actor = Some(finite(&actor_loss, "actor loss")?);
+            self.actor_opt.backward_step(&actor_loss);
+            let tau = self.config.td3.tau;
+            soft_update(&self.actor_target_vs, &self.actor_vs, tau);
+            soft_update(&self.critic_target_vs, &self.critic_vs, tau);
+        }
+        Ok(Losses {
+            critic,
+            actor,
+            q_mean: q1.detach().mean(Kind::Float).double_value(&[]) as f32,
+            td_errors: to_vec(&err),
+        })
+    }
+
+    fn updates(&self) -> u64 {
+        self.updates
+    }
+
+    fn policy(&self) -> &VarStore {
+        &self.actor_vs
+    }
+
+    fn stores(&self) -> Vec<(&'static str, &VarStore)> {
+        vec![
+            ("policy", &self.actor_vs),
+            ("actor_target", &self.actor_target_vs),
+            ("critics", &self.critic_vs),
+            ("critic_targets", &self.critic_target_vs),
+        ]
+    }
+
+    fn stores_mut(&mut self) -> Vec<(&'static str, &mut VarStore)> {
+        vec![
+            ("policy", &mut self.actor_vs),
+            ("actor_target", &mut self.actor_target_vs),
+            ("critics", &mut self.critic_vs),
+            ("critic_targets", &mut self.critic_target_vs),
+        ]
+    }
+
+    fn set_updates(&mut self, updates: u64) {
+        self.updates = updates;
+    }
+}

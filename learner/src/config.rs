@@ -1,0 +1,384 @@
+//! Every hyperparameter of the agents, in documented config structs.
+//!
+//! The defaults are the thesis's tables (§3.5, Tables 3.1–3.4); [`AgentConfig::thesis_code`]
+//! holds the values of the thesis's public code where they differ (REFERENCE.md §2). A config
+//! is written next to each checkpoint (TOML), so an agent can always be rebuilt exactly.
+use pour_common::{Algo, ObsMode};
+use serde::{Deserialize, Serialize};
+
+/// Layer sizes (thesis figs 3.2, 3.4, 3.5).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct NetConfig {
+    /// Hidden layers of the state branch and of every visual branch: 400 → 300. The branches'
+    /// last layers are added, so the second size is shared.
+    pub hidden: [usize; 2],
+    /// Hidden units of the κ branch (1 → 32 → n_actions, thesis code `TD3_s_network.py`).
+    pub kappa_hidden: usize,
+    /// LayerNorm on every hidden layer (thesis §3.5.1: yes).
+    pub layer_norm: bool,
+}
+
+impl Default for NetConfig {
+    fn default() -> Self {
+        Self {
+            hidden: [400, 300],
+            kappa_hidden: 32,
+            layer_norm: true,
+        }
+    }
+}
+
+/// Exploration noise of the continuous agents, added to the policy's action (physical units).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum NoiseConfig {
+    /// Ornstein–Uhlenbeck noise (thesis §3.5.1), clipped: x ← x + θ(μ − x)dt + σ√dt·N(0,1).
+    Ou {
+        /// Mean reversion rate θ (1/s); 0.15 as in the original DDPG.
+        theta: f32,
+        /// Scale σ, m (per √s); 0.2 of the action bound (0.1 m), as the original DDPG's 0.2 on
+        /// a unit action range.
+        sigma: f32,
+        /// Time step of the process, s (0.01, as in OpenAI baselines' OU noise).
+        dt: f32,
+        /// Largest |noise|, m (thesis §3.5.1: 0.05).
+        clip: f32,
+    },
+    /// Independent Gaussian noise (the thesis's code): N(0, σ²), clipped.
+    Gaussian {
+        /// Standard deviation, m.
+        sigma: f32,
+        /// Largest |noise|, m.
+        clip: f32,
+    },
+}
+
+/// TD3 (thesis §3.5.1, Table 3.2).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Td3Config {
+    /// Actor learning rate α (2.5e-5).
+    pub actor_lr: f64,
+    /// Critic learning rate β (2.5e-4).
+    pub critic_lr: f64,
+    /// Soft update factor τ (0.01; code 0.001).
+    pub tau: f64,
+    /// Critic updates per actor (and target) update (2).
+    pub policy_delay: u64,
+    /// Standard deviation of the target policy smoothing noise, m (0.2 of the action bound, as
+    /// in the TD3 paper; the thesis does not give it).
+    pub target_noise: f32,
+    /// Clip of the target policy smoothing noise, m ("TD3 clip parameter" 0.05; code 0.004).
+    pub target_noise_clip: f32,
+}
+
+impl Default for Td3Config {
+    fn default() -> Self {
+        Self {
+            actor_lr: 2.5e-5,
+            critic_lr: 2.5e-4,
+            tau: 0.01,
+            policy_delay: 2,
+            target_noise: 0.02,
+            target_noise_clip: 0.05,
+        }
+    }
+}
+
+/// DDPG (thesis §3.5.2, Table 3.3).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DdpgConfig {
+    /// Actor learning rate α (2.5e-5).
+    pub actor_lr: f64,
+    /// Critic learning rate β (2.5e-4).
+    pub critic_lr: f64,
+    /// Soft update factor τ (0.01; code 0.001).
+    pub tau: f64,
+}
+
+impl Default for DdpgConfig {
+    fn default() -> Self {
+        Self {
+            actor_lr: 2.5e-5,
+            critic_lr: 2.5e-4,
+            tau: 0.01,
+        }
+    }
+}
+
+/// How ε falls with the actor's steps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EpsilonDecay {
+    /// ε = max(end, start − decay·step) (the thesis's text: "decay 0.001" over [0.01, 1]).
+    Linear,
+    /// ε = max(end, start·e^(−decay·step)) (the thesis's code).
+    Exponential,
+}
+
+/// Double-DQN (thesis §3.5.3, Table 3.4).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DdqnConfig {
+    /// Learning rate λ (2.5e-4).
+    pub lr: f64,
+    /// Updates between copies of the online network into the target network (2).
+    pub target_update_every: u64,
+    /// ε at the first step (1.0).
+    pub epsilon_start: f32,
+    /// Smallest ε (0.01).
+    pub epsilon_end: f32,
+    /// Decay per step (0.001).
+    pub epsilon_decay: f32,
+    /// Shape of the decay.
+    pub epsilon_schedule: EpsilonDecay,
+}
+
+impl Default for DdqnConfig {
+    fn default() -> Self {
+        Self {
+            lr: 2.5e-4,
+            target_update_every: 2,
+            epsilon_start: 1.0,
+            epsilon_end: 0.01,
+            epsilon_decay: 0.001,
+            epsilon_schedule: EpsilonDecay::Linear,
+        }
+    }
+}
+
+impl DdqnConfig {
+    /// ε after `step` actor steps.
+    pub fn epsilon(&self, step: u64) -> f32 {
+        let s = step as f32;
+        let e = match self.epsilon_schedule {
+            EpsilonDecay::Linear => self.epsilon_start - self.epsilon_decay * s,
+            EpsilonDecay::Exponential => self.epsilon_start * (-self.epsilon_decay * s).exp(),
+        };
+        e.max(self.epsilon_end)
+    }
+}
+
+/// Everything that defines an agent: which algorithm on which observations, and its numbers.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AgentConfig {
+    /// The algorithm.
+    #[serde(with = "named")]
+    pub algo: Algo,
+    /// The observation mode the networks read.
+    #[serde(with = "named")]
+    pub obs: ObsMode,
+    /// Discount γ (Table 3.1: 0.99).
+    pub gamma: f64,
+    /// Batch size (Table 3.1: 64).
+    pub batch_size: usize,
+    /// Bound of the continuous (Δy, Δz) actions, m (thesis §3.1: 0.1; its code 0.01).
+    pub action_bound: f32,
+    /// Bound of the continuous Δω action, rad/s (thesis §3.1: 0.1).
+    pub omega_bound: f32,
+    /// Exploration noise of TD3 and DDPG (thesis: OU clipped at 0.05).
+    pub noise: NoiseConfig,
+    /// Actor steps with uniformly random actions before the policy acts (thesis: 0; code 1000).
+    pub warmup_steps: u64,
+    /// Layer sizes.
+    pub net: NetConfig,
+    /// TD3's numbers.
+    pub td3: Td3Config,
+    /// DDPG's numbers.
+    pub ddpg: DdpgConfig,
+    /// Double-DQN's numbers.
+    pub ddqn: DdqnConfig,
+    /// Seed of the network initialisation and of the learner's own noise (Table 3.1: 0).
+    pub seed: u64,
+}
+
+impl Default for AgentConfig {
+    fn default() -> Self {
+        Self {
+            algo: Algo::Td3,
+            obs: ObsMode::NonvisualKappa,
+            gamma: 0.99,
+            batch_size: 64,
+            action_bound: 0.1,
+            omega_bound: 0.1,
+            noise: NoiseConfig::Ou {
+                theta: 0.15,
+                sigma: 0.02,
+                dt: 0.01,
+                clip: 0.05,
+            },
+            warmup_steps: 0,
+            net: NetConfig::default(),
+            td3: Td3Config::default(),
+            ddpg: DdpgConfig::default(),
+            ddqn: DdqnConfig::default(),
+            seed: 0,
+        }
+    }
+}
+
+/// An invalid agent config.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("invalid agent config: {0}")]
+pub struct ConfigError(pub String);
+
+impl AgentConfig {
+    /// The thesis's tables for `algo` on `obs`.
+    pub fn thesis(algo: Algo, obs: ObsMode) -> AgentConfig {
+        AgentConfig {
+            algo,
+            obs,
+            ..AgentConfig::default()
+        }
+    }
+
+    /// The values of the thesis's public code where they differ from its text (REFERENCE.md
+    /// §2): τ 0.001, Gaussian exploration 0.1 of the bound with 1000 warm-up steps, target-noise
+    /// clip 0.004 (its actions are scaled by 1/100), exponential ε decay.
+    pub fn thesis_code(algo: Algo, obs: ObsMode) -> AgentConfig {
+        let mut c = AgentConfig::thesis(algo, obs);
+        c.td3.tau = 0.001;
+        c.ddpg.tau = 0.001;
+        c.td3.target_noise_clip = 0.004;
+        c.noise = NoiseConfig::Gaussian {
+            sigma: 0.1 * c.action_bound,
+            clip: 0.05,
+        };
+        c.warmup_steps = 1000;
+        c.ddqn.epsilon_schedule = EpsilonDecay::Exponential;
+        c
+    }
+
+    /// Width of the continuous action (2 or 3) or number of discrete actions (9 or 27).
+    pub fn n_actions(&self) -> usize {
+        if self.algo.discrete() {
+            self.obs.discrete_actions()
+        } else {
+            self.obs.action_dim()
+        }
+    }
+
+    /// Per-component bounds of the continuous action.
+    pub fn bounds(&self) -> Vec<f32> {
+        let mut b = vec![self.action_bound; 2];
+        if self.obs.visual() {
+            b.push(self.omega_bound);
+        }
+        b
+    }
+
+    /// Checks ranges; run before building networks from a file's config.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let bad = |m: &str| Err(ConfigError(m.to_owned()));
+        if !(0.0..=1.0).contains(&self.gamma) {
+            return bad("gamma must lie in [0, 1]");
+        }
+        if self.batch_size == 0 {
+            return bad("batch_size must be positive");
+        }
+        if !(self.action_bound > 0.0 && self.omega_bound > 0.0) {
+            return bad("action bounds must be positive");
+        }
+        if self.net.hidden.contains(&0) || self.net.kappa_hidden == 0 {
+            return bad("layer sizes must be positive");
+        }
+        for (name, tau) in [("td3.tau", self.td3.tau), ("ddpg.tau", self.ddpg.tau)] {
+            if !(tau > 0.0 && tau <= 1.0) {
+                return Err(ConfigError(format!("{name} must lie in (0, 1]")));
+            }
+        }
+        if self.td3.policy_delay == 0 || self.ddqn.target_update_every == 0 {
+            return bad("policy_delay and target_update_every must be at least 1");
+        }
+        let lrs = [
+            self.td3.actor_lr,
+            self.td3.critic_lr,
+            self.ddpg.actor_lr,
+            self.ddpg.critic_lr,
+            self.ddqn.lr,
+        ];
+        if lrs.iter().any(|lr| !(*lr > 0.0 && lr.is_finite())) {
+            return bad("learning rates must be positive");
+        }
+        Ok(())
+    }
+}
+
+/// Serialises `Algo` and `ObsMode` by their command-line names.
+mod named {
+    use serde::{Deserialize, Deserializer, Serializer, de::Error};
+    use std::fmt::Display;
+    use std::str::FromStr;
+
+    pub fn serialize<T: Display, S: Serializer>(v: &T, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_str(v)
+    }
+
+    pub fn deserialize<'de, T, D>(d: D) -> Result<T, D::Error>
+    where
+        T: FromStr,
+        T::Err: Display,
+        D: Deserializer<'de>,
+    {
+        let s = String::deserialize(d)?;
+        s.parse().map_err(D::Error::custom)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_the_thesis_tables() {
+        let c = AgentConfig::default();
+        assert_eq!((c.gamma, c.batch_size), (0.99, 64));
+        assert_eq!(
+            (c.td3.actor_lr, c.td3.critic_lr, c.td3.tau),
+            (2.5e-5, 2.5e-4, 0.01)
+        );
+        assert_eq!(c.td3.policy_delay, 2);
+        assert_eq!(c.ddqn.target_update_every, 2);
+        assert_eq!(c.net.hidden, [400, 300]);
+        let code = AgentConfig::thesis_code(Algo::Td3, ObsMode::NonvisualKappa);
+        assert_eq!((code.td3.tau, code.warmup_steps), (0.001, 1000));
+        c.validate().unwrap();
+    }
+
+    #[test]
+    fn epsilon_schedules_fall_from_one_to_the_floor() {
+        let mut d = DdqnConfig::default();
+        assert_eq!(d.epsilon(0), 1.0);
+        assert!((d.epsilon(500) - 0.5).abs() < 1e-6);
+        assert_eq!(d.epsilon(990), 0.01);
+        assert_eq!(d.epsilon(1_000_000), 0.01);
+        d.epsilon_schedule = EpsilonDecay::Exponential;
+        assert!((d.epsilon(1000) - (-1.0f32).exp()).abs() < 1e-6);
+        assert_eq!(d.epsilon(10_000), 0.01);
+        let mut prev = 2.0;
+        for s in (0..6000).step_by(100) {
+            let e = d.epsilon(s);
+            assert!(e <= prev, "ε never rises");
+            prev = e;
+        }
+    }
+
+    #[test]
+    fn config_round_trips_through_toml_and_refuses_unknown_keys() {
+        let c = AgentConfig::thesis_code(Algo::Ddqn, ObsMode::Structural);
+        let text = toml::to_string(&c).unwrap();
+        assert!(text.contains("algo = \"ddqn\""), "{text}");
+        let back: AgentConfig = toml::from_str(&text).unwrap();
+        assert_eq!(back, c);
+        let err = toml::from_str::<AgentConfig>("gama = 0.9").unwrap_err();
+        assert!(err.to_string().contains("gama"), "{err}");
+        let err = toml::from_str::<AgentConfig>("obs = \"cam3\"").unwrap_err();
+        assert!(err.to_string().contains("cam3"), "{err}");
+        let mut bad = AgentConfig::default();
+        bad.td3.tau = 0.0;
+        assert!(bad.validate().is_err());
+    }
+}

@@ -1,0 +1,253 @@
+//! The thesis's networks (figs 3.2, 3.4, 3.5; code `TD3_s_network.py`), for every observation
+//! mode.
+//!
+//! Every branch is two fully connected layers (400 → 300 by default) with LayerNorm; the
+//! branches' second layers are *added* before the last ReLU:
+//!
+//! ```text
+//! state (θ, ω, Δy, Δz, s) [+ action for critics] ─ fc 400 ─ LN ─ ReLU ─ fc 300 ─ LN ─┐
+//! Cam1 16×16 depths (cam1, cam1-cam2)          ─ fc 400 ─ LN ─ ReLU ─ fc 300 ─ LN ─┼─ + ─ ReLU ─ head
+//! Cam2 7 sections (cam2, cam1-cam2, structural) ─ fc 400 ─ LN ─ ReLU ─ fc 300 ─ LN ─┘
+//! ```
+//!
+//! The κ branch (1 → 32 → n, ReLU) is subtracted from the actor's pre-tanh output, or from the
+//! Q values of Double-DQN; critics never see κ. Actor outputs are tanh scaled to the action
+//! bounds. Critics read the action divided by its bound, so every input is of order one.
+//!
+//! Weights are drawn from U(±1/√fan_in) with the agent's own seeded generator (not libtorch's
+//! global one), so an agent's initial weights depend on its seed only, whatever else runs.
+use pour_common::ObsLayout;
+use rand::Rng;
+use rand::rngs::StdRng;
+use tch::{Tensor, nn, nn::Module};
+
+use crate::config::NetConfig;
+
+/// A linear layer initialised U(±1/√fan_in) from `rng`.
+pub fn uniform_linear(p: nn::Path, input: usize, output: usize, rng: &mut StdRng) -> nn::Linear {
+    let bound = 1.0 / (input as f32).sqrt();
+    let mut draw =
+        |n: usize| -> Vec<f32> { (0..n).map(|_| rng.random_range(-bound..=bound)).collect() };
+    let (i, o) = (input as i64, output as i64);
+    let ws = p.var_copy(
+        "weight",
+        &Tensor::from_slice(&draw(input * output)).view([o, i]),
+    );
+    let bs = p.var_copy("bias", &Tensor::from_slice(&draw(output)));
+    nn::Linear { ws, bs: Some(bs) }
+}
+
+/// Two fully connected layers; [`Dense::pre`] returns the second layer's (normalised) output
+/// before its ReLU, so branches can be added first.
+#[derive(Debug)]
+struct Dense {
+    fc1: nn::Linear,
+    ln1: Option<nn::LayerNorm>,
+    fc2: nn::Linear,
+    ln2: Option<nn::LayerNorm>,
+}
+
+impl Dense {
+    fn new(p: &nn::Path, input: usize, cfg: &NetConfig, rng: &mut StdRng) -> Dense {
+        let [h1, h2] = cfg.hidden;
+        let ln = |name: &str, n: usize| {
+            cfg.layer_norm
+                .then(|| nn::layer_norm(p / name, vec![n as i64], Default::default()))
+        };
+        Dense {
+            fc1: uniform_linear(p / "fc1", input, h1, rng),
+            ln1: ln("ln1", h1),
+            fc2: uniform_linear(p / "fc2", h1, h2, rng),
+            ln2: ln("ln2", h2),
+        }
+    }
+
+    fn pre(&self, x: &Tensor) -> Tensor {
+        let mut h = self.fc1.forward(x);
+        if let Some(ln) = &self.ln1 {
+            h = ln.forward(&h);
+        }
+        h = self.fc2.forward(&h.relu());
+        if let Some(ln) = &self.ln2 {
+            h = ln.forward(&h);
+        }
+        h
+    }
+}
+
+/// The state branch plus whichever camera branches the layout has, summed and rectified.
+#[derive(Debug)]
+struct Trunk {
+    layout: ObsLayout,
+    state: Dense,
+    cam1: Option<Dense>,
+    cam2: Option<Dense>,
+}
+
+impl Trunk {
+    fn new(
+        p: &nn::Path,
+        layout: ObsLayout,
+        extra: usize,
+        cfg: &NetConfig,
+        rng: &mut StdRng,
+    ) -> Trunk {
+        Trunk {
+            layout,
+            state: Dense::new(&(p / "state"), layout.state + extra, cfg, rng),
+            cam1: (layout.cam1 > 0).then(|| Dense::new(&(p / "cam1"), layout.cam1, cfg, rng)),
+            cam2: (layout.cam2 > 0).then(|| Dense::new(&(p / "cam2"), layout.cam2, cfg, rng)),
+        }
+    }
+
+    fn forward(&self, obs: &Tensor, extra: Option<&Tensor>) -> Tensor {
+        let l = &self.layout;
+        let state = obs.narrow(1, 0, l.state as i64);
+        let x = match extra {
+            Some(a) => Tensor::cat(&[state, a.shallow_clone()], 1),
+            None => state,
+        };
+        let mut h = self.state.pre(&x);
+        if let Some(b) = &self.cam1 {
+            h = h + b.pre(&obs.narrow(1, l.cam1_offset() as i64, l.cam1 as i64));
+        }
+        if let Some(b) = &self.cam2 {
+            h = h + b.pre(&obs.narrow(1, l.cam2_offset() as i64, l.cam2 as i64));
+        }
+        h.relu()
+    }
+}
+
+/// κ → 32 → n (ReLU between), the structural hint of the non-visual and structural models.
+#[derive(Debug)]
+struct KappaBranch {
+    offset: i64,
+    fc1: nn::Linear,
+    fc2: nn::Linear,
+}
+
+impl KappaBranch {
+    fn new(
+        p: &nn::Path,
+        layout: ObsLayout,
+        out: usize,
+        cfg: &NetConfig,
+        rng: &mut StdRng,
+    ) -> Option<Self> {
+        layout.kappa.then(|| KappaBranch {
+            offset: layout.kappa_offset() as i64,
+            fc1: uniform_linear(p / "kappa1", 1, cfg.kappa_hidden, rng),
+            fc2: uniform_linear(p / "kappa2", cfg.kappa_hidden, out, rng),
+        })
+    }
+
+    fn forward(&self, obs: &Tensor) -> Tensor {
+        let k = obs.narrow(1, self.offset, 1);
+        self.fc2.forward(&self.fc1.forward(&k).relu())
+    }
+}
+
+/// The deterministic policy of TD3 and DDPG: observation → action in physical units.
+#[derive(Debug)]
+pub struct ActorNet {
+    trunk: Trunk,
+    head: nn::Linear,
+    kappa: Option<KappaBranch>,
+    bounds: Tensor,
+}
+
+impl ActorNet {
+    /// Builds the actor under `p` for `bounds.len()` action components.
+    pub fn new(
+        p: &nn::Path,
+        layout: ObsLayout,
+        bounds: &[f32],
+        cfg: &NetConfig,
+        rng: &mut StdRng,
+    ) -> Self {
+        let n = bounds.len();
+        ActorNet {
+            trunk: Trunk::new(p, layout, 0, cfg, rng),
+            head: uniform_linear(p / "head", cfg.hidden[1], n, rng),
+            kappa: KappaBranch::new(p, layout, n, cfg, rng),
+            bounds: Tensor::from_slice(bounds).to_device(p.device()),
+        }
+    }
+
+    /// `[B, obs_dim]` → `[B, n]`, each component within ±its bound.
+    pub fn forward(&self, obs: &Tensor) -> Tensor {
+        let mut pre = self.head.forward(&self.trunk.forward(obs, None));
+        if let Some(k) = &self.kappa {
+            pre = pre - k.forward(obs);
+        }
+        pre.tanh() * &self.bounds
+    }
+}
+
+/// A critic: (observation, action) → Q. Never sees κ.
+#[derive(Debug)]
+pub struct CriticNet {
+    trunk: Trunk,
+    head: nn::Linear,
+    inv_bounds: Tensor,
+}
+
+impl CriticNet {
+    /// Builds the critic under `p`.
+    pub fn new(
+        p: &nn::Path,
+        layout: ObsLayout,
+        bounds: &[f32],
+        cfg: &NetConfig,
+        rng: &mut StdRng,
+    ) -> Self {
+        let inv: Vec<f32> = bounds.iter().map(|b| 1.0 / b).collect();
+        CriticNet {
+            trunk: Trunk::new(p, layout, bounds.len(), cfg, rng),
+            head: uniform_linear(p / "head", cfg.hidden[1], 1, rng),
+            inv_bounds: Tensor::from_slice(&inv).to_device(p.device()),
+        }
+    }
+
+    /// `[B, obs_dim]`, `[B, n]` (physical units) → `[B]`.
+    pub fn forward(&self, obs: &Tensor, action: &Tensor) -> Tensor {
+        let a = action * &self.inv_bounds;
+        self.head
+            .forward(&self.trunk.forward(obs, Some(&a)))
+            .squeeze_dim(1)
+    }
+}
+
+/// The Q network of Double-DQN: observation → one value per discrete action.
+#[derive(Debug)]
+pub struct QNet {
+    trunk: Trunk,
+    head: nn::Linear,
+    kappa: Option<KappaBranch>,
+}
+
+impl QNet {
+    /// Builds the Q network under `p` for `n` actions.
+    pub fn new(
+        p: &nn::Path,
+        layout: ObsLayout,
+        n: usize,
+        cfg: &NetConfig,
+        rng: &mut StdRng,
+    ) -> Self {
+        QNet {
+            trunk: Trunk::new(p, layout, 0, cfg, rng),
+            head: uniform_linear(p / "head", cfg.hidden[1], n, rng),
+            kappa: KappaBranch::new(p, layout, n, cfg, rng),
+        }
+    }
+
+    /// `[B, obs_dim]` → `[B, n]`.
+    pub fn forward(&self, obs: &Tensor) -> Tensor {
+        let mut q = self.head.forward(&self.trunk.forward(obs, None));
+        if let Some(k) = &self.kappa {
+            q = q - k.forward(obs);
+        }
+        q
+    }
+}
