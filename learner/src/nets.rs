@@ -16,6 +16,9 @@
 //!
 //! Weights are drawn from U(±1/√fan_in) with the agent's own seeded generator (not libtorch's
 //! global one), so an agent's initial weights depend on its seed only, whatever else runs.
+// Sums are written `h = h + x` on purpose: `+=` on a Tensor is libtorch's in-place add, and
+// out-of-place ops keep the autograd graph simple to reason about.
+#![allow(clippy::assign_op_pattern)]
 use pour_common::ObsLayout;
 use rand::Rng;
 use rand::rngs::StdRng;

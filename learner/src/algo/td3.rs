@@ -143,7 +143,7 @@ impl Agent for Td3 {
         self.updates += 1;
 
         let mut actor = None;
-        if self.updates % self.config.td3.policy_delay == 0 {
+        if self.updates.is_multiple_of(self.config.td3.policy_delay) {
             let q = self.critics[0].forward(&b.obs, &self.actor.forward(&b.obs));
             let actor_loss = -q.mean(Kind::Float);
             actor = Some(finite(&actor_loss, "actor loss")?);
