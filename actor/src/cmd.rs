@@ -254,3 +254,70 @@ pub fn render(
     eprintln!("wrote {} frames to {}", frames.len(), out.display());
     Ok(())
 }
+
+/// `actor eval`: the thesis's protocol on a checkpoint.
+pub fn eval(
+    checkpoint: &Path,
+    setting: &str,
+    shapes: Option<&str>,
+    episodes: u32,
+    seed: u64,
+    json: bool,
+) -> Result<()> {
+    use pour_actor::env::Shape;
+    use pour_actor::eval::{evaluate, thesis_table};
+    if episodes == 0 {
+        bail!("--episodes must be at least 1");
+    }
+    let policy = pour_learner::checkpoint::load_policy(checkpoint)
+        .with_context(|| format!("loading the checkpoint {}", checkpoint.display()))?;
+    let agent = policy.config().clone();
+    let setting_v: Setting = setting.parse().map_err(anyhow::Error::msg)?;
+    let shapes_v = match shapes {
+        Some(s) => Shape::parse_list(s).map_err(anyhow::Error::msg)?,
+        None => vec![Shape::Cuboid],
+    };
+    let shape_names: Vec<&str> = shapes_v.iter().map(|s| s.name()).collect();
+    let config = EnvConfig {
+        setting: setting_v,
+        shapes: shapes_v.clone(),
+        obs: agent.obs,
+        ..EnvConfig::default()
+    };
+    tch::set_num_threads(1);
+    let start = Instant::now();
+    let results = evaluate(policy, config, episodes, seed, |i, r| {
+        let line = serde_json::json!({
+            "episode": i, "seed": r.seed, "objects": r.total, "side": r.side, "in_box": r.in_box,
+            "in_cup": r.in_cup, "outliers": r.outliers, "reward": r.reward, "steps": r.steps,
+            "truncated": r.truncated,
+        });
+        if json {
+            println!("{line}");
+        }
+        if (i + 1) % 20 == 0 || i + 1 == episodes as usize {
+            eprintln!(
+                "eval {:>3}/{episodes}: last episode {} of {} outside, {:.1} episodes/s",
+                i + 1,
+                r.outliers,
+                r.total,
+                (i + 1) as f64 / start.elapsed().as_secs_f64()
+            );
+        }
+    })?;
+    let s = Summary::of(&results);
+    if json {
+        let mut v = summary_json(&s);
+        v["algo"] = agent.algo.name().into();
+        v["obs"] = agent.obs.name().into();
+        v["setting"] = setting.into();
+        v["shapes"] = shape_names.into();
+        v["seed"] = seed.into();
+        v["checkpoint"] = checkpoint.display().to_string().into();
+        println!("{v}");
+    } else {
+        let name = format!("{} {}", agent.algo.name().to_uppercase(), agent.obs);
+        print!("{}", thesis_table(setting, &[(name, s)]));
+    }
+    Ok(())
+}

@@ -1,8 +1,13 @@
 //! The actor side of pour: the pouring environment ([`env`]), pictures of episodes
-//! ([`render`]), and later the actor process, exploration noise, evaluation and baselines.
+//! ([`render`]), exploration ([`explore`]), the actor component that steps an environment with
+//! the latest weights ([`worker`]), the evaluation protocol ([`eval`]) and scripted baselines
+//! ([`baseline`]).
 //!
 //! [`selfcheck`] proves the physics is wired (used by a test and by `actor selfcheck`).
 pub mod baseline;
 pub mod env;
+pub mod eval;
+pub mod explore;
 pub mod render;
 pub mod selfcheck;
+pub mod worker;

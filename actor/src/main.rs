@@ -40,10 +40,12 @@ enum Command {
         /// Episodes to run.
         #[arg(long, default_value_t = 200)]
         episodes: u32,
-        /// First evaluation seed (episodes use seed, seed+1, …; paired across agents).
-        #[arg(long, default_value_t = 0)]
+        /// First evaluation seed (episodes use seed, seed+1, …; paired across agents). The
+        /// default keeps evaluation episodes apart from training's seed-0 episodes.
+        #[arg(long, default_value_t = 1_000_000)]
         seed: u64,
-        /// Print one JSON object on the last line.
+        /// Print each episode as a JSON line, then the summary as one JSON object on the last
+        /// line.
         #[arg(long)]
         json: bool,
     },
@@ -112,7 +114,21 @@ enum Command {
 fn main() -> ExitCode {
     match Cli::parse().command {
         Command::Run { .. } => not_yet_implemented("actor run", 5),
-        Command::Eval { .. } => not_yet_implemented("actor eval", 4),
+        Command::Eval {
+            checkpoint,
+            setting,
+            shapes,
+            episodes,
+            seed,
+            json,
+        } => report(cmd::eval(
+            &checkpoint,
+            &setting,
+            shapes.as_deref(),
+            episodes,
+            seed,
+            json,
+        )),
         Command::Baseline {
             policy,
             setting,

@@ -46,6 +46,9 @@ enum Command {
         /// Run actor, replay and learner in this one process, deterministically.
         #[arg(long)]
         serial: bool,
+        /// Seed of the run (overrides the config's `train.seed` and `agent.seed`).
+        #[arg(long)]
+        seed: Option<u64>,
         /// Print the end-of-run summary as one JSON object.
         #[arg(long)]
         json: bool,
@@ -86,7 +89,30 @@ const CHECK_TIMEOUT: Duration = Duration::from_secs(120);
 
 fn main() -> ExitCode {
     let result = match Cli::parse().command {
-        Command::Start { .. } => return not_yet_implemented("supervisor start", 5),
+        Command::Start { serial: false, .. } => {
+            return not_yet_implemented("supervisor start (distributed; use --serial)", 5);
+        }
+        Command::Start {
+            serial: true,
+            actors: _,
+            algo,
+            obs,
+            config,
+            run_dir,
+            episodes,
+            duration,
+            seed,
+            json,
+        } => start_serial(StartArgs {
+            algo,
+            obs,
+            config,
+            run_dir,
+            episodes,
+            duration,
+            seed,
+            json,
+        }),
         Command::Status { .. } => return not_yet_implemented("supervisor status", 5),
         Command::Stop { .. } => return not_yet_implemented("supervisor stop", 5),
         Command::Selfcheck {
@@ -104,6 +130,96 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+/// What `start --serial` was given.
+struct StartArgs {
+    algo: Algo,
+    obs: ObsMode,
+    config: Option<PathBuf>,
+    run_dir: Option<PathBuf>,
+    episodes: Option<u64>,
+    duration: Option<f64>,
+    seed: Option<u64>,
+    json: bool,
+}
+
+/// `supervisor start --serial`: trains in this process and prints a summary.
+fn start_serial(a: StartArgs) -> Result<bool> {
+    use pour_deploy::runconfig::RunConfig;
+    use pour_deploy::serial::{self, Limits};
+    let mut config = match &a.config {
+        Some(path) => RunConfig::load(path)?,
+        None => RunConfig::default(),
+    };
+    // The command line names the algorithm and observations; the config holds the numbers.
+    config.agent.algo = a.algo;
+    config.agent.obs = a.obs;
+    if let Some(seed) = a.seed {
+        config.train.seed = seed;
+        config.agent.seed = seed;
+    }
+    config.validate()?;
+    let run_dir = a.run_dir.unwrap_or_else(|| {
+        let secs = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_secs());
+        PathBuf::from(format!("runs/{}-{}-{secs}", a.algo, a.obs))
+    });
+    let duration = match a.duration {
+        Some(d) if !(d.is_finite() && d > 0.0) => bail!("--duration must be positive seconds"),
+        d => d.map(Duration::from_secs_f64),
+    };
+    if a.episodes == Some(0) {
+        bail!("--episodes must be at least 1");
+    }
+    eprintln!(
+        "serial training: {} {} seed {} in {}",
+        config.agent.algo,
+        config.agent.obs,
+        config.train.seed,
+        run_dir.display()
+    );
+    let limits = Limits {
+        episodes: a.episodes,
+        duration,
+        stop: None,
+    };
+    let summary = serial::train(&config, &run_dir, &limits, |p| {
+        if p.episodes <= 3 || p.episodes.is_multiple_of(10) || p.episodes == p.max_episodes {
+            eprintln!(
+                "episode {:>4}/{}: {:>2} outliers of {:>2}, reward {:>7.1} | last 20: outliers {:>5.2}, reward {:>7.1} | {:>5.1} steps/s, {:>5.1} updates/s, replay {}{}",
+                p.episodes,
+                p.max_episodes,
+                p.result.outliers,
+                p.result.total,
+                p.result.reward,
+                p.mean_outliers_recent,
+                p.mean_reward_recent,
+                p.steps_per_s,
+                p.updates_per_s,
+                p.replay_len,
+                p.losses
+                    .map_or(String::new(), |l| format!(", critic loss {:.3}", l.critic)),
+            );
+        }
+    })?;
+    if a.json {
+        println!("{}", summary.to_json());
+    } else {
+        println!(
+            "{} episodes, {} env steps, {} updates in {:.0} s (stopped: {}); last 20 episodes: {:.2} outliers, reward {:.1}; checkpoint {}",
+            summary.episodes,
+            summary.env_steps,
+            summary.updates,
+            summary.wall_s,
+            summary.stop_reason.name(),
+            summary.mean_outliers_recent,
+            summary.mean_reward_recent,
+            summary.checkpoint.display()
+        );
+    }
+    Ok(true)
 }
 
 /// Runs every check, printing one line each; true when all pass.

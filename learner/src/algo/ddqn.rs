@@ -94,7 +94,10 @@ impl Agent for Ddqn {
         let critic = finite(&loss, "Q loss")?;
         self.opt.backward_step(&loss);
         self.updates += 1;
-        if self.updates.is_multiple_of(self.config.ddqn.target_update_every) {
+        if self
+            .updates
+            .is_multiple_of(self.config.ddqn.target_update_every)
+        {
             hard_copy(&self.target_vs, &self.online_vs);
         }
         Ok(Losses {

@@ -1,0 +1,127 @@
+//! The thesis's evaluation protocol (§4.2): a fixed number of episodes with no exploration on a
+//! setting, outliers μ and σ, total successes (no outlier), acceptable successes (outliers under
+//! 5 % of the objects), mean reward. Episode `i` is reset with seed `seed + i`, so every agent
+//! evaluated with the same seed meets the same piles and start poses (paired comparison).
+use pour_learner::Policy;
+
+use crate::baseline::{EpisodeResult, Summary};
+use crate::env::{EnvConfig, PourEnv};
+use crate::worker::{Chooser, WorkerError};
+
+/// Runs `episodes` greedy episodes of `policy` on `env_config`; `progress` sees each result.
+pub fn evaluate(
+    policy: Policy,
+    env_config: EnvConfig,
+    episodes: u32,
+    seed: u64,
+    mut progress: impl FnMut(usize, &EpisodeResult),
+) -> Result<Vec<EpisodeResult>, WorkerError> {
+    if env_config.obs != policy.config().obs {
+        return Err(WorkerError::Mode {
+            env: env_config.obs,
+            agent: policy.config().obs,
+        });
+    }
+    let mut env = PourEnv::new(env_config)?;
+    let mut chooser = Chooser::greedy(policy);
+    let mut results = Vec::with_capacity(episodes as usize);
+    for i in 0..episodes as u64 {
+        let episode_seed = seed.wrapping_add(i);
+        let mut obs = env.reset(episode_seed)?;
+        let mut reward = 0.0;
+        loop {
+            let (action, _) = chooser.choose(&obs, u64::MAX)?;
+            let step = env.step(action)?;
+            reward += step.reward;
+            if step.terminated || step.truncated {
+                let c = step.info.counts;
+                let r = EpisodeResult {
+                    seed: episode_seed,
+                    total: c.total(),
+                    in_box: c.in_box,
+                    in_cup: c.in_cup,
+                    outliers: c.outliers,
+                    reward,
+                    steps: step.info.steps,
+                    truncated: step.truncated,
+                    side: step.info.pile.map_or(0.0, |p| p.side),
+                };
+                progress(i as usize, &r);
+                results.push(r);
+                break;
+            }
+            obs = step.observation;
+        }
+    }
+    Ok(results)
+}
+
+/// A table in the layout of the thesis's Tables 4.3–4.5: one column per agent, rows μ, σ,
+/// "0 outlier" (total successes), "outliers < 5%" (acceptable successes), plus mean reward and
+/// episodes, so rows can be put beside the thesis's.
+pub fn thesis_table(setting: &str, columns: &[(String, Summary)]) -> String {
+    let width = columns
+        .iter()
+        .map(|(n, _)| n.len())
+        .max()
+        .unwrap_or(0)
+        .max(8)
+        + 2;
+    let mut out = format!("{:<18}{:<16}", "", "");
+    for (name, _) in columns {
+        out += &format!("{name:>width$}");
+    }
+    out.push('\n');
+    let label = format!("{} setting", capitalise(setting));
+    let rows: [(&str, Box<dyn Fn(&Summary) -> String>); 6] = [
+        ("μ", Box::new(|s| format!("{:.2}", s.mean_outliers))),
+        ("σ", Box::new(|s| format!("{:.2}", s.std_outliers))),
+        ("0 outlier", Box::new(|s| s.total_successes.to_string())),
+        (
+            "outliers < 5%",
+            Box::new(|s| s.acceptable_successes.to_string()),
+        ),
+        ("mean reward", Box::new(|s| format!("{:.1}", s.mean_reward))),
+        ("episodes", Box::new(|s| s.episodes.to_string())),
+    ];
+    for (i, (name, cell)) in rows.iter().enumerate() {
+        let first = if i == 0 { label.as_str() } else { "" };
+        out += &format!("{first:<18}{name:<16}");
+        for (_, s) in columns {
+            out += &format!("{:>width$}", cell(s));
+        }
+        out.push('\n');
+    }
+    out
+}
+
+fn capitalise(s: &str) -> String {
+    let mut c = s.chars();
+    c.next()
+        .map(|f| f.to_uppercase().collect::<String>() + c.as_str())
+        .unwrap_or_default()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_table_has_the_thesis_rows_per_agent() {
+        let s = Summary {
+            episodes: 200,
+            mean_outliers: 1.3,
+            std_outliers: 1.4,
+            outlier_fraction: 0.03,
+            total_successes: 65,
+            acceptable_successes: 180,
+            mean_reward: -12.0,
+        };
+        let t = thesis_table("testing", &[("TD3".into(), s), ("DDPG".into(), s)]);
+        let lines: Vec<&str> = t.lines().collect();
+        assert!(lines[0].contains("TD3") && lines[0].contains("DDPG"));
+        assert!(lines[1].starts_with("Testing setting") && lines[1].contains("1.30"));
+        assert!(lines[3].contains("0 outlier") && lines[3].matches("65").count() == 2);
+        assert!(lines[4].contains("outliers < 5%") && lines[4].contains("180"));
+    }
+}

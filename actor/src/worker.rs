@@ -1,0 +1,265 @@
+//! The actor component: one environment, the latest policy weights and its own exploration.
+//! [`ActorWorker::step`] takes one environment step and hands the transition to a
+//! [`TransitionSink`]; [`ActorWorker::sync`] takes new weights from a [`WeightSource`]. Serial
+//! training calls both in the thesis's loop; the distributed actor process calls them over
+//! iceoryx2. The worker does not know which.
+use pour_common::{Transition, TransitionSink, WeightSource};
+use pour_learner::{AgentConfig, Decision, Policy};
+use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
+
+use crate::baseline::EpisodeResult;
+use crate::env::{Action, EnvConfig, EnvError, PourEnv, actions};
+use crate::explore::Exploration;
+
+/// Errors of the actor component.
+#[derive(Debug, thiserror::Error)]
+pub enum WorkerError {
+    /// The environment failed.
+    #[error(transparent)]
+    Env(#[from] EnvError),
+    /// The policy refused an observation or weights.
+    #[error(transparent)]
+    Policy(#[from] pour_learner::LearnerError),
+    /// The transition could not be handed over.
+    #[error("transition not accepted: {0}")]
+    Sink(#[from] pour_common::SinkError),
+    /// The environment's and the agent's observation modes differ.
+    #[error("the environment observes {env}, the agent reads {agent}")]
+    Mode {
+        /// Environment's mode.
+        env: pour_common::ObsMode,
+        /// Agent's mode.
+        agent: pour_common::ObsMode,
+    },
+}
+
+/// The seed of episode `episode` of actor `actor` in a run seeded `run_seed` (splitmix64 of
+/// the three, so neighbouring actors and episodes get unrelated piles).
+pub fn episode_seed(run_seed: u64, actor: u32, episode: u64) -> u64 {
+    let mut z = run_seed
+        ^ (actor as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        ^ episode.wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// Chooses an action: the policy's, explored (training) or not (evaluation).
+pub struct Chooser {
+    /// The policy network.
+    pub policy: Policy,
+    /// How to explore.
+    pub exploration: Exploration,
+    rng: StdRng,
+    warmup_steps: u64,
+}
+
+impl Chooser {
+    /// A chooser for training: exploration from the agent's config, seeded by `seed`.
+    pub fn training(config: &AgentConfig, seed: u64) -> Result<Chooser, WorkerError> {
+        let exploration = if config.algo.discrete() {
+            Exploration::EpsilonGreedy(config.ddqn.clone())
+        } else {
+            Exploration::continuous(&config.noise, config.obs.action_dim())
+        };
+        Ok(Chooser {
+            policy: Policy::new(config)?,
+            exploration,
+            rng: StdRng::seed_from_u64(seed),
+            warmup_steps: config.warmup_steps,
+        })
+    }
+
+    /// A chooser with no exploration (evaluation).
+    pub fn greedy(policy: Policy) -> Chooser {
+        Chooser {
+            policy,
+            exploration: Exploration::Greedy,
+            rng: StdRng::seed_from_u64(0),
+            warmup_steps: 0,
+        }
+    }
+
+    /// The action for `obs` after `step` actor steps: the env action and what the transition
+    /// stores (physical continuous action, or the discrete index).
+    pub fn choose(&mut self, obs: &[f32], step: u64) -> Result<(Action, Vec<f32>), WorkerError> {
+        let config = self.policy.config();
+        let visual = config.obs.visual();
+        let warm = step < self.warmup_steps;
+        match self.policy.act(obs)? {
+            Decision::Continuous(mut a) => {
+                let bounds = config.bounds();
+                if warm {
+                    for (x, b) in a.iter_mut().zip(&bounds) {
+                        *x = self.rng.random_range(-*b..=*b);
+                    }
+                } else {
+                    let noise = self.exploration.noise(&mut self.rng, a.len());
+                    for ((x, n), b) in a.iter_mut().zip(noise).zip(&bounds) {
+                        *x = (*x + n).clamp(-*b, *b);
+                    }
+                }
+                Ok((Action::continuous(&a), a))
+            }
+            Decision::Discrete { index, q } => {
+                let i = if warm {
+                    self.rng.random_range(0..q.len())
+                } else {
+                    self.exploration
+                        .discrete(&mut self.rng, index, q.len(), step)
+                };
+                let action = actions::discrete(i, visual).unwrap_or_default();
+                Ok((action, vec![i as f32]))
+            }
+        }
+    }
+}
+
+/// One actor: an environment and a chooser, stepping episodes one step at a time.
+pub struct ActorWorker {
+    id: u32,
+    run_seed: u64,
+    env: PourEnv,
+    chooser: Chooser,
+    obs: Option<Vec<f32>>,
+    episode: u64,
+    episode_step: u32,
+    episode_reward: f32,
+    episode_seed: u64,
+    steps: u64,
+}
+
+impl ActorWorker {
+    /// Actor `id` of a run seeded `run_seed`; the environment must observe the agent's mode.
+    pub fn new(
+        id: u32,
+        run_seed: u64,
+        env_config: EnvConfig,
+        agent: &AgentConfig,
+    ) -> Result<ActorWorker, WorkerError> {
+        if env_config.obs != agent.obs {
+            return Err(WorkerError::Mode {
+                env: env_config.obs,
+                agent: agent.obs,
+            });
+        }
+        let seed = episode_seed(run_seed, id, u64::MAX);
+        Ok(ActorWorker {
+            id,
+            run_seed,
+            env: PourEnv::new(env_config)?,
+            chooser: Chooser::training(agent, seed)?,
+            obs: None,
+            episode: 0,
+            episode_step: 0,
+            episode_reward: 0.0,
+            episode_seed: 0,
+            steps: 0,
+        })
+    }
+
+    /// Takes the newest weights, if any arrived. Returns whether it did.
+    pub fn sync(&mut self, source: &mut dyn WeightSource) -> Result<bool, WorkerError> {
+        match source.latest() {
+            Some(w) => {
+                self.chooser.policy.load_weights(&w)?;
+                Ok(true)
+            }
+            None => Ok(false),
+        }
+    }
+
+    /// Version of the weights in use.
+    pub fn policy_version(&self) -> u64 {
+        self.chooser.policy.version()
+    }
+
+    /// Steps taken over all episodes.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Episodes finished.
+    pub fn episodes(&self) -> u64 {
+        self.episode
+    }
+
+    /// Restores counters when a run resumes (so seeds and ε carry on where they stopped).
+    pub fn resume_at(&mut self, episodes: u64, steps: u64) {
+        self.episode = episodes;
+        self.steps = steps;
+        self.obs = None;
+    }
+
+    /// One step (resetting first when no episode runs); the transition goes to `sink`. Returns
+    /// the episode's result when this step ended it.
+    pub fn step(
+        &mut self,
+        sink: &mut dyn TransitionSink,
+    ) -> Result<Option<EpisodeResult>, WorkerError> {
+        let obs = match self.obs.take() {
+            Some(o) => o,
+            None => {
+                self.episode_seed = episode_seed(self.run_seed, self.id, self.episode);
+                self.episode_step = 0;
+                self.episode_reward = 0.0;
+                self.chooser.exploration.reset();
+                self.env.reset(self.episode_seed)?
+            }
+        };
+        let (action, stored) = self.chooser.choose(&obs, self.steps)?;
+        let step = self.env.step(action)?;
+        self.steps += 1;
+        self.episode_reward += step.reward;
+        let ended = step.terminated || step.truncated;
+        let t = Transition {
+            obs,
+            action: stored,
+            reward: step.reward,
+            next_obs: step.observation.clone(),
+            terminated: step.terminated,
+            truncated: step.truncated,
+            actor: self.id,
+            episode: self.episode,
+            step: self.episode_step,
+            policy_version: self.chooser.policy.version(),
+        };
+        sink.add(t)?;
+        self.episode_step += 1;
+        if !ended {
+            self.obs = Some(step.observation);
+            return Ok(None);
+        }
+        self.episode += 1;
+        let c = step.info.counts;
+        Ok(Some(EpisodeResult {
+            seed: self.episode_seed,
+            total: c.total(),
+            in_box: c.in_box,
+            in_cup: c.in_cup,
+            outliers: c.outliers,
+            reward: self.episode_reward,
+            steps: step.info.steps,
+            truncated: step.truncated,
+            side: step.info.pile.map_or(0.0, |p| p.side),
+        }))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn episode_seeds_differ_across_actors_and_episodes() {
+        let mut seen = std::collections::HashSet::new();
+        for actor in 0..8 {
+            for episode in 0..100 {
+                assert!(seen.insert(episode_seed(0, actor, episode)));
+            }
+        }
+        assert_eq!(episode_seed(1, 2, 3), episode_seed(1, 2, 3));
+        assert_ne!(episode_seed(1, 2, 3), episode_seed(2, 2, 3));
+    }
+}

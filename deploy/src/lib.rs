@@ -1,0 +1,4 @@
+//! The supervisor's library: the run config ([`runconfig`]) and serial training ([`serial`]),
+//! where the actor, replay and learner components run in one process.
+pub mod runconfig;
+pub mod serial;
