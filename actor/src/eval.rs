@@ -73,7 +73,7 @@ pub fn thesis_table(setting: &str, columns: &[(String, Summary)]) -> String {
     }
     out.push('\n');
     let label = format!("{} setting", capitalise(setting));
-    let rows: [(&str, Box<dyn Fn(&Summary) -> String>); 6] = [
+    let rows: [(&str, Cell); 6] = [
         ("μ", Box::new(|s| format!("{:.2}", s.mean_outliers))),
         ("σ", Box::new(|s| format!("{:.2}", s.std_outliers))),
         ("0 outlier", Box::new(|s| s.total_successes.to_string())),
@@ -94,6 +94,9 @@ pub fn thesis_table(setting: &str, columns: &[(String, Summary)]) -> String {
     }
     out
 }
+
+/// Formats one cell of a row.
+type Cell = Box<dyn Fn(&Summary) -> String>;
 
 fn capitalise(s: &str) -> String {
     let mut c = s.chars();

@@ -1,4 +1,5 @@
 //! The supervisor's library: the run config ([`runconfig`]) and serial training ([`serial`]),
 //! where the actor, replay and learner components run in one process.
+pub mod bench;
 pub mod runconfig;
 pub mod serial;

@@ -68,6 +68,29 @@ enum Command {
         #[arg(long)]
         run_dir: Option<PathBuf>,
     },
+    /// The learning benchmark: train the agents (serial), evaluate each on the testing
+    /// setting, print the thesis-style table (median and best seed).
+    BenchLearning {
+        /// Output directory (one run directory per agent, results.json, table.md).
+        #[arg(long, default_value = "runs/bench-learning")]
+        out: PathBuf,
+        /// Agents trained side by side.
+        #[arg(long, default_value_t = 2)]
+        jobs: usize,
+        /// Evaluation episodes per agent.
+        #[arg(long, default_value_t = 200)]
+        eval_episodes: u32,
+        /// Cap on training episodes (default: the config's 1000, with early stopping).
+        #[arg(long)]
+        episodes: Option<u64>,
+        /// Only these groups, by index in the protocol's order (0: TD3 non-visual κ ×5,
+        /// 1: DDPG ×3, 2: DDQN ×3, 3: TD3 structural ×3).
+        #[arg(long, value_delimiter = ',')]
+        groups: Option<Vec<usize>>,
+        /// Config file for training.
+        #[arg(long)]
+        config: Option<PathBuf>,
+    },
     /// Check that everything a run needs works on this machine: libtorch (learner), rapier3d
     /// (actor), MCAP (replay) and iceoryx2 shared memory between two processes.
     Selfcheck {
@@ -115,6 +138,23 @@ fn main() -> ExitCode {
         }),
         Command::Status { .. } => return not_yet_implemented("supervisor status", 5),
         Command::Stop { .. } => return not_yet_implemented("supervisor stop", 5),
+        Command::BenchLearning {
+            out,
+            jobs,
+            eval_episodes,
+            episodes,
+            groups,
+            config,
+        } => bench_learning(
+            pour_deploy::bench::Options {
+                out,
+                jobs,
+                eval_episodes,
+                episodes,
+                config,
+            },
+            groups,
+        ),
         Command::Selfcheck {
             iox_publisher: Some(prefix),
         } => iox_publisher(&prefix),
@@ -220,6 +260,36 @@ fn start_serial(a: StartArgs) -> Result<bool> {
         );
     }
     Ok(true)
+}
+
+/// `supervisor bench-learning`.
+fn bench_learning(opts: pour_deploy::bench::Options, groups: Option<Vec<usize>>) -> Result<bool> {
+    use pour_deploy::bench;
+    let mut jobs = bench::protocol();
+    if let Some(g) = groups {
+        let names: Vec<String> = {
+            let mut n: Vec<String> = Vec::new();
+            for j in &jobs {
+                if !n.contains(&j.group) {
+                    n.push(j.group.clone());
+                }
+            }
+            n
+        };
+        if let Some(bad) = g.iter().find(|i| **i >= names.len()) {
+            bail!(
+                "--groups {bad}: there are {} groups (0..{})",
+                names.len(),
+                names.len() - 1
+            );
+        }
+        jobs.retain(|j| g.iter().any(|i| names[*i] == j.group));
+    }
+    let outcomes = bench::run(jobs, &opts)?;
+    let table = bench::table(&outcomes);
+    std::fs::write(opts.out.join("table.md"), &table)?;
+    println!("{table}");
+    Ok(!outcomes.is_empty())
 }
 
 /// Runs every check, printing one line each; true when all pass.

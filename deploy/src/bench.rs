@@ -1,0 +1,266 @@
+//! The learning benchmark (`supervisor bench-learning`): trains agents with serial training,
+//! evaluates each on the testing setting (200 episodes, the thesis's protocol) and prints the
+//! thesis-style table with the median and the best seed per group, wall time and env steps per
+//! agent. Agents run as child processes, `jobs` side by side (one libtorch thread each).
+//!
+//! The protocol (issue #4): non-visual TD3 with κ over 5 seeds (the headline), DDPG and
+//! Double-DQN (non-visual with κ) and TD3 structural over 3 seeds each. Each agent's run
+//! directory keeps its metrics, checkpoints, training summary (`train.json`) and evaluation
+//! (`eval.jsonl`); `results.json` is rewritten after every agent, so a cut-off benchmark still
+//! leaves what finished.
+use std::collections::VecDeque;
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::sync::Mutex;
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use pour_common::{Algo, ObsMode};
+use serde_json::Value;
+
+/// One agent to train and evaluate.
+#[derive(Debug, Clone)]
+pub struct Job {
+    /// Group name in the table.
+    pub group: String,
+    /// Algorithm.
+    pub algo: Algo,
+    /// Observations.
+    pub obs: ObsMode,
+    /// Training seed.
+    pub seed: u64,
+}
+
+/// The issue's protocol, headline first.
+pub fn protocol() -> Vec<Job> {
+    let mut jobs = Vec::new();
+    let mut add = |group: &str, algo, obs, seeds: u64| {
+        for seed in 0..seeds {
+            jobs.push(Job {
+                group: group.into(),
+                algo,
+                obs,
+                seed,
+            });
+        }
+    };
+    add("TD3 non-visual κ", Algo::Td3, ObsMode::NonvisualKappa, 5);
+    add("DDPG non-visual κ", Algo::Ddpg, ObsMode::NonvisualKappa, 3);
+    add("DDQN non-visual κ", Algo::Ddqn, ObsMode::NonvisualKappa, 3);
+    add("TD3 structural", Algo::Td3, ObsMode::Structural, 3);
+    jobs
+}
+
+/// What one agent measured.
+#[derive(Debug, Clone)]
+pub struct Outcome {
+    /// The job.
+    pub job: Job,
+    /// `supervisor start --serial --json`'s summary.
+    pub train: Value,
+    /// `actor eval --json`'s summary.
+    pub eval: Value,
+    /// Training wall time, s.
+    pub train_s: f64,
+    /// Evaluation wall time, s.
+    pub eval_s: f64,
+}
+
+/// Options of the benchmark.
+#[derive(Debug, Clone)]
+pub struct Options {
+    /// Output directory.
+    pub out: PathBuf,
+    /// Agents side by side.
+    pub jobs: usize,
+    /// Evaluation episodes (200).
+    pub eval_episodes: u32,
+    /// Cap on training episodes (None: the config's 1000 with early stopping).
+    pub episodes: Option<u64>,
+    /// Config file for training.
+    pub config: Option<PathBuf>,
+}
+
+fn last_json_line(text: &str) -> Result<Value> {
+    let line = text
+        .lines()
+        .rev()
+        .find(|l| l.trim_start().starts_with('{'))
+        .context("no JSON summary line")?;
+    Ok(serde_json::from_str(line)?)
+}
+
+fn run_job(exe_dir: &Path, job: &Job, opts: &Options) -> Result<Outcome> {
+    let dir = opts.out.join(format!(
+        "{}-{}-s{}",
+        job.algo.name(),
+        job.obs.name(),
+        job.seed
+    ));
+    fs::create_dir_all(&dir)?;
+    let log = fs::File::create(dir.join("train.log"))?;
+    let t0 = Instant::now();
+    let mut cmd = Command::new(exe_dir.join("supervisor"));
+    cmd.args(["start", "--serial", "--json", "--algo", job.algo.name()])
+        .args(["--obs", job.obs.name(), "--seed", &job.seed.to_string()])
+        .arg("--run-dir")
+        .arg(&dir);
+    if let Some(n) = opts.episodes {
+        cmd.args(["--episodes", &n.to_string()]);
+    }
+    if let Some(c) = &opts.config {
+        cmd.arg("--config").arg(c);
+    }
+    let out = cmd
+        .stderr(Stdio::from(log))
+        .output()
+        .context("starting supervisor start --serial")?;
+    let train_s = t0.elapsed().as_secs_f64();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    fs::write(dir.join("train.json"), stdout.as_bytes())?;
+    if !out.status.success() {
+        bail!(
+            "training {} failed ({}); see {}/train.log",
+            dir.display(),
+            out.status,
+            dir.display()
+        );
+    }
+    let train = last_json_line(&stdout)?;
+    let best = dir.join("checkpoints/best");
+    let ckpt = if best.exists() {
+        best
+    } else {
+        dir.join("checkpoints/latest")
+    };
+    let t1 = Instant::now();
+    let out = Command::new(exe_dir.join("actor"))
+        .args(["eval", "--setting", "testing", "--json"])
+        .args(["--episodes", &opts.eval_episodes.to_string()])
+        .arg("--checkpoint")
+        .arg(&ckpt)
+        .stderr(Stdio::from(fs::File::create(dir.join("eval.log"))?))
+        .output()
+        .context("starting actor eval")?;
+    let eval_s = t1.elapsed().as_secs_f64();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    fs::write(dir.join("eval.jsonl"), stdout.as_bytes())?;
+    if !out.status.success() {
+        bail!("evaluating {} failed ({})", ckpt.display(), out.status);
+    }
+    Ok(Outcome {
+        job: job.clone(),
+        train,
+        eval: last_json_line(&stdout)?,
+        train_s,
+        eval_s,
+    })
+}
+
+fn outcome_json(o: &Outcome) -> Value {
+    serde_json::json!({
+        "group": o.job.group, "algo": o.job.algo.name(), "obs": o.job.obs.name(),
+        "seed": o.job.seed, "train": o.train, "eval": o.eval,
+        "train_s": o.train_s, "eval_s": o.eval_s,
+    })
+}
+
+/// Runs `jobs` and returns what finished (failures are reported and skipped).
+pub fn run(jobs: Vec<Job>, opts: &Options) -> Result<Vec<Outcome>> {
+    let exe = std::env::current_exe()?;
+    let exe_dir = exe.parent().context("binary has no folder")?.to_owned();
+    fs::create_dir_all(&opts.out)?;
+    let total = jobs.len();
+    let queue = Mutex::new(jobs.into_iter().collect::<VecDeque<_>>());
+    let done: Mutex<Vec<Outcome>> = Mutex::new(Vec::new());
+    let start = Instant::now();
+    std::thread::scope(|s| {
+        for _ in 0..opts.jobs.max(1) {
+            s.spawn(|| {
+                loop {
+                    let Some(job) = queue.lock().expect("queue").pop_front() else { return };
+                    eprintln!("[{:>6.0} s] start {} seed {}", start.elapsed().as_secs_f64(), job.group, job.seed);
+                    match run_job(&exe_dir, &job, opts) {
+                        Ok(o) => {
+                            eprintln!(
+                                "[{:>6.0} s] done  {} seed {}: {} episodes in {:.0} s; testing outliers {:.2}, AS {}",
+                                start.elapsed().as_secs_f64(),
+                                job.group,
+                                job.seed,
+                                o.train["episodes"],
+                                o.train_s,
+                                o.eval["mean_outliers"].as_f64().unwrap_or(f64::NAN),
+                                o.eval["acceptable_successes"]
+                            );
+                            let mut d = done.lock().expect("results");
+                            d.push(o);
+                            let all: Vec<Value> = d.iter().map(outcome_json).collect();
+                            let _ = fs::write(
+                                opts.out.join("results.json"),
+                                serde_json::to_string_pretty(&all).unwrap_or_default(),
+                            );
+                        }
+                        Err(e) => eprintln!("FAILED {} seed {}: {e:#}", job.group, job.seed),
+                    }
+                }
+            });
+        }
+    });
+    let done = done.into_inner().expect("results");
+    eprintln!(
+        "{} of {total} agents finished in {:.0} s",
+        done.len(),
+        start.elapsed().as_secs_f64()
+    );
+    Ok(done)
+}
+
+/// The thesis-style table: per group the median seed (by mean outliers) and the best seed,
+/// then one row per agent with wall time and env steps.
+pub fn table(outcomes: &[Outcome]) -> String {
+    let mut groups: Vec<String> = Vec::new();
+    for o in outcomes {
+        if !groups.contains(&o.job.group) {
+            groups.push(o.job.group.clone());
+        }
+    }
+    let f = |v: &Value, k: &str| v[k].as_f64().unwrap_or(f64::NAN);
+    let mut out = String::from(
+        "| agent (testing setting, 200 episodes) | seeds | μ | σ | TS (0 outliers) | AS (< 5 %) | mean reward |\n|---|---|---|---|---|---|---|\n",
+    );
+    for g in &groups {
+        let mut rows: Vec<&Outcome> = outcomes.iter().filter(|o| &o.job.group == g).collect();
+        rows.sort_by(|a, b| f(&a.eval, "mean_outliers").total_cmp(&f(&b.eval, "mean_outliers")));
+        let median = rows[(rows.len() - 1) / 2];
+        for (label, o) in [("median", median), ("best", rows[0])] {
+            out += &format!(
+                "| {g}, {label} seed ({}) | {} | {:.2} | {:.2} | {} | {} | {:.1} |\n",
+                o.job.seed,
+                rows.len(),
+                f(&o.eval, "mean_outliers"),
+                f(&o.eval, "std_outliers"),
+                o.eval["total_successes"],
+                o.eval["acceptable_successes"],
+                f(&o.eval, "mean_reward"),
+            );
+        }
+    }
+    out += "\n| agent | seed | training episodes | env steps | updates | stopped by | training wall s | eval wall s | testing μ | AS |\n|---|---|---|---|---|---|---|---|---|---|\n";
+    for o in outcomes {
+        out += &format!(
+            "| {} | {} | {} | {} | {} | {} | {:.0} | {:.0} | {:.2} | {} |\n",
+            o.job.group,
+            o.job.seed,
+            o.train["episodes"],
+            o.train["env_steps"],
+            o.train["updates"],
+            o.train["stop_reason"].as_str().unwrap_or("?"),
+            o.train_s,
+            o.eval_s,
+            f(&o.eval, "mean_outliers"),
+            o.eval["acceptable_successes"],
+        );
+    }
+    out
+}

@@ -1,0 +1,219 @@
+//! Serial training end to end: `supervisor start --serial --episodes 3` writes a checkpoint that
+//! `actor eval --episodes 5 --json` reads; the same seed gives the same episodes and losses;
+//! a run resumes from its checkpoint.
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Duration;
+
+use pour_deploy::runconfig::RunConfig;
+use pour_deploy::serial::{self, Limits, StopReason};
+
+fn bin(name: &str) -> PathBuf {
+    let supervisor = PathBuf::from(env!("CARGO_BIN_EXE_supervisor"));
+    let p = supervisor.parent().unwrap().join(name);
+    assert!(
+        p.exists(),
+        "{} is missing: build the workspace's binaries first (`cargo test --workspace` does)",
+        p.display()
+    );
+    p
+}
+
+/// Runs a command under a watchdog; returns stdout, failing on a non-zero exit.
+fn run(cmd: &mut Command, limit: Duration) -> String {
+    let child = cmd
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let pid = child.id();
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let _ = tx.send(child.wait_with_output());
+    });
+    let out = match rx.recv_timeout(limit) {
+        Ok(out) => out.unwrap(),
+        Err(_) => {
+            let _ = Command::new("kill").args(["-9", &pid.to_string()]).status();
+            panic!("watchdog: {cmd:?} still running after {limit:?}; killed");
+        }
+    };
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{cmd:?} failed: {stderr}");
+    String::from_utf8(out.stdout).unwrap()
+}
+
+fn last_json(stdout: &str) -> serde_json::Value {
+    serde_json::from_str(stdout.lines().last().expect("output")).expect("JSON last line")
+}
+
+#[test]
+fn serial_start_writes_a_checkpoint_that_eval_reads() {
+    let dir = tempfile::tempdir().unwrap();
+    let run_dir = dir.path().join("run");
+    let out = run(
+        Command::new(bin("supervisor"))
+            .args([
+                "start",
+                "--serial",
+                "--episodes",
+                "3",
+                "--json",
+                "--run-dir",
+            ])
+            .arg(&run_dir),
+        Duration::from_secs(600),
+    );
+    let s = last_json(&out);
+    assert_eq!(s["episodes"], 3);
+    let steps = s["env_steps"].as_u64().unwrap();
+    assert!(steps >= 3, "{s}");
+    assert_eq!(s["transitions_published"], s["transitions_received"]);
+    assert_eq!(s["transitions_dropped"], 0);
+    // One update per step once the replay holds a batch (64 transitions).
+    assert_eq!(
+        s["updates"].as_u64().unwrap(),
+        steps.saturating_sub(63),
+        "{s}"
+    );
+    let ckpt = run_dir.join("checkpoints/latest");
+    for f in ["policy.safetensors", "agent.toml", "state.json", "run.toml"] {
+        assert!(ckpt.join(f).exists(), "{f} missing");
+    }
+    let metrics = std::fs::read_to_string(run_dir.join("metrics.csv")).unwrap();
+    assert_eq!(metrics.lines().count(), 4, "header + one row per episode");
+
+    let out = run(
+        Command::new(bin("actor"))
+            .args(["eval", "--episodes", "5", "--json", "--checkpoint"])
+            .arg(&ckpt),
+        Duration::from_secs(600),
+    );
+    let lines: Vec<&str> = out.lines().collect();
+    assert_eq!(lines.len(), 6, "5 episode lines and the summary: {out}");
+    let e = last_json(&out);
+    assert_eq!(e["episodes"], 5);
+    assert_eq!(
+        (e["algo"].as_str(), e["obs"].as_str()),
+        (Some("td3"), Some("nonvisual-kappa"))
+    );
+    let per: Vec<serde_json::Value> = lines[..5]
+        .iter()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let mean = per
+        .iter()
+        .map(|v| v["outliers"].as_f64().unwrap())
+        .sum::<f64>()
+        / 5.0;
+    assert!((e["mean_outliers"].as_f64().unwrap() - mean).abs() < 1e-9);
+    for key in [
+        "std_outliers",
+        "outlier_fraction",
+        "total_successes",
+        "acceptable_successes",
+        "mean_reward",
+    ] {
+        assert!(!e[key].is_null(), "{key} missing");
+    }
+
+    // A checkpoint that is not one is refused with a clear message.
+    let bad = Command::new(bin("actor"))
+        .args(["eval", "--episodes", "1", "--checkpoint"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("agent.toml"));
+}
+
+/// A small, fast config (the same code paths as the default).
+fn small() -> RunConfig {
+    let mut c = RunConfig::default();
+    c.agent.net.hidden = [64, 48];
+    c.agent.batch_size = 16;
+    c.train.learning_starts = 16;
+    c.replay.capacity = 10_000;
+    c
+}
+
+fn metrics_without_time(dir: &Path) -> Vec<String> {
+    std::fs::read_to_string(dir.join("metrics.csv"))
+        .unwrap()
+        .lines()
+        .map(|l| l.rsplit_once(',').unwrap().0.to_owned())
+        .collect()
+}
+
+#[test]
+fn the_same_seed_gives_the_same_episodes_and_losses() {
+    let dir = tempfile::tempdir().unwrap();
+    let limits = Limits {
+        episodes: Some(2),
+        ..Default::default()
+    };
+    for algo in [pour_common::Algo::Td3, pour_common::Algo::Ddqn] {
+        let mut c = small();
+        c.agent.algo = algo;
+        let a = dir.path().join(format!("{algo}-a"));
+        let b = dir.path().join(format!("{algo}-b"));
+        serial::train(&c, &a, &limits, |_| {}).unwrap();
+        serial::train(&c, &b, &limits, |_| {}).unwrap();
+        let (ma, mb) = (metrics_without_time(&a), metrics_without_time(&b));
+        assert_eq!(ma.len(), 3);
+        assert_eq!(ma, mb, "{algo}: same seed, different runs");
+        c.train.seed = 1;
+        c.agent.seed = 1;
+        let other = dir.path().join(format!("{algo}-c"));
+        serial::train(&c, &other, &limits, |_| {}).unwrap();
+        assert_ne!(metrics_without_time(&other), ma, "{algo}: the seed matters");
+    }
+}
+
+#[test]
+fn a_run_resumes_from_its_checkpoint() {
+    let dir = tempfile::tempdir().unwrap();
+    let run_dir = dir.path().join("run");
+    let c = small();
+    let first = serial::train(
+        &c,
+        &run_dir,
+        &Limits {
+            episodes: Some(2),
+            ..Default::default()
+        },
+        |_| {},
+    )
+    .unwrap();
+    assert_eq!(
+        (first.episodes, first.stop_reason),
+        (2, StopReason::Episodes)
+    );
+    let second = serial::train(
+        &c,
+        &run_dir,
+        &Limits {
+            episodes: Some(3),
+            ..Default::default()
+        },
+        |_| {},
+    )
+    .unwrap();
+    assert_eq!(second.resumed_from, 2);
+    assert_eq!(second.episodes, 3);
+    assert!(second.env_steps > first.env_steps);
+    assert!(second.updates > first.updates);
+    assert!(second.policy_version > first.policy_version);
+    // metrics.csv continues: header + 3 episodes, numbered 1..3.
+    let m = metrics_without_time(&run_dir);
+    assert_eq!(m.len(), 4);
+    assert!(m[3].starts_with("3,"), "{}", m[3]);
+    // Another agent config in the same run directory is refused.
+    let mut other = small();
+    other.agent.td3.tau = 0.5;
+    let err = serial::train(&other, &run_dir, &Limits::default(), |_| {}).unwrap_err();
+    assert!(
+        format!("{err:#}").contains("another agent config"),
+        "{err:#}"
+    );
+}
