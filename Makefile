@@ -2,13 +2,19 @@
 # libtorch into ./libtorch).
 .PHONY: run test setup
 
-# The main job. Its final form is `supervisor start --actors 8` with the default config, which
-# arrives with issue #5; until then it runs the most complete thing that exists: the release
-# build and `supervisor selfcheck` (libtorch, rapier3d, MCAP, iceoryx2 between processes).
+# The main job. Its final form is `supervisor start --actors 8` (issue #5). Until then it trains
+# the thesis's headline agent (TD3, non-visual with κ, default config `deploy/pour.toml`) with
+# serial training in `runs/main` (resumes if that run exists), then evaluates its best checkpoint
+# on the testing setting with the thesis's protocol (200 episodes). `make run EPISODES=50` caps
+# the training episodes.
+RUN_DIR ?= runs/main
+EPISODES ?=
 run: setup
 	cargo build --release --workspace --locked
 	target/release/supervisor selfcheck
-	@echo "run: 'supervisor start --actors 8' (training) is not implemented yet (issue #5); ran the self-check instead."
+	target/release/supervisor start --serial --run-dir $(RUN_DIR) $(if $(EPISODES),--episodes $(EPISODES))
+	ckpt=$(RUN_DIR)/checkpoints/best; test -d $$ckpt || ckpt=$(RUN_DIR)/checkpoints/latest; \
+	target/release/actor eval --setting testing --checkpoint $$ckpt
 
 # Format check, clippy with warnings as errors, and the whole test suite; prints stage timings.
 test:
