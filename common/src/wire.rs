@@ -59,6 +59,167 @@ impl ProbeRecord {
     }
 }
 
+/// Largest observation a transition record carries (cam1-cam2: 268).
+pub const MAX_OBS: usize = 268;
+/// Largest stored action (Δy, Δz, Δω).
+pub const MAX_ACTION: usize = 3;
+
+/// A transition on the wire (actor → replay): fixed size, so one publisher serves every
+/// observation mode; `obs_dim` and `action_dim` say how much of each array is used. The rest is
+/// zero.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("pour::TransitionRecord.v1")]
+#[repr(C)]
+pub struct TransitionRecord {
+    /// The actor's id.
+    pub actor: u32,
+    /// Step within the episode.
+    pub step: u32,
+    /// The actor's episode counter.
+    pub episode: u64,
+    /// Policy version that chose the action.
+    pub policy_version: u64,
+    /// Position in the actor's stream since it started (the replay checks for gaps).
+    pub seq: u64,
+    /// Used length of `obs` and `next_obs`.
+    pub obs_dim: u16,
+    /// Used length of `action`.
+    pub action_dim: u16,
+    /// Bit 0: terminated; bit 1: truncated.
+    pub flags: u32,
+    /// Reward of the step.
+    pub reward: f32,
+    /// Explicit padding.
+    pub _pad: u32,
+    /// The action (physical units, or the discrete index).
+    pub action: [f32; 4],
+    /// Observation before the step.
+    pub obs: [f32; MAX_OBS],
+    /// Observation after the step.
+    pub next_obs: [f32; MAX_OBS],
+}
+
+/// A wire record that does not decode.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum WireError {
+    /// A length field is beyond the record's arrays.
+    #[error("record claims {field} = {value}, more than the {max} it can carry")]
+    Length {
+        /// Which field.
+        field: &'static str,
+        /// Its value.
+        value: usize,
+        /// The array's size.
+        max: usize,
+    },
+    /// Unknown flag bits.
+    #[error("record has unknown flag bits {0:#x}")]
+    Flags(u32),
+}
+
+impl TransitionRecord {
+    /// Encodes a transition; refuses one too large for the record.
+    pub fn encode(t: &crate::Transition, seq: u64) -> Result<TransitionRecord, WireError> {
+        let mut r = TransitionRecord::zeroed();
+        r.write(t, seq)?;
+        Ok(r)
+    }
+
+    /// An all-zero record.
+    pub fn zeroed() -> TransitionRecord {
+        TransitionRecord {
+            actor: 0,
+            step: 0,
+            episode: 0,
+            policy_version: 0,
+            seq: 0,
+            obs_dim: 0,
+            action_dim: 0,
+            flags: 0,
+            reward: 0.0,
+            _pad: 0,
+            action: [0.0; 4],
+            obs: [0.0; MAX_OBS],
+            next_obs: [0.0; MAX_OBS],
+        }
+    }
+
+    /// Overwrites this record in place with `t` (used on loaned shared memory: no copy of the
+    /// whole record through the stack).
+    pub fn write(&mut self, t: &crate::Transition, seq: u64) -> Result<(), WireError> {
+        let check = |field, value: usize, max| {
+            if value > max {
+                Err(WireError::Length { field, value, max })
+            } else {
+                Ok(())
+            }
+        };
+        check("obs_dim", t.obs.len(), MAX_OBS)?;
+        check("next_obs", t.next_obs.len(), MAX_OBS)?;
+        check("action_dim", t.action.len(), MAX_ACTION)?;
+        if t.next_obs.len() != t.obs.len() {
+            return Err(WireError::Length {
+                field: "next_obs",
+                value: t.next_obs.len(),
+                max: t.obs.len(),
+            });
+        }
+        let d = t.obs.len();
+        self.actor = t.actor;
+        self.step = t.step;
+        self.episode = t.episode;
+        self.policy_version = t.policy_version;
+        self.seq = seq;
+        self.obs_dim = d as u16;
+        self.action_dim = t.action.len() as u16;
+        self.flags = u32::from(t.terminated) | (u32::from(t.truncated) << 1);
+        self.reward = t.reward;
+        self._pad = 0;
+        self.action = [0.0; 4];
+        self.action[..t.action.len()].copy_from_slice(&t.action);
+        self.obs[..d].copy_from_slice(&t.obs);
+        self.obs[d..].fill(0.0);
+        self.next_obs[..d].copy_from_slice(&t.next_obs);
+        self.next_obs[d..].fill(0.0);
+        Ok(())
+    }
+
+    /// Decodes; refuses lengths beyond the arrays and unknown flags (wire data is never
+    /// trusted).
+    pub fn decode(&self) -> Result<crate::Transition, WireError> {
+        let (d, a) = (self.obs_dim as usize, self.action_dim as usize);
+        if d > MAX_OBS {
+            return Err(WireError::Length {
+                field: "obs_dim",
+                value: d,
+                max: MAX_OBS,
+            });
+        }
+        if a > MAX_ACTION {
+            return Err(WireError::Length {
+                field: "action_dim",
+                value: a,
+                max: MAX_ACTION,
+            });
+        }
+        if self.flags & !0b11 != 0 {
+            return Err(WireError::Flags(self.flags));
+        }
+        Ok(crate::Transition {
+            obs: self.obs[..d].to_vec(),
+            action: self.action[..a].to_vec(),
+            reward: self.reward,
+            next_obs: self.next_obs[..d].to_vec(),
+            terminated: self.flags & 1 != 0,
+            truncated: self.flags & 2 != 0,
+            actor: self.actor,
+            episode: self.episode,
+            step: self.step,
+            policy_version: self.policy_version,
+        })
+    }
+}
+
 /// FNV-1a, 64 bit: a small, dependency-free checksum for wire records (not cryptographic).
 #[derive(Debug, Clone, Copy)]
 pub struct Fnv1a(u64);
@@ -97,6 +258,42 @@ mod tests {
         let mut h = Fnv1a::new();
         h.write(b"a");
         assert_eq!(h.finish(), 0xaf63_dc4c_8601_ec8c);
+    }
+
+    #[test]
+    fn transitions_round_trip_and_bad_records_are_refused() {
+        let t = crate::Transition {
+            obs: vec![0.5; 13],
+            action: vec![0.01, -0.02, 0.1],
+            reward: -2.5,
+            next_obs: vec![0.25; 13],
+            terminated: false,
+            truncated: true,
+            actor: 3,
+            episode: 9,
+            step: 79,
+            policy_version: 41,
+        };
+        let r = TransitionRecord::encode(&t, 5).unwrap();
+        assert_eq!((r.seq, r.flags), (5, 2));
+        assert_eq!(r.decode().unwrap(), t);
+        let mut bad = r;
+        bad.obs_dim = 400;
+        assert!(
+            bad.decode()
+                .unwrap_err()
+                .to_string()
+                .contains("obs_dim = 400")
+        );
+        let mut bad = r;
+        bad.flags = 4;
+        assert!(bad.decode().is_err());
+        let big = crate::Transition {
+            obs: vec![0.0; 300],
+            next_obs: vec![0.0; 300],
+            ..t
+        };
+        assert!(TransitionRecord::encode(&big, 0).is_err());
     }
 
     #[test]

@@ -5,5 +5,6 @@
 //! prioritized replay over a [`sumtree`]); [`selfcheck`] is the proof that MCAP files are written
 //! and read back whole.
 pub mod buffer;
+pub mod limiter;
 pub mod selfcheck;
 pub mod sumtree;
