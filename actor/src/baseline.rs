@@ -24,6 +24,31 @@ pub struct EpisodeResult {
     pub truncated: bool,
     /// Cube side of the pile, m.
     pub side: f32,
+    /// Where the cup centre ended, relative to the box's top centre (y toward the box side, z
+    /// up), m: for a policy that holds still while pouring, where it poured.
+    pub end: [f32; 2],
+}
+
+impl EpisodeResult {
+    /// The result of an episode whose last step was `last`, with `reward` summed over it.
+    pub fn from_last_step(seed: u64, reward: f32, last: &crate::env::Step) -> EpisodeResult {
+        let c = last.info.counts;
+        EpisodeResult {
+            seed,
+            total: c.total(),
+            in_box: c.in_box,
+            in_cup: c.in_cup,
+            outliers: c.outliers,
+            reward,
+            steps: last.info.steps,
+            truncated: last.truncated,
+            side: last.info.pile.map_or(0.0, |p| p.side),
+            end: [
+                last.observation.get(2).copied().unwrap_or(f32::NAN),
+                last.observation.get(3).copied().unwrap_or(f32::NAN),
+            ],
+        }
+    }
 }
 
 /// Runs one episode with `policy` (observation, cup centre (y, z) → action).
@@ -38,18 +63,7 @@ pub fn run_episode(
         let step = env.step(policy(&obs, env.cup()))?;
         reward += step.reward;
         if step.terminated || step.truncated {
-            let c = step.info.counts;
-            return Ok(EpisodeResult {
-                seed,
-                total: c.total(),
-                in_box: c.in_box,
-                in_cup: c.in_cup,
-                outliers: c.outliers,
-                reward,
-                steps: step.info.steps,
-                truncated: step.truncated,
-                side: step.info.pile.map_or(0.0, |p| p.side),
-            });
+            return Ok(EpisodeResult::from_last_step(seed, reward, &step));
         }
         obs = step.observation;
     }

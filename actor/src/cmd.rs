@@ -290,7 +290,7 @@ pub fn eval(
         let line = serde_json::json!({
             "episode": i, "seed": r.seed, "objects": r.total, "side": r.side, "in_box": r.in_box,
             "in_cup": r.in_cup, "outliers": r.outliers, "reward": r.reward, "steps": r.steps,
-            "truncated": r.truncated,
+            "truncated": r.truncated, "end_dy": r.end[0], "end_dz": r.end[1],
         });
         if json {
             println!("{line}");

@@ -34,18 +34,7 @@ pub fn evaluate(
             let step = env.step(action)?;
             reward += step.reward;
             if step.terminated || step.truncated {
-                let c = step.info.counts;
-                let r = EpisodeResult {
-                    seed: episode_seed,
-                    total: c.total(),
-                    in_box: c.in_box,
-                    in_cup: c.in_cup,
-                    outliers: c.outliers,
-                    reward,
-                    steps: step.info.steps,
-                    truncated: step.truncated,
-                    side: step.info.pile.map_or(0.0, |p| p.side),
-                };
+                let r = EpisodeResult::from_last_step(episode_seed, reward, &step);
                 progress(i as usize, &r);
                 results.push(r);
                 break;

@@ -232,18 +232,11 @@ impl ActorWorker {
             return Ok(None);
         }
         self.episode += 1;
-        let c = step.info.counts;
-        Ok(Some(EpisodeResult {
-            seed: self.episode_seed,
-            total: c.total(),
-            in_box: c.in_box,
-            in_cup: c.in_cup,
-            outliers: c.outliers,
-            reward: self.episode_reward,
-            steps: step.info.steps,
-            truncated: step.truncated,
-            side: step.info.pile.map_or(0.0, |p| p.side),
-        }))
+        Ok(Some(EpisodeResult::from_last_step(
+            self.episode_seed,
+            self.episode_reward,
+            &step,
+        )))
     }
 }
 

@@ -175,6 +175,9 @@ pub struct AgentConfig {
     pub gamma: f64,
     /// Batch size (Table 3.1: 64).
     pub batch_size: usize,
+    /// Factor applied to rewards inside the learner before the TD targets (the environment's
+    /// rewards, logs and reports stay the thesis's). The thesis does not scale (1.0).
+    pub reward_scale: f32,
     /// Bound of the continuous (Δy, Δz) actions, m (thesis §3.1: 0.1; its code 0.01).
     pub action_bound: f32,
     /// Bound of the continuous Δω action, rad/s (thesis §3.1: 0.1).
@@ -202,6 +205,7 @@ impl Default for AgentConfig {
             obs: ObsMode::NonvisualKappa,
             gamma: 0.99,
             batch_size: 64,
+            reward_scale: 1.0,
             action_bound: 0.1,
             omega_bound: 0.1,
             noise: NoiseConfig::Ou {
@@ -278,6 +282,9 @@ impl AgentConfig {
         }
         if self.batch_size == 0 {
             return bad("batch_size must be positive");
+        }
+        if !(self.reward_scale > 0.0 && self.reward_scale.is_finite()) {
+            return bad("reward_scale must be positive");
         }
         if !(self.action_bound > 0.0 && self.omega_bound > 0.0) {
             return bad("action bounds must be positive");

@@ -95,7 +95,7 @@ impl BatchTensors {
         Ok(BatchTensors {
             obs: t(&batch.obs, &[bi, di]),
             actions: t(&batch.actions, &[bi, ai]),
-            rewards: t(&batch.rewards, &[bi]),
+            rewards: t(&batch.rewards, &[bi]) * config.reward_scale as f64,
             next_obs: t(&batch.next_obs, &[bi, di]),
             terminated: t(&batch.terminated, &[bi]),
             weights: t(&batch.weights, &[bi]),
