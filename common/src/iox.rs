@@ -4,6 +4,7 @@
 //! other settings fails or, worse, silently inherits lossy defaults (REFERENCE.md §5: safe overflow
 //! on, a subscriber buffer of 2). So every process builds a service through the function here, and
 //! every run lives under its own [`RunPrefix`], which keeps two runs on a host apart.
+use std::fmt::Debug;
 use std::time::{Duration, Instant};
 
 use iceoryx2::port::BackpressureAction;
@@ -141,16 +142,16 @@ pub fn node(prefix: &RunPrefix, name: &str) -> Result<Node<Ipc>, IoxError> {
         .map_err(|e| err(e.to_string()))
 }
 
-/// Settings of the probe stream; see [`probe_service`].
+/// Settings of a lossless stream; see [`stream_service`].
 #[derive(Debug, Clone, Copy)]
-pub struct ProbeSettings {
+pub struct StreamSettings {
     /// Records a subscriber buffers before the publisher must wait (backpressure).
     pub subscriber_buffer: usize,
     /// How long a publisher waits for a full subscriber before the send fails.
     pub backpressure_timeout: Duration,
 }
 
-impl Default for ProbeSettings {
+impl Default for StreamSettings {
     fn default() -> Self {
         Self {
             subscriber_buffer: 16,
@@ -159,32 +160,53 @@ impl Default for ProbeSettings {
     }
 }
 
-/// The probe stream: a lossless publish-subscribe service of [`ProbeRecord`]s, the event service
-/// its publishers use to wake the subscriber (iceoryx2 publishers do not wake anyone), and an
-/// event service the subscriber answers on when it has what it expected.
-pub struct ProbeService {
+/// Settings of the probe stream (the name the wiring checks use).
+pub type ProbeSettings = StreamSettings;
+
+/// A lossless stream of `T` records: a publish-subscribe service, the event service its
+/// publishers use to wake the subscriber (iceoryx2 publishers do not wake anyone), and an event
+/// service the subscriber answers on when it has what it expected.
+pub struct StreamService<T: Debug + ZeroCopySend + 'static> {
     name: String,
-    settings: ProbeSettings,
-    records: publish_subscribe::PortFactory<Ipc, ProbeRecord, ()>,
+    settings: StreamSettings,
+    records: publish_subscribe::PortFactory<Ipc, T, ()>,
     wake: event::PortFactory<Ipc>,
     ack: event::PortFactory<Ipc>,
 }
 
-/// Opens or creates the probe stream `stream` of the node's run, lossless: safe overflow off
-/// (a full subscriber is never overwritten) and no history.
+/// The probe stream of the wiring checks.
+pub type ProbeService = StreamService<ProbeRecord>;
+/// Its sending end.
+pub type ProbeSender = StreamSender<ProbeRecord>;
+/// Its receiving end.
+pub type ProbeReceiver = StreamReceiver<ProbeRecord>;
+
+/// Opens or creates the probe stream `stream` of the node's run (see [`stream_service`]).
 pub fn probe_service(
     node: &Node<Ipc>,
     stream: &str,
-    settings: ProbeSettings,
+    settings: StreamSettings,
 ) -> Result<ProbeService, IoxError> {
-    let name = format!("pour/probe/{stream}");
+    stream_service(node, &format!("pour/probe/{stream}"), settings)
+}
+
+/// Opens or creates the lossless stream `name` of the node's run: safe overflow off (a full
+/// subscriber is never overwritten), publishers wait for room (backpressure, bounded by the
+/// settings' timeout), no history. Every process opens a stream through here, so all agree on
+/// its settings.
+pub fn stream_service<T: Debug + ZeroCopySend + 'static>(
+    node: &Node<Ipc>,
+    name: &str,
+    settings: StreamSettings,
+) -> Result<StreamService<T>, IoxError> {
+    let name = name.to_owned();
     let err = |detail: String| IoxError::Service {
         service: name.clone(),
         detail,
     };
     let records = node
         .service_builder(&ServiceName::new(&name).map_err(|e| err(format!("{e:?}")))?)
-        .publish_subscribe::<ProbeRecord>()
+        .publish_subscribe::<T>()
         .enable_safe_overflow(false)
         .subscriber_max_buffer_size(settings.subscriber_buffer)
         .history_size(0)
@@ -203,7 +225,7 @@ pub fn probe_service(
     };
     let wake = event_service("wake")?;
     let ack = event_service("ack")?;
-    Ok(ProbeService {
+    Ok(StreamService {
         name,
         settings,
         records,
@@ -212,27 +234,27 @@ pub fn probe_service(
     })
 }
 
-/// The sending end of a probe stream.
-pub struct ProbeSender {
+/// The sending end of a stream.
+pub struct StreamSender<T: Debug + ZeroCopySend + 'static> {
     service: String,
     backpressure_timeout: Duration,
-    publisher: Publisher<Ipc, ProbeRecord, ()>,
+    publisher: Publisher<Ipc, T, ()>,
     notifier: Notifier<Ipc>,
     ack: Listener<Ipc>,
 }
 
-/// The receiving end of a probe stream.
-pub struct ProbeReceiver {
+/// The receiving end of a stream.
+pub struct StreamReceiver<T: Debug + ZeroCopySend + 'static> {
     service: String,
-    subscriber: Subscriber<Ipc, ProbeRecord, ()>,
+    subscriber: Subscriber<Ipc, T, ()>,
     listener: Listener<Ipc>,
     ack: Notifier<Ipc>,
 }
 
-impl ProbeService {
+impl<T: Debug + ZeroCopySend + 'static> StreamService<T> {
     /// A publisher that waits (up to the backpressure timeout) for a full subscriber, never
     /// overwriting or silently discarding a record.
-    pub fn sender(&self) -> Result<ProbeSender, IoxError> {
+    pub fn sender(&self) -> Result<StreamSender<T>, IoxError> {
         let port_err = |port, detail: String| IoxError::Port {
             port,
             service: self.name.clone(),
@@ -264,7 +286,7 @@ impl ProbeService {
             .listener_builder()
             .create()
             .map_err(|e| port_err("listener", e.to_string()))?;
-        Ok(ProbeSender {
+        Ok(StreamSender {
             service: self.name.clone(),
             backpressure_timeout: timeout,
             publisher,
@@ -274,7 +296,7 @@ impl ProbeService {
     }
 
     /// A subscriber and the listener that wakes it.
-    pub fn receiver(&self) -> Result<ProbeReceiver, IoxError> {
+    pub fn receiver(&self) -> Result<StreamReceiver<T>, IoxError> {
         let port_err = |port, detail: String| IoxError::Port {
             port,
             service: self.name.clone(),
@@ -295,7 +317,7 @@ impl ProbeService {
             .notifier_builder()
             .create()
             .map_err(|e| port_err("notifier", e.to_string()))?;
-        Ok(ProbeReceiver {
+        Ok(StreamReceiver {
             service: self.name.clone(),
             subscriber,
             listener,
@@ -304,14 +326,17 @@ impl ProbeService {
     }
 }
 
-impl ProbeSender {
-    /// Sends one record (zero-copy: written straight into shared memory) and wakes the receiver.
+impl<T: Debug + ZeroCopySend + 'static> StreamSender<T> {
+    /// Sends one record (written straight into shared memory) and wakes the receiver.
     ///
     /// A subscriber attaches to a new publisher only on its next receive, and until then a full
     /// buffer reports "delivered to nobody". iceoryx2 calls that success; on a lossless stream it
     /// is a record not yet delivered, so the send is retried (the receiver woken each time) until
     /// the backpressure timeout, then reported as [`IoxError::NoReceiver`].
-    pub fn send(&self, record: ProbeRecord) -> Result<(), IoxError> {
+    pub fn send(&self, record: T) -> Result<(), IoxError>
+    where
+        T: Copy,
+    {
         let err = |detail: String| IoxError::Send {
             service: self.service.clone(),
             detail,
@@ -365,7 +390,9 @@ impl ProbeSender {
             waited: start.elapsed(),
         })
     }
+}
 
+impl StreamSender<ProbeRecord> {
     /// Sends records `0..count` stamped with this process's id; stops at the first failure.
     pub fn send_sequence(&self, count: u64) -> Result<u64, IoxError> {
         let pid = std::process::id();
@@ -389,7 +416,31 @@ pub struct ProbeReport {
     pub senders: Vec<u32>,
 }
 
-impl ProbeReceiver {
+impl<T: Debug + ZeroCopySend + Copy + 'static> StreamReceiver<T> {
+    /// Takes every record waiting, in order, handing each to `f`; returns how many.
+    pub fn drain(&self, mut f: impl FnMut(&T)) -> Result<u64, IoxError> {
+        let mut n = 0;
+        while let Some(sample) = self.subscriber.receive().map_err(|e| IoxError::Receive {
+            service: self.service.clone(),
+            detail: e.to_string(),
+        })? {
+            f(sample.payload());
+            n += 1;
+        }
+        Ok(n)
+    }
+
+    /// Sleeps until a sender wakes this receiver or `timeout` passes (no busy polling).
+    pub fn wait(&self, timeout: Duration) -> Result<(), IoxError> {
+        self.listener
+            .timed_wait(|_| {}, timeout)
+            .map(|_| ())
+            .map_err(|e| IoxError::Receive {
+                service: self.service.clone(),
+                detail: e.to_string(),
+            })
+    }
+
     /// Tells the senders that everything expected arrived, so they may exit.
     pub fn acknowledge(&self) -> Result<(), IoxError> {
         self.ack.notify().map(|_| ()).map_err(|e| IoxError::Send {
@@ -397,7 +448,9 @@ impl ProbeReceiver {
             detail: e.to_string(),
         })
     }
+}
 
+impl StreamReceiver<ProbeRecord> {
     /// Receives until `expected` records have arrived, sleeping on the wake-up event between
     /// bursts (no busy polling); fails with [`IoxError::Timeout`] after `deadline`.
     pub fn receive(&self, expected: u64, deadline: Duration) -> Result<ProbeReport, IoxError> {
