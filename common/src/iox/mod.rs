@@ -18,6 +18,9 @@ use iceoryx2::service::port_factory::{event, publish_subscribe};
 
 use crate::wire::ProbeRecord;
 
+pub mod weights;
+pub use weights::{WeightsPublisher, WeightsService, WeightsSubscriber, weights_service};
+
 /// The iceoryx2 service flavour for inter-process communication.
 pub type Ipc = ipc::Service;
 
