@@ -225,15 +225,17 @@ fn start_serial(a: StartArgs) -> Result<bool> {
         duration,
         stop: None,
     };
+    let window = config.train.score_window;
     let summary = serial::train(&config, &run_dir, &limits, |p| {
         if p.episodes <= 3 || p.episodes.is_multiple_of(10) || p.episodes == p.max_episodes {
             eprintln!(
-                "episode {:>4}/{}: {:>2} outliers of {:>2}, reward {:>7.1} | last 20: outliers {:>5.2}, reward {:>7.1} | {:>5.1} steps/s, {:>5.1} updates/s, replay {}{}",
+                "episode {:>4}/{}: {:>2} outliers of {:>2}, reward {:>7.1} | last {}: outliers {:>5.2}, reward {:>7.1} | {:>5.1} steps/s, {:>5.1} updates/s, replay {}{}",
                 p.episodes,
                 p.max_episodes,
                 p.result.outliers,
                 p.result.total,
                 p.result.reward,
+                window.min(p.episodes as usize),
                 p.mean_outliers_recent,
                 p.mean_reward_recent,
                 p.steps_per_s,
@@ -248,12 +250,13 @@ fn start_serial(a: StartArgs) -> Result<bool> {
         println!("{}", summary.to_json());
     } else {
         println!(
-            "{} episodes, {} env steps, {} updates in {:.0} s (stopped: {}); last 20 episodes: {:.2} outliers, reward {:.1}; checkpoint {}",
+            "{} episodes, {} env steps, {} updates in {:.0} s (stopped: {}); last {} episodes: {:.2} outliers, reward {:.1}; checkpoint {}",
             summary.episodes,
             summary.env_steps,
             summary.updates,
             summary.wall_s,
             summary.stop_reason.name(),
+            window.min(summary.episodes as usize),
             summary.mean_outliers_recent,
             summary.mean_reward_recent,
             summary.checkpoint.display()

@@ -17,7 +17,8 @@ pub struct TrainConfig {
     pub max_episodes: u64,
     /// Early stopping: stop when the score has not improved for this many episodes (200).
     pub patience: u64,
-    /// Episodes averaged into the early-stopping score (mean training reward); ours: 20.
+    /// Episodes averaged into the early-stopping score (mean training reward); ours: 100. (With
+    /// 20 the score is so noisy that a lucky early window stops runs after 350–400 episodes.)
     pub score_window: usize,
     /// Transitions in the replay before the first update ("enough samples", Algorithm 3.1,
     /// line 11); ours: one batch, 64.
@@ -40,7 +41,7 @@ impl Default for TrainConfig {
         Self {
             max_episodes: 1000,
             patience: 200,
-            score_window: 20,
+            score_window: 100,
             learning_starts: 64,
             updates_per_step: 1,
             weights_every: 1,

@@ -176,7 +176,13 @@ pub struct AgentConfig {
     /// Batch size (Table 3.1: 64).
     pub batch_size: usize,
     /// Factor applied to rewards inside the learner before the TD targets (the environment's
-    /// rewards, logs and reports stay the thesis's). The thesis does not scale (1.0).
+    /// rewards, logs and reports stay the thesis's).
+    ///
+    /// **Deviation.** The thesis does not scale (1.0). Its rewards reach ±500 per episode, so
+    /// critics start orders of magnitude off and spend most of the short training catching up;
+    /// ours is 0.01, which keeps Q values of order one. Measured here (TD3 non-visual κ, seed 0,
+    /// testing setting): 6.8 outliers per episode with 1.0 (and early stopping on a 20-episode
+    /// window), 2.8 with 0.01 (and a 100-episode window); see `docs/results.md`.
     pub reward_scale: f32,
     /// Bound of the continuous (Δy, Δz) actions, m (thesis §3.1: 0.1; its code 0.01).
     pub action_bound: f32,
@@ -205,7 +211,7 @@ impl Default for AgentConfig {
             obs: ObsMode::NonvisualKappa,
             gamma: 0.99,
             batch_size: 64,
-            reward_scale: 1.0,
+            reward_scale: 0.01,
             action_bound: 0.1,
             omega_bound: 0.1,
             noise: NoiseConfig::Ou {

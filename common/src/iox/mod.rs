@@ -18,7 +18,9 @@ use iceoryx2::service::port_factory::{event, publish_subscribe};
 
 use crate::wire::ProbeRecord;
 
+pub mod stats;
 pub mod weights;
+pub use stats::{Role, StatsPublisher, StatsRecord, StatsService, StatsSubscriber, stats_service};
 pub use weights::{WeightsPublisher, WeightsService, WeightsSubscriber, weights_service};
 
 /// The iceoryx2 service flavour for inter-process communication.
