@@ -15,6 +15,7 @@ const PREFIX_VAR: &str = "POUR_TEST_IOX_PREFIX";
 const SETTINGS: ProbeSettings = ProbeSettings {
     subscriber_buffer: 8,
     backpressure_timeout: Duration::from_secs(30),
+    max_publishers: 8,
 };
 
 #[test]

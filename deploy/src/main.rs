@@ -106,6 +106,7 @@ const IOX_RECORDS: u64 = 100_000;
 const IOX_SETTINGS: ProbeSettings = ProbeSettings {
     subscriber_buffer: 64,
     backpressure_timeout: Duration::from_secs(30),
+    max_publishers: 8,
 };
 /// How long any one check may take before the watchdog kills it.
 const CHECK_TIMEOUT: Duration = Duration::from_secs(120);

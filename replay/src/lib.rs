@@ -7,4 +7,5 @@
 pub mod buffer;
 pub mod limiter;
 pub mod selfcheck;
+pub mod service;
 pub mod sumtree;

@@ -1,7 +1,8 @@
 //! The rate limiter: keeps a distributed run on the thesis's update-to-data ratio (one batch of
 //! 64 per inserted transition, Algorithm 3.1) however many actors run.
 //!
-//! Sampling waits until the buffer holds `min_size` transitions. After that, with
+//! Sampling waits until the buffer holds `min_size` transitions (the run's
+//! `train.learning_starts`). After that, with
 //! `samples_per_insert` = k (sampled transitions per inserted transition), the learner may have
 //! drawn about k·(inserted − min_size) transitions: a batch is allowed while the sampled count
 //! stays below that plus `tolerance` batches, and inserting pauses while it has fallen more than
@@ -16,8 +17,6 @@ use serde::{Deserialize, Serialize};
 pub struct LimiterConfig {
     /// Whether the ratio is enforced (default true; off measures actor-side scaling).
     pub enabled: bool,
-    /// Transitions before the first batch (default 64: one batch, as serial training).
-    pub min_size: usize,
     /// Transitions sampled per transition inserted (default 64: one batch of 64 per step).
     pub samples_per_insert: f64,
     /// Slack, in batches, either way before sampling or inserting waits (default 8).
@@ -28,7 +27,6 @@ impl Default for LimiterConfig {
     fn default() -> Self {
         Self {
             enabled: true,
-            min_size: 64,
             samples_per_insert: 64.0,
             tolerance_batches: 8.0,
         }
@@ -39,16 +37,19 @@ impl Default for LimiterConfig {
 #[derive(Debug, Clone, PartialEq)]
 pub struct RateLimiter {
     config: LimiterConfig,
+    min_size: usize,
     batch_size: usize,
     inserted: u64,
     sampled: u64,
 }
 
 impl RateLimiter {
-    /// A limiter for batches of `batch_size`.
-    pub fn new(config: LimiterConfig, batch_size: usize) -> RateLimiter {
+    /// A limiter for batches of `batch_size`, sampling from `min_size` transitions on (the run's
+    /// `train.learning_starts`).
+    pub fn new(config: LimiterConfig, batch_size: usize, min_size: usize) -> RateLimiter {
         RateLimiter {
             config,
+            min_size,
             batch_size: batch_size.max(1),
             inserted: 0,
             sampled: 0,
@@ -64,7 +65,7 @@ impl RateLimiter {
 
     /// Transitions sampled minus those the ratio allows, in transitions (negative: behind).
     fn lead(&self) -> f64 {
-        let allowed = (self.inserted as f64 - self.config.min_size as f64).max(0.0)
+        let allowed = (self.inserted as f64 - self.min_size as f64).max(0.0)
             * self.config.samples_per_insert;
         self.sampled as f64 - allowed
     }
@@ -75,7 +76,7 @@ impl RateLimiter {
 
     /// Whether a batch may be sampled now.
     pub fn can_sample(&self) -> bool {
-        if (self.inserted as usize) < self.config.min_size {
+        if (self.inserted as usize) < self.min_size {
             return false;
         }
         !self.config.enabled || self.lead() + (self.batch_size as f64) <= self.tolerance()
@@ -83,7 +84,7 @@ impl RateLimiter {
 
     /// Whether a transition may be inserted now.
     pub fn can_insert(&self) -> bool {
-        if !self.config.enabled || (self.inserted as usize) < self.config.min_size {
+        if !self.config.enabled || (self.inserted as usize) < self.min_size {
             return true;
         }
         // Inserting one more raises the allowance by k; pause when sampling is too far behind.
@@ -118,7 +119,7 @@ mod tests {
     /// Drives a limiter with an eager inserter and an eager sampler, alternating, and returns
     /// batches per insert once warmed up.
     fn ratio(config: LimiterConfig, inserts_per_round: usize, batches_per_round: usize) -> f64 {
-        let mut l = RateLimiter::new(config, 64);
+        let mut l = RateLimiter::new(config, 64, 64);
         for _ in 0..5000 {
             for _ in 0..inserts_per_round {
                 if l.can_insert() {
@@ -150,7 +151,7 @@ mod tests {
 
     #[test]
     fn sampling_waits_for_the_minimum_and_off_means_unlimited() {
-        let mut l = RateLimiter::new(LimiterConfig::default(), 64);
+        let mut l = RateLimiter::new(LimiterConfig::default(), 64, 64);
         for _ in 0..63 {
             assert!(!l.can_sample());
             l.inserted();
@@ -166,7 +167,7 @@ mod tests {
         };
         let r = ratio(off.clone(), 1, 8);
         assert!(r > 7.0, "learner-bound ratio when off: {r}");
-        let mut l = RateLimiter::new(off, 64);
+        let mut l = RateLimiter::new(off, 64, 64);
         for _ in 0..10_000 {
             assert!(l.can_insert());
             l.inserted();
@@ -175,7 +176,7 @@ mod tests {
 
     #[test]
     fn inserts_pause_when_the_learner_falls_behind() {
-        let mut l = RateLimiter::new(LimiterConfig::default(), 64);
+        let mut l = RateLimiter::new(LimiterConfig::default(), 64, 64);
         let mut accepted = 0;
         for _ in 0..1000 {
             if l.can_insert() {

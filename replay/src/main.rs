@@ -21,6 +21,9 @@ enum Command {
         /// The run directory (config, logs).
         #[arg(long)]
         run_dir: PathBuf,
+        /// The run's iceoryx2 prefix (the supervisor's).
+        #[arg(long)]
+        prefix: String,
     },
     /// Print what an MCAP log or dump holds.
     Inspect {
@@ -36,9 +39,28 @@ enum Command {
 
 fn main() -> ExitCode {
     match Cli::parse().command {
-        Command::Run { .. } => not_yet_implemented("replay run", 5),
+        Command::Run { run_dir, prefix } => run(&run_dir, &prefix),
         Command::Inspect { .. } => not_yet_implemented("replay inspect", 6),
         Command::Selfcheck => selfcheck(),
+    }
+}
+
+fn run(run_dir: &std::path::Path, prefix: &str) -> ExitCode {
+    let result = pour_common::iox::RunPrefix::new(prefix)
+        .map_err(|e| e.to_string())
+        .and_then(|p| pour_replay::service::serve(run_dir, &p).map_err(|e| e.to_string()));
+    match result {
+        Ok(c) => {
+            eprintln!(
+                "replay: stopped; {} transitions received ({} refused, {} missing from actor streams), {} batches served, {} priority updates",
+                c.received, c.refused, c.gaps, c.batches, c.priority_updates
+            );
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("replay: error: {e}");
+            ExitCode::FAILURE
+        }
     }
 }
 

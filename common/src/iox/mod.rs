@@ -18,8 +18,11 @@ use iceoryx2::service::port_factory::{event, publish_subscribe};
 
 use crate::wire::ProbeRecord;
 
+pub mod run;
+pub mod slices;
 pub mod stats;
 pub mod weights;
+pub use slices::{SliceReceiver, SliceSender, SliceService, slice_service};
 pub use stats::{Role, StatsPublisher, StatsRecord, StatsService, StatsSubscriber, stats_service};
 pub use weights::{WeightsPublisher, WeightsService, WeightsSubscriber, weights_service};
 
@@ -154,6 +157,8 @@ pub struct StreamSettings {
     pub subscriber_buffer: usize,
     /// How long a publisher waits for a full subscriber before the send fails.
     pub backpressure_timeout: Duration,
+    /// Most publishers (senders) the stream accepts.
+    pub max_publishers: usize,
 }
 
 impl Default for StreamSettings {
@@ -161,8 +166,25 @@ impl Default for StreamSettings {
         Self {
             subscriber_buffer: 16,
             backpressure_timeout: Duration::from_secs(10),
+            max_publishers: 8,
         }
     }
+}
+
+/// Opens or creates the event service `name`; every event service of a run has room for all its
+/// processes (the settings of whoever creates a service are final, so they are the same for all).
+pub fn event(node: &Node<Ipc>, name: &str) -> Result<event::PortFactory<Ipc>, IoxError> {
+    let err = |detail: String| IoxError::Service {
+        service: name.to_owned(),
+        detail,
+    };
+    node.service_builder(&ServiceName::new(name).map_err(|e| err(format!("{e:?}")))?)
+        .event()
+        .max_notifiers(weights::MAX_ACTORS + 8)
+        .max_listeners(8)
+        .max_nodes(weights::MAX_ACTORS + 8)
+        .open_or_create()
+        .map_err(|e| err(e.to_string()))
 }
 
 /// Settings of the probe stream (the name the wiring checks use).
@@ -204,6 +226,17 @@ pub fn stream_service<T: Debug + ZeroCopySend + 'static>(
     name: &str,
     settings: StreamSettings,
 ) -> Result<StreamService<T>, IoxError> {
+    stream_service_waking(node, name, &format!("{name}/wake"), settings)
+}
+
+/// Like [`stream_service`], but senders wake the receiver through the event service `wake`,
+/// which several streams may share (a process that serves several streams sleeps on one event).
+pub fn stream_service_waking<T: Debug + ZeroCopySend + 'static>(
+    node: &Node<Ipc>,
+    name: &str,
+    wake: &str,
+    settings: StreamSettings,
+) -> Result<StreamService<T>, IoxError> {
     let name = name.to_owned();
     let err = |detail: String| IoxError::Service {
         service: name.clone(),
@@ -215,21 +248,13 @@ pub fn stream_service<T: Debug + ZeroCopySend + 'static>(
         .enable_safe_overflow(false)
         .subscriber_max_buffer_size(settings.subscriber_buffer)
         .history_size(0)
-        .max_publishers(8)
+        .max_publishers(settings.max_publishers)
         .max_subscribers(4)
+        .max_nodes(settings.max_publishers + 8)
         .open_or_create()
         .map_err(|e| err(e.to_string()))?;
-    let event_service = |suffix: &str| {
-        let event_name = format!("{name}/{suffix}");
-        node.service_builder(&ServiceName::new(&event_name).map_err(|e| err(format!("{e:?}")))?)
-            .event()
-            .max_notifiers(8)
-            .max_listeners(8)
-            .open_or_create()
-            .map_err(|e| err(e.to_string()))
-    };
-    let wake = event_service("wake")?;
-    let ack = event_service("ack")?;
+    let wake = event(node, wake)?;
+    let ack = event(node, &format!("{name}/ack"))?;
     Ok(StreamService {
         name,
         settings,
@@ -435,15 +460,36 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> StreamReceiver<T> {
         Ok(n)
     }
 
-    /// Sleeps until a sender wakes this receiver or `timeout` passes (no busy polling).
-    pub fn wait(&self, timeout: Duration) -> Result<(), IoxError> {
-        self.listener
-            .timed_wait(|_| {}, timeout)
-            .map(|_| ())
+    /// Takes the oldest waiting record, if any (a copy; the shared-memory slot is released).
+    pub fn try_take(&self) -> Result<Option<T>, IoxError> {
+        Ok(self
+            .subscriber
+            .receive()
             .map_err(|e| IoxError::Receive {
                 service: self.service.clone(),
                 detail: e.to_string(),
-            })
+            })?
+            .map(|s| *s.payload()))
+    }
+
+    /// Sleeps until a sender wakes this receiver or `timeout` passes (no busy polling). A
+    /// signal cuts the sleep short (the caller then checks for a termination request).
+    pub fn wait(&self, timeout: Duration) -> Result<(), IoxError> {
+        match self.listener.timed_wait(|_| {}, timeout) {
+            Ok(_) | Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(()),
+            Err(e) => Err(IoxError::Receive {
+                service: self.service.clone(),
+                detail: e.to_string(),
+            }),
+        }
+    }
+
+    /// Whether records are waiting.
+    pub fn has_records(&self) -> Result<bool, IoxError> {
+        self.subscriber.has_samples().map_err(|e| IoxError::Receive {
+            service: self.service.clone(),
+            detail: e.to_string(),
+        })
     }
 
     /// Tells the senders that everything expected arrived, so they may exit.
@@ -536,6 +582,7 @@ mod tests {
         let settings = ProbeSettings {
             subscriber_buffer: 4,
             backpressure_timeout: Duration::from_secs(20),
+            max_publishers: 8,
         };
         let node = node(&prefix, "receiver").unwrap();
         let service = probe_service(&node, "unit", settings).unwrap();

@@ -1,0 +1,256 @@
+//! The replay service process (`replay run`): takes transitions from the actors (iceoryx2,
+//! lossless), holds them in the [`ReplayBuffer`], serves batches to the learner under the
+//! [`RateLimiter`], applies priority updates, acknowledges each actor's stream, and publishes
+//! its counters. It sleeps on one event service between bursts; SIGINT/SIGTERM stop it after
+//! it has taken every transition still queued.
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use pour_common::iox::run::{self, Ack, BatchHeader};
+use pour_common::iox::{self, IoxError, RunPrefix, Role, StatsRecord};
+use pour_common::{Algo, Batch, ObsMode};
+use rand::SeedableRng;
+use rand::rngs::StdRng;
+use serde::Deserialize;
+
+use crate::buffer::{ReplayBuffer, ReplayConfig, ReplayError};
+use crate::limiter::{LimiterConfig, RateLimiter};
+
+/// Errors of the replay process.
+#[derive(Debug, thiserror::Error)]
+pub enum ServiceError {
+    /// Shared memory.
+    #[error(transparent)]
+    Iox(#[from] IoxError),
+    /// The buffer.
+    #[error(transparent)]
+    Replay(#[from] ReplayError),
+    /// The run's config.
+    #[error("config {path}: {message}")]
+    Config {
+        /// The file.
+        path: String,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+/// The parts of the run config (`config.toml`) the replay reads; the supervisor has checked
+/// the whole file.
+#[derive(Debug, Clone, Deserialize)]
+pub struct ReplaySide {
+    /// Buffer settings.
+    #[serde(default)]
+    pub replay: ReplayConfig,
+    /// Rate limiter settings.
+    #[serde(default)]
+    pub limiter: LimiterConfig,
+    /// Which agent the transitions are for.
+    pub agent: AgentView,
+    /// Loop settings.
+    pub train: TrainView,
+}
+
+/// The agent keys the replay needs.
+#[derive(Debug, Clone, Deserialize)]
+pub struct AgentView {
+    /// Algorithm name.
+    pub algo: String,
+    /// Observation mode name.
+    pub obs: String,
+    /// Batch size.
+    pub batch_size: usize,
+}
+
+/// The loop keys the replay needs.
+#[derive(Debug, Clone, Deserialize)]
+pub struct TrainView {
+    /// Transitions before the first batch.
+    pub learning_starts: usize,
+    /// Run seed (sampling).
+    pub seed: u64,
+}
+
+impl ReplaySide {
+    /// Reads the run directory's `config.toml`.
+    pub fn load(run_dir: &Path) -> Result<ReplaySide, ServiceError> {
+        let path = run_dir.join("config.toml");
+        let err = |message: String| ServiceError::Config {
+            path: path.display().to_string(),
+            message,
+        };
+        let text = std::fs::read_to_string(&path).map_err(|e| err(e.to_string()))?;
+        let side: ReplaySide = toml::from_str(&text).map_err(|e| err(e.to_string()))?;
+        side.dims().map_err(err)?;
+        side.replay.validate().map_err(|e| err(e.to_string()))?;
+        Ok(side)
+    }
+
+    /// Observation and stored action widths.
+    pub fn dims(&self) -> Result<(usize, usize), String> {
+        let algo: Algo = self.agent.algo.parse().map_err(|e: pour_common::spec::UnknownName| e.to_string())?;
+        let obs: ObsMode = self.agent.obs.parse().map_err(|e: pour_common::spec::UnknownName| e.to_string())?;
+        Ok((obs.layout().dim(), algo.stored_action_dim(obs)))
+    }
+}
+
+/// What the replay counted.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Counters {
+    /// Transitions taken from shared memory.
+    pub received: u64,
+    /// Of those, refused (bad record, wrong layout, NaN): counted, never stored.
+    pub refused: u64,
+    /// Records missing from an actor's sequence (a killed actor's queue).
+    pub gaps: u64,
+    /// Batches served.
+    pub batches: u64,
+    /// Priority updates applied.
+    pub priority_updates: u64,
+}
+
+/// Runs the replay service of `prefix` with the run directory's config until a termination
+/// signal; returns its counters.
+pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceError> {
+    let side = ReplaySide::load(run_dir)?;
+    let (obs_dim, action_dim) = side.dims().expect("checked by load");
+    let node = iox::node(prefix, "replay")?;
+    // Installs iceoryx2's signal handler now, so SIGTERM is seen by the loop below.
+    let _ = node.wait(Duration::ZERO);
+    let transitions = run::transitions(&node)?.receiver()?;
+    let requests = run::batch_requests(&node)?.receiver()?;
+    let batches = run::batches(&node)?.sender()?;
+    let priorities = run::priorities(&node)?.receiver()?;
+    let acks = run::acks(&node)?
+        .publisher_builder()
+        .create()
+        .map_err(|e| IoxError::Port {
+            port: "publisher",
+            service: "pour/replay/acks".into(),
+            detail: e.to_string(),
+        })?;
+    let mut stats = iox::stats_service(&node)?.publisher()?;
+
+    let batch_size = side.agent.batch_size;
+    let mut buffer = ReplayBuffer::new(&side.replay, obs_dim, action_dim)?;
+    let mut limiter = RateLimiter::new(side.limiter.clone(), batch_size, side.train.learning_starts);
+    let mut rng = StdRng::seed_from_u64(side.train.seed ^ 0x5EED_0F_4E91A7);
+    let mut counters = Counters::default();
+    let mut next_seq: BTreeMap<u32, u64> = BTreeMap::new();
+    let mut pending_requests = 0u64;
+    let mut batch = Batch::default();
+    let mut payload = Vec::new();
+    let mut last_stats = Instant::now() - Duration::from_secs(10);
+    let mut stopping = false;
+    let mut state = 1;
+
+    loop {
+        if node.wait(Duration::ZERO).is_err() {
+            stopping = true;
+        }
+        // Transitions, as far as the rate limiter lets in (all of them when stopping).
+        let mut touched: Vec<u32> = Vec::new();
+        while stopping || limiter.can_insert() {
+            let Some(record) = transitions.try_take()? else { break };
+            counters.received += 1;
+            let expected = next_seq.entry(record.actor).or_insert(0);
+            if record.seq < *expected {
+                // A restarted actor starts its stream again.
+                *expected = 0;
+            }
+            counters.gaps += record.seq - *expected;
+            *expected = record.seq + 1;
+            if !touched.contains(&record.actor) {
+                touched.push(record.actor);
+            }
+            match record.decode().map_err(|e| e.to_string()).and_then(|t| {
+                buffer.push(&t).map_err(|e| e.to_string())
+            }) {
+                Ok(_) => limiter.inserted(),
+                Err(e) => {
+                    counters.refused += 1;
+                    if counters.refused <= 10 || counters.refused.is_power_of_two() {
+                        eprintln!("replay: refused a transition from actor {} ({e}); {} refused so far", record.actor, counters.refused);
+                    }
+                }
+            }
+        }
+        for actor in touched {
+            if let Ok(s) = acks.loan_uninit() {
+                let _ = s
+                    .write_payload(Ack {
+                        actor,
+                        _pad: 0,
+                        taken: next_seq[&actor],
+                    })
+                    .send();
+            }
+        }
+        // Requests and batches.
+        pending_requests += requests.drain(|_| {})?;
+        while pending_requests > 0 && !buffer.is_empty() && limiter.can_sample() && !stopping {
+            buffer.sample_into(&mut batch, batch_size, &mut rng)?;
+            run::encode_batch(&batch, &mut payload);
+            let header = BatchHeader {
+                seq: counters.batches,
+                inserted: buffer.inserted(),
+                size: batch.size as u32,
+                obs_dim: obs_dim as u32,
+                action_dim: action_dim as u32,
+                _pad: 0,
+            };
+            if let Err(e) = batches.send(header, &payload) {
+                // The learner is not taking batches: keep the request and retry later.
+                eprintln!("replay: batch not delivered ({e}); retrying");
+                break;
+            }
+            limiter.sampled();
+            counters.batches += 1;
+            pending_requests -= 1;
+        }
+        // Priority updates.
+        let mut bad_priorities = 0;
+        priorities.drain(|h, data| {
+            let n = h.count as usize;
+            if data.len() != 2 * n {
+                bad_priorities += 1;
+                return;
+            }
+            let slots: Vec<u64> = data[..n].iter().map(|x| x.to_bits() as u64).collect();
+            match buffer.update_priorities(&slots, &data[n..]) {
+                Ok(()) => counters.priority_updates += 1,
+                Err(_) => bad_priorities += 1,
+            }
+        })?;
+        counters.refused += bad_priorities;
+
+        let done = stopping && !transitions_waiting(&transitions)?;
+        if done {
+            state = 2;
+        }
+        if done || last_stats.elapsed() >= Duration::from_millis(500) {
+            last_stats = Instant::now();
+            stats.publish(StatsRecord {
+                role: Role::Replay as u32,
+                state,
+                transitions: counters.received,
+                dropped: counters.refused + counters.gaps,
+                updates: counters.batches,
+                replay_len: buffer.len() as u64,
+                rate: limiter.inserts() as f64,
+                ..Default::default()
+            })?;
+        }
+        if done {
+            return Ok(counters);
+        }
+        transitions.wait(Duration::from_millis(50))?;
+    }
+}
+
+fn transitions_waiting(
+    rx: &iox::StreamReceiver<pour_common::wire::TransitionRecord>,
+) -> Result<bool, IoxError> {
+    rx.has_records()
+}
