@@ -4,7 +4,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 use pour_common::ObsMode;
-use pour_common::cli::{exit_status, not_yet_implemented, verdict};
+use pour_common::cli::{exit_status, verdict};
 
 /// Steps rapier3d pouring environments (UR5 arm, cup, objects, cameras) and publishes
 /// transitions; evaluates checkpoints with the thesis's protocol; runs scripted baselines.
@@ -25,6 +25,9 @@ enum Command {
         /// This actor's id within the run (its seed is the run seed + id).
         #[arg(long)]
         id: u32,
+        /// The run's iceoryx2 prefix (the supervisor's).
+        #[arg(long)]
+        prefix: String,
     },
     /// Evaluate a checkpoint: 200 episodes, outliers μ and σ, total and acceptable successes.
     Eval {
@@ -113,7 +116,11 @@ enum Command {
 
 fn main() -> ExitCode {
     match Cli::parse().command {
-        Command::Run { .. } => not_yet_implemented("actor run", 5),
+        Command::Run {
+            run_dir,
+            id,
+            prefix,
+        } => run(&run_dir, id, &prefix),
         Command::Eval {
             checkpoint,
             setting,
@@ -169,6 +176,25 @@ fn report(result: anyhow::Result<()>) -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(run_dir: &std::path::Path, id: u32, prefix: &str) -> ExitCode {
+    let result = pour_common::iox::RunPrefix::new(prefix)
+        .map_err(|e| e.to_string())
+        .and_then(|p| pour_actor::process::serve(run_dir, id, &p).map_err(|e| e.to_string()));
+    match result {
+        Ok(c) => {
+            eprintln!(
+                "actor {id}: stopped after {} episodes, {} steps; {} transitions published, {} taken by the replay; policy version {}",
+                c.episodes, c.steps, c.published, c.acknowledged, c.policy_version
+            );
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("actor {id}: error: {e}");
             ExitCode::FAILURE
         }
     }

@@ -170,6 +170,11 @@ impl ActorWorker {
         }
     }
 
+    /// Parameters of the policy network (the length of a weights message).
+    pub fn policy_len(&self) -> usize {
+        self.chooser.policy.param_count()
+    }
+
     /// Version of the weights in use.
     pub fn policy_version(&self) -> u64 {
         self.chooser.policy.version()

@@ -2,4 +2,5 @@
 //! where the actor, replay and learner components run in one process.
 pub mod bench;
 pub mod runconfig;
+pub mod runtime;
 pub mod serial;

@@ -5,7 +5,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
-use pour_common::cli::{not_yet_implemented, verdict};
+use pour_common::cli::verdict;
 use pour_common::iox::{self, ProbeSettings, RunPrefix};
 use pour_common::{Algo, ObsMode};
 
@@ -113,8 +113,31 @@ const CHECK_TIMEOUT: Duration = Duration::from_secs(120);
 
 fn main() -> ExitCode {
     let result = match Cli::parse().command {
-        Command::Start { serial: false, .. } => {
-            return not_yet_implemented("supervisor start (distributed; use --serial)", 5);
+        Command::Start {
+            serial: false,
+            actors,
+            algo,
+            obs,
+            config,
+            run_dir,
+            episodes,
+            duration,
+            seed,
+            json,
+        } => {
+            return start_distributed(
+                actors,
+                StartArgs {
+                    algo,
+                    obs,
+                    config,
+                    run_dir,
+                    episodes,
+                    duration,
+                    seed,
+                    json,
+                },
+            );
         }
         Command::Start {
             serial: true,
@@ -137,8 +160,8 @@ fn main() -> ExitCode {
             seed,
             json,
         }),
-        Command::Status { .. } => return not_yet_implemented("supervisor status", 5),
-        Command::Stop { .. } => return not_yet_implemented("supervisor stop", 5),
+        Command::Status { run_dir, json } => status(run_dir, json),
+        Command::Stop { run_dir } => stop(run_dir),
         Command::BenchLearning {
             out,
             jobs,
@@ -185,10 +208,9 @@ struct StartArgs {
     json: bool,
 }
 
-/// `supervisor start --serial`: trains in this process and prints a summary.
-fn start_serial(a: StartArgs) -> Result<bool> {
+/// The config `start` uses: the file (or the defaults) with the command line's overrides.
+fn resolve_config(a: &StartArgs) -> Result<pour_deploy::runconfig::RunConfig> {
     use pour_deploy::runconfig::RunConfig;
-    use pour_deploy::serial::{self, Limits};
     let mut config = match &a.config {
         Some(path) => RunConfig::load(path)?,
         None => RunConfig::default(),
@@ -201,16 +223,121 @@ fn start_serial(a: StartArgs) -> Result<bool> {
         config.agent.seed = seed;
     }
     config.validate()?;
-    let run_dir = a.run_dir.unwrap_or_else(|| {
+    Ok(config)
+}
+
+fn default_run_dir(a: &StartArgs) -> PathBuf {
+    a.run_dir.clone().unwrap_or_else(|| {
         let secs = std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
             .map_or(0, |d| d.as_secs());
         PathBuf::from(format!("runs/{}-{}-{secs}", a.algo, a.obs))
-    });
-    let duration = match a.duration {
+    })
+}
+
+fn duration_arg(d: Option<f64>) -> Result<Option<Duration>> {
+    match d {
         Some(d) if !(d.is_finite() && d > 0.0) => bail!("--duration must be positive seconds"),
-        d => d.map(Duration::from_secs_f64),
+        d => Ok(d.map(Duration::from_secs_f64)),
+    }
+}
+
+/// `supervisor start --actors N`: the distributed run.
+fn start_distributed(actors: u32, a: StartArgs) -> ExitCode {
+    let run = || -> Result<pour_deploy::runtime::Outcome> {
+        let config = resolve_config(&a)?;
+        if a.episodes == Some(0) {
+            bail!("--episodes must be at least 1");
+        }
+        let exe = std::env::current_exe().context("locating the supervisor binary")?;
+        let opts = pour_deploy::runtime::StartOptions {
+            config,
+            run_dir: default_run_dir(&a),
+            actors,
+            episodes: a.episodes,
+            duration: duration_arg(a.duration)?,
+            bin_dir: exe.parent().context("no folder")?.to_owned(),
+            max_crashes: 5,
+            progress: true,
+        };
+        pour_deploy::runtime::start(&opts)
     };
+    match run() {
+        Ok(o) => {
+            let mut v = o.figures.to_json();
+            v["ending"] = o.ending.name().into();
+            v["wall_s"] = o.wall_s.into();
+            v["clean_exits"] = serde_json::json!(o.clean_exits);
+            v["mode"] = "distributed".into();
+            if a.json {
+                println!("{v}");
+            } else {
+                let f = &o.figures;
+                println!(
+                    "run ended ({}) after {:.0} s: {} episodes, {} env steps, {} updates; transitions {} published, {} received, {} dropped; policy v{}; {} actor restarts; recent outliers {:.2}",
+                    o.ending.name(),
+                    o.wall_s,
+                    f.episodes,
+                    f.env_steps,
+                    f.updates,
+                    f.transitions_published,
+                    f.transitions_received,
+                    f.transitions_dropped,
+                    f.policy_version,
+                    f.actor_restarts,
+                    f.mean_outliers_recent
+                );
+            }
+            ExitCode::from(o.ending.exit_code())
+        }
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn status(run_dir: Option<PathBuf>, json: bool) -> Result<bool> {
+    let dir = run_dir.context("--run-dir is required")?;
+    let v = pour_deploy::runtime::status(&dir)?;
+    if json {
+        println!("{v}");
+    } else {
+        println!(
+            "{}: {} | episodes {} | env steps {} | updates {} | transitions {} published, {} received, {} dropped | policy v{} | restarts {} | recent outliers {}",
+            dir.display(),
+            if v["running"].as_bool() == Some(true) {
+                "running"
+            } else {
+                "not running"
+            },
+            v["episodes"],
+            v["env_steps"],
+            v["updates"],
+            v["transitions_published"],
+            v["transitions_received"],
+            v["transitions_dropped"],
+            v["policy_version"],
+            v["actor_restarts"],
+            v["mean_outliers_recent"]
+        );
+    }
+    Ok(true)
+}
+
+fn stop(run_dir: Option<PathBuf>) -> Result<bool> {
+    let dir = run_dir.context("--run-dir is required")?;
+    pour_deploy::runtime::stop(&dir, Duration::from_secs(300))?;
+    println!("{}: stopped", dir.display());
+    Ok(true)
+}
+
+/// `supervisor start --serial`: trains in this process and prints a summary.
+fn start_serial(a: StartArgs) -> Result<bool> {
+    use pour_deploy::serial::{self, Limits};
+    let config = resolve_config(&a)?;
+    let run_dir = default_run_dir(&a);
+    let duration = duration_arg(a.duration)?;
     if a.episodes == Some(0) {
         bail!("--episodes must be at least 1");
     }

@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
-use pour_actor::env::{EnvConfig, Setting, Shape};
+use pour_actor::env::EnvConfig;
 use pour_learner::AgentConfig;
 use pour_replay::buffer::ReplayConfig;
 use serde::{Deserialize, Serialize};
@@ -30,6 +30,12 @@ pub struct TrainConfig {
     pub weights_every: u64,
     /// Episodes between `checkpoints/latest` writes (ours: 50; also written at the end).
     pub checkpoint_every: u64,
+    /// Distributed runs: updates between the learner's checkpoints (ours: 5000; also on
+    /// shutdown).
+    pub checkpoint_every_updates: u64,
+    /// Distributed runs: batch requests the learner keeps in flight, so it never waits on one
+    /// batch at a time (ours: 4).
+    pub requests_in_flight: u64,
     /// Seed of the run: actors' episodes (with their id), replay sampling (Table 3.1: 0).
     pub seed: u64,
     /// libtorch intra-op threads (1: deterministic and lets runs go side by side).
@@ -46,6 +52,8 @@ impl Default for TrainConfig {
             updates_per_step: 1,
             weights_every: 1,
             checkpoint_every: 50,
+            checkpoint_every_updates: 5000,
+            requests_in_flight: 4,
             seed: 0,
             torch_threads: 1,
         }
@@ -81,6 +89,8 @@ pub struct RunConfig {
     pub replay: ReplayConfig,
     /// The training loop.
     pub train: TrainConfig,
+    /// The replay's rate limiter (distributed runs).
+    pub limiter: pour_replay::limiter::LimiterConfig,
     /// The environment's object set (every other environment number is the thesis's, see
     /// `actor/README.md`).
     pub env: EnvSection,
@@ -123,14 +133,8 @@ impl RunConfig {
 
     /// The environment config this run's actors use.
     pub fn env_config(&self) -> Result<EnvConfig> {
-        let setting: Setting = self.env.setting.parse().map_err(anyhow::Error::msg)?;
-        let shapes = Shape::parse_list(&self.env.shapes.join(",")).map_err(anyhow::Error::msg)?;
-        Ok(EnvConfig {
-            setting,
-            shapes,
-            obs: self.agent.obs,
-            ..EnvConfig::default()
-        })
+        pour_actor::process::env_config(&self.env.setting, &self.env.shapes, self.agent.obs)
+            .map_err(anyhow::Error::msg)
     }
 
     /// As TOML (what `config.toml` and checkpoints hold).

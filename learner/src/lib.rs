@@ -10,6 +10,7 @@ pub mod nets;
 pub mod params;
 pub mod policy;
 pub mod selfcheck;
+pub mod service;
 
 pub use algo::{Agent, Losses};
 pub use config::AgentConfig;

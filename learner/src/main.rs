@@ -30,6 +30,9 @@ struct TrainArgs {
     /// The config file (TOML).
     #[arg(long)]
     config: Option<PathBuf>,
+    /// The run's iceoryx2 prefix (given by the supervisor in a distributed run).
+    #[arg(long)]
+    prefix: Option<String>,
 }
 
 #[derive(Subcommand)]
@@ -43,7 +46,34 @@ fn main() -> ExitCode {
     match cli.command {
         Some(Command::Selfcheck) => selfcheck(),
         None if !cli.train.from_dump.is_empty() => not_yet_implemented("learner --from-dump", 6),
-        None => not_yet_implemented("learner (the learner process)", 5),
+        None => match (&cli.train.run_dir, &cli.train.prefix) {
+            (Some(dir), Some(prefix)) => serve(dir, prefix),
+            _ => {
+                eprintln!(
+                    "error: the learner process needs --run-dir and --prefix (the supervisor starts it: `supervisor start`); --from-dump trains offline"
+                );
+                ExitCode::from(2)
+            }
+        },
+    }
+}
+
+fn serve(run_dir: &std::path::Path, prefix: &str) -> ExitCode {
+    let result = pour_common::iox::RunPrefix::new(prefix)
+        .map_err(|e| e.to_string())
+        .and_then(|p| pour_learner::service::serve(run_dir, &p).map_err(|e| e.to_string()));
+    match result {
+        Ok(c) => {
+            eprintln!(
+                "learner: stopped after {} updates, policy version {}, {} batches refused; checkpoint written",
+                c.updates, c.policy_version, c.refused
+            );
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("learner: error: {e}");
+            ExitCode::FAILURE
+        }
     }
 }
 

@@ -65,8 +65,8 @@ impl RateLimiter {
 
     /// Transitions sampled minus those the ratio allows, in transitions (negative: behind).
     fn lead(&self) -> f64 {
-        let allowed = (self.inserted as f64 - self.min_size as f64).max(0.0)
-            * self.config.samples_per_insert;
+        let allowed =
+            (self.inserted as f64 - self.min_size as f64).max(0.0) * self.config.samples_per_insert;
         self.sampled as f64 - allowed
     }
 

@@ -8,7 +8,7 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use pour_common::iox::run::{self, Ack, BatchHeader};
-use pour_common::iox::{self, IoxError, RunPrefix, Role, StatsRecord};
+use pour_common::iox::{self, IoxError, Role, RunPrefix, StatsRecord};
 use pour_common::{Algo, Batch, ObsMode};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
@@ -89,8 +89,16 @@ impl ReplaySide {
 
     /// Observation and stored action widths.
     pub fn dims(&self) -> Result<(usize, usize), String> {
-        let algo: Algo = self.agent.algo.parse().map_err(|e: pour_common::spec::UnknownName| e.to_string())?;
-        let obs: ObsMode = self.agent.obs.parse().map_err(|e: pour_common::spec::UnknownName| e.to_string())?;
+        let algo: Algo = self
+            .agent
+            .algo
+            .parse()
+            .map_err(|e: pour_common::spec::UnknownName| e.to_string())?;
+        let obs: ObsMode = self
+            .agent
+            .obs
+            .parse()
+            .map_err(|e: pour_common::spec::UnknownName| e.to_string())?;
         Ok((obs.layout().dim(), algo.stored_action_dim(obs)))
     }
 }
@@ -134,8 +142,9 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
 
     let batch_size = side.agent.batch_size;
     let mut buffer = ReplayBuffer::new(&side.replay, obs_dim, action_dim)?;
-    let mut limiter = RateLimiter::new(side.limiter.clone(), batch_size, side.train.learning_starts);
-    let mut rng = StdRng::seed_from_u64(side.train.seed ^ 0x5EED_0F_4E91A7);
+    let mut limiter =
+        RateLimiter::new(side.limiter.clone(), batch_size, side.train.learning_starts);
+    let mut rng = StdRng::seed_from_u64(side.train.seed ^ 0x5EED_0F4E_91A7);
     let mut counters = Counters::default();
     let mut next_seq: BTreeMap<u32, u64> = BTreeMap::new();
     let mut pending_requests = 0u64;
@@ -152,7 +161,9 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
         // Transitions, as far as the rate limiter lets in (all of them when stopping).
         let mut touched: Vec<u32> = Vec::new();
         while stopping || limiter.can_insert() {
-            let Some(record) = transitions.try_take()? else { break };
+            let Some(record) = transitions.try_take()? else {
+                break;
+            };
             counters.received += 1;
             let expected = next_seq.entry(record.actor).or_insert(0);
             if record.seq < *expected {
@@ -164,14 +175,19 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
             if !touched.contains(&record.actor) {
                 touched.push(record.actor);
             }
-            match record.decode().map_err(|e| e.to_string()).and_then(|t| {
-                buffer.push(&t).map_err(|e| e.to_string())
-            }) {
+            match record
+                .decode()
+                .map_err(|e| e.to_string())
+                .and_then(|t| buffer.push(&t).map_err(|e| e.to_string()))
+            {
                 Ok(_) => limiter.inserted(),
                 Err(e) => {
                     counters.refused += 1;
                     if counters.refused <= 10 || counters.refused.is_power_of_two() {
-                        eprintln!("replay: refused a transition from actor {} ({e}); {} refused so far", record.actor, counters.refused);
+                        eprintln!(
+                            "replay: refused a transition from actor {} ({e}); {} refused so far",
+                            record.actor, counters.refused
+                        );
                     }
                 }
             }

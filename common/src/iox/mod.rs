@@ -187,6 +187,41 @@ pub fn event(node: &Node<Ipc>, name: &str) -> Result<event::PortFactory<Ipc>, Io
         .map_err(|e| err(e.to_string()))
 }
 
+/// Sleeps on an event service until something notifies it (no busy polling).
+pub struct Waiter {
+    service: String,
+    listener: Listener<Ipc>,
+}
+
+impl Waiter {
+    /// A listener on the event service `name`.
+    pub fn new(node: &Node<Ipc>, name: &str) -> Result<Waiter, IoxError> {
+        let listener = event(node, name)?
+            .listener_builder()
+            .create()
+            .map_err(|e| IoxError::Port {
+                port: "listener",
+                service: name.to_owned(),
+                detail: e.to_string(),
+            })?;
+        Ok(Waiter {
+            service: name.to_owned(),
+            listener,
+        })
+    }
+
+    /// Sleeps until notified or `timeout` passes; a signal cuts it short.
+    pub fn wait(&self, timeout: Duration) -> Result<(), IoxError> {
+        match self.listener.timed_wait(|_| {}, timeout) {
+            Ok(_) | Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(()),
+            Err(e) => Err(IoxError::Receive {
+                service: self.service.clone(),
+                detail: e.to_string(),
+            }),
+        }
+    }
+}
+
 /// Settings of the probe stream (the name the wiring checks use).
 pub type ProbeSettings = StreamSettings;
 
@@ -486,10 +521,12 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> StreamReceiver<T> {
 
     /// Whether records are waiting.
     pub fn has_records(&self) -> Result<bool, IoxError> {
-        self.subscriber.has_samples().map_err(|e| IoxError::Receive {
-            service: self.service.clone(),
-            detail: e.to_string(),
-        })
+        self.subscriber
+            .has_samples()
+            .map_err(|e| IoxError::Receive {
+                service: self.service.clone(),
+                detail: e.to_string(),
+            })
     }
 
     /// Tells the senders that everything expected arrived, so they may exit.

@@ -11,8 +11,8 @@ use iceoryx2::prelude::*;
 use super::slices::{SliceService, slice_service};
 use super::weights::MAX_ACTORS;
 use super::{IoxError, Ipc, StreamService, StreamSettings, stream_service_waking};
-use crate::wire::{MAX_ACTION, MAX_OBS, TransitionRecord, WireError};
 use crate::Batch;
+use crate::wire::{MAX_ACTION, MAX_OBS, TransitionRecord, WireError};
 
 /// The event the replay sleeps on.
 pub const REPLAY_WAKE: &str = "pour/replay/wake";
@@ -177,7 +177,9 @@ pub fn decode_batch(h: &BatchHeader, data: &[f32], batch: &mut Batch) -> Result<
     batch.weights.clear();
     batch.weights.extend_from_slice(take(b));
     batch.indices.clear();
-    batch.indices.extend(take(b).iter().map(|x| x.to_bits() as u64));
+    batch
+        .indices
+        .extend(take(b).iter().map(|x| x.to_bits() as u64));
     Ok(())
 }
 
@@ -212,10 +214,7 @@ mod tests {
         decode_batch(&h, &payload, &mut back).unwrap();
         assert_eq!(back, b);
         assert!(decode_batch(&h, &payload[1..], &mut back).is_err());
-        let huge = BatchHeader {
-            size: 100_000,
-            ..h
-        };
+        let huge = BatchHeader { size: 100_000, ..h };
         assert!(decode_batch(&huge, &payload, &mut back).is_err());
     }
 }

@@ -112,15 +112,15 @@ impl<H: Debug + ZeroCopySend + Default + Copy + 'static> SliceService<H> {
 
     /// The receiver (one per stream).
     pub fn receiver(&self) -> Result<SliceReceiver<H>, IoxError> {
-        let subscriber = self
-            .factory
-            .subscriber_builder()
-            .create()
-            .map_err(|e| IoxError::Port {
-                port: "subscriber",
-                service: self.name.clone(),
-                detail: e.to_string(),
-            })?;
+        let subscriber =
+            self.factory
+                .subscriber_builder()
+                .create()
+                .map_err(|e| IoxError::Port {
+                    port: "subscriber",
+                    service: self.name.clone(),
+                    detail: e.to_string(),
+                })?;
         Ok(SliceReceiver {
             service: self.name.clone(),
             subscriber,

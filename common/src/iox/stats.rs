@@ -134,15 +134,15 @@ impl StatsService {
 
     /// The supervisor's subscriber.
     pub fn subscriber(&self) -> Result<StatsSubscriber, IoxError> {
-        let subscriber = self
-            .factory
-            .subscriber_builder()
-            .create()
-            .map_err(|e| IoxError::Port {
-                port: "subscriber",
-                service: self.name.clone(),
-                detail: e.to_string(),
-            })?;
+        let subscriber =
+            self.factory
+                .subscriber_builder()
+                .create()
+                .map_err(|e| IoxError::Port {
+                    port: "subscriber",
+                    service: self.name.clone(),
+                    detail: e.to_string(),
+                })?;
         Ok(StatsSubscriber {
             service: self.name.clone(),
             subscriber,

@@ -31,13 +31,15 @@ pub struct WeightsHeader {
     pub _pad: u32,
 }
 
-/// Checksum of a weights payload.
+/// Checksum of a weights payload: FNV-1a over 32-bit words (a quarter of the byte-wise cost,
+/// which matters at one publication per update).
 pub fn checksum(data: &[f32]) -> u64 {
-    let mut h = Fnv1a::new();
+    let mut h = Fnv1a::new().finish();
     for v in data {
-        h.write(&v.to_bits().to_le_bytes());
+        h ^= u64::from(v.to_bits());
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
     }
-    h.finish()
+    h
 }
 
 /// Most actors a run may have (subscriber slots of the weights service).

@@ -1,0 +1,238 @@
+//! The actor process of a distributed run (`actor run --run-dir D --id N --prefix P`): steps its
+//! environment with the latest weights from the learner and its own exploration and seed (run
+//! seed + id), publishes every transition to the replay (lossless: a full replay makes it wait
+//! and report, never drop), and publishes its counters. On SIGTERM it finishes the step, waits
+//! until the replay has taken everything it sent, and exits.
+use std::collections::VecDeque;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use pour_common::iox::run::{self, Ack};
+use pour_common::iox::{self, IoxError, Role, RunPrefix, StatsRecord, StreamSender};
+use pour_common::wire::TransitionRecord;
+use pour_common::{SinkError, Transition, TransitionSink};
+use pour_learner::AgentConfig;
+use serde::Deserialize;
+
+use crate::env::{EnvConfig, Setting, Shape};
+use crate::worker::{ActorWorker, WorkerError};
+
+/// Errors of the actor process.
+#[derive(Debug, thiserror::Error)]
+pub enum ProcessError {
+    /// Shared memory.
+    #[error(transparent)]
+    Iox(#[from] IoxError),
+    /// The environment or policy.
+    #[error(transparent)]
+    Worker(#[from] WorkerError),
+    /// The config.
+    #[error("{0}")]
+    Config(String),
+}
+
+/// The parts of the run config an actor reads.
+#[derive(Debug, Clone, Deserialize)]
+pub struct ActorSide {
+    /// The agent (policy network and exploration).
+    pub agent: AgentConfig,
+    /// The objects.
+    pub env: EnvView,
+    /// The run seed.
+    pub train: TrainView,
+}
+
+/// Environment keys.
+#[derive(Debug, Clone, Deserialize)]
+pub struct EnvView {
+    /// training or testing.
+    pub setting: String,
+    /// Shapes.
+    pub shapes: Vec<String>,
+}
+
+/// Loop keys.
+#[derive(Debug, Clone, Deserialize)]
+pub struct TrainView {
+    /// Run seed.
+    pub seed: u64,
+}
+
+/// The environment config of a run's `[env]` section for observation mode `obs`.
+pub fn env_config(
+    setting: &str,
+    shapes: &[String],
+    obs: pour_common::ObsMode,
+) -> Result<EnvConfig, String> {
+    let setting: Setting = setting.parse()?;
+    let shapes = Shape::parse_list(&shapes.join(","))?;
+    Ok(EnvConfig {
+        setting,
+        shapes,
+        obs,
+        ..EnvConfig::default()
+    })
+}
+
+/// Hands transitions to the replay over iceoryx2; a full replay makes it wait (reporting every
+/// few seconds), so nothing is lost while both live.
+struct IoxSink<'a> {
+    sender: &'a StreamSender<TransitionRecord>,
+    seq: u64,
+    waits: u64,
+}
+
+impl TransitionSink for IoxSink<'_> {
+    fn add(&mut self, t: Transition) -> Result<(), SinkError> {
+        let record = TransitionRecord::encode(&t, self.seq).map_err(|_| SinkError::Timeout)?;
+        loop {
+            match self.sender.send(record) {
+                Ok(()) => {
+                    self.seq += 1;
+                    return Ok(());
+                }
+                Err(e) => {
+                    self.waits += 1;
+                    eprintln!(
+                        "actor {}: the replay has not taken transition {} for {:?} ({e}); still waiting",
+                        t.actor,
+                        self.seq,
+                        run::BACKPRESSURE_REPORT
+                    );
+                }
+            }
+        }
+    }
+}
+
+/// What an actor did.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Counters {
+    /// Episodes finished.
+    pub episodes: u64,
+    /// Steps taken.
+    pub steps: u64,
+    /// Transitions published.
+    pub published: u64,
+    /// Transitions the replay acknowledged taking.
+    pub acknowledged: u64,
+    /// Latest weights version applied.
+    pub policy_version: u64,
+}
+
+/// Runs actor `id` of `prefix` until a termination signal.
+pub fn serve(run_dir: &Path, id: u32, prefix: &RunPrefix) -> Result<Counters, ProcessError> {
+    let path = run_dir.join("config.toml");
+    let text = std::fs::read_to_string(&path)
+        .map_err(|e| ProcessError::Config(format!("{}: {e}", path.display())))?;
+    let side: ActorSide = toml::from_str(&text)
+        .map_err(|e| ProcessError::Config(format!("{}: {e}", path.display())))?;
+    let env = env_config(&side.env.setting, &side.env.shapes, side.agent.obs)
+        .map_err(ProcessError::Config)?;
+    tch::set_num_threads(1);
+    let mut worker = ActorWorker::new(id, side.train.seed, env, &side.agent)?;
+
+    let node = iox::node(prefix, &format!("actor-{id}"))?;
+    let _ = node.wait(Duration::ZERO);
+    let sender = run::transitions(&node)?.sender()?;
+    let policy_len = worker.policy_len();
+    let mut weights = iox::weights_service(&node, policy_len)?.subscriber()?;
+    let acks = run::acks(&node)?
+        .subscriber_builder()
+        .create()
+        .map_err(|e| IoxError::Port {
+            port: "subscriber",
+            service: "pour/replay/acks".into(),
+            detail: e.to_string(),
+        })?;
+    let mut stats = iox::stats_service(&node)?.publisher()?;
+    let mut sink = IoxSink {
+        sender: &sender,
+        seq: 0,
+        waits: 0,
+    };
+    let mut acknowledged = 0u64;
+    let take_acks = |acknowledged: &mut u64| -> Result<(), IoxError> {
+        while let Some(s) = acks.receive().map_err(|e| IoxError::Receive {
+            service: "pour/replay/acks".into(),
+            detail: e.to_string(),
+        })? {
+            let a: Ack = *s.payload();
+            if a.actor == id {
+                *acknowledged = (*acknowledged).max(a.taken);
+            }
+        }
+        Ok(())
+    };
+
+    // The first weights come from the learner; act only with them.
+    let start = Instant::now();
+    while !worker.sync(&mut weights)? {
+        if node.wait(Duration::from_millis(20)).is_err() {
+            return Ok(Counters::default());
+        }
+        if start.elapsed() > Duration::from_secs(120) {
+            return Err(ProcessError::Config(
+                "no weights from the learner after 120 s".into(),
+            ));
+        }
+    }
+
+    let mut recent: VecDeque<u32> = VecDeque::new();
+    let mut last_stats = Instant::now() - Duration::from_secs(10);
+    let mut window = (Instant::now(), 0u64);
+    let mut rate = 0.0;
+    loop {
+        let stopping = node.wait(Duration::ZERO).is_err();
+        if !stopping {
+            worker.sync(&mut weights)?;
+            if let Some(r) = worker.step(&mut sink)? {
+                recent.push_back(r.outliers);
+                if recent.len() > 20 {
+                    recent.pop_front();
+                }
+            }
+        }
+        take_acks(&mut acknowledged)?;
+        let drained = acknowledged >= sink.seq;
+        if stopping && !drained {
+            // Queued samples live in this process's shared memory: wait for the replay.
+            let deadline = Instant::now() + Duration::from_secs(30);
+            while acknowledged < sink.seq && Instant::now() < deadline {
+                std::thread::sleep(Duration::from_millis(5));
+                take_acks(&mut acknowledged)?;
+            }
+        }
+        if stopping || last_stats.elapsed() >= Duration::from_millis(500) {
+            if window.0.elapsed() >= Duration::from_secs(1) {
+                rate = (worker.steps() - window.1) as f64 / window.0.elapsed().as_secs_f64();
+                window = (Instant::now(), worker.steps());
+            }
+            last_stats = Instant::now();
+            stats.publish(StatsRecord {
+                role: Role::Actor as u32,
+                id,
+                state: if stopping { 2 } else { 1 },
+                episodes: worker.episodes(),
+                env_steps: worker.steps(),
+                transitions: sink.seq,
+                dropped: sink.seq.saturating_sub(acknowledged) * u64::from(stopping),
+                policy_version: worker.policy_version(),
+                recent_outliers: recent.iter().map(|o| *o as u64).sum(),
+                recent_episodes: recent.len() as u64,
+                rate,
+                value: sink.waits as f64,
+                ..Default::default()
+            })?;
+        }
+        if stopping {
+            return Ok(Counters {
+                episodes: worker.episodes(),
+                steps: worker.steps(),
+                published: sink.seq,
+                acknowledged,
+                policy_version: worker.policy_version(),
+            });
+        }
+    }
+}
