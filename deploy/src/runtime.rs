@@ -283,7 +283,7 @@ pub fn clean_stale_runs() -> Result<usize> {
     }
     let mut cleaned = 0;
     for (run, pid) in prefixes {
-        if Path::new(&format!("/proc/{pid}")).exists() {
+        if pid_alive(pid) {
             continue;
         }
         let prefix = RunPrefix::new(&run)?;
@@ -305,6 +305,18 @@ pub fn clean_stale_runs() -> Result<usize> {
         }
     }
     Ok(cleaned)
+}
+
+/// Whether process `pid` is running (a zombie, exited but not yet reaped by its parent, is not).
+pub fn pid_alive(pid: u32) -> bool {
+    let Ok(stat) = fs::read_to_string(format!("/proc/{pid}/stat")) else {
+        return false;
+    };
+    // The state follows the command name, which is in parentheses and may hold spaces.
+    let state = stat
+        .rsplit_once(')')
+        .and_then(|(_, rest)| rest.trim_start().chars().next());
+    !matches!(state, Some('Z' | 'X') | None)
 }
 
 fn signal(child: &Child, sig: i32) {
@@ -496,7 +508,7 @@ pub fn start(opts: &StartOptions) -> Result<Outcome> {
         }
         if last_status.elapsed() >= Duration::from_secs(1) {
             last_status = Instant::now();
-            write_status(dir, &f, started, true)?;
+            write_status(dir, &f, &procs, started, true)?;
         }
         if opts.progress && last_print.elapsed() >= Duration::from_secs(2) {
             last_print = Instant::now();
@@ -563,7 +575,7 @@ pub fn start(opts: &StartOptions) -> Result<Outcome> {
     }
     absorb(&mut procs)?;
     let figures = Figures::of(&procs);
-    write_status(dir, &figures, started, false)?;
+    write_status(dir, &figures, &procs, started, false)?;
     drop(stats);
     drop(node);
     let _ = prefix.remove_leftovers();
@@ -629,8 +641,20 @@ fn wait_ready(
     }
 }
 
-fn write_status(dir: &Path, f: &Figures, started: Instant, running: bool) -> Result<()> {
+fn write_status(
+    dir: &Path,
+    f: &Figures,
+    procs: &[Proc],
+    started: Instant,
+    running: bool,
+) -> Result<()> {
     let mut v = f.to_json();
+    let pids: BTreeMap<String, u32> = procs
+        .iter()
+        .filter(|p| p.child.is_some())
+        .map(|p| (p.name(), p.pid))
+        .collect();
+    v["pids"] = serde_json::json!(pids);
     v["running"] = running.into();
     v["elapsed_s"] = started.elapsed().as_secs_f64().into();
     v["supervisor_pid"] = std::process::id().into();
@@ -649,7 +673,7 @@ pub fn status(dir: &Path) -> Result<serde_json::Value> {
     let alive = fs::read_to_string(dir.join("supervisor.pid"))
         .ok()
         .and_then(|p| p.trim().parse::<u32>().ok())
-        .is_some_and(|pid| Path::new(&format!("/proc/{pid}")).exists());
+        .is_some_and(pid_alive);
     v["running"] = (v["running"].as_bool().unwrap_or(false) && alive).into();
     Ok(v)
 }
@@ -662,7 +686,7 @@ pub fn stop(dir: &Path, timeout: Duration) -> Result<()> {
         .with_context(|| format!("no running supervisor in {}", dir.display()))?;
     fs::write(dir.join("stop"), "")?;
     let start = Instant::now();
-    while Path::new(&format!("/proc/{pid}")).exists() {
+    while pid_alive(pid) {
         if start.elapsed() > timeout {
             bail!("the supervisor (pid {pid}) has not stopped after {timeout:?}");
         }

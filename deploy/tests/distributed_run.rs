@@ -1,0 +1,349 @@
+//! The distributed runtime end to end: `supervisor start --actors 2` loses nothing (from the
+//! processes' own counters), survives a SIGKILLed actor, keeps two runs apart, cleans up after a
+//! SIGKILLed process tree, and refuses bad input with a clear error. Every child runs under a
+//! watchdog; nothing asserts a runtime.
+use std::os::unix::process::CommandExt;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+fn supervisor() -> PathBuf {
+    let p = PathBuf::from(env!("CARGO_BIN_EXE_supervisor"));
+    for bin in ["actor", "learner", "replay"] {
+        let b = p.parent().unwrap().join(bin);
+        assert!(
+            b.exists(),
+            "{} is missing: build the workspace's binaries first (`cargo test --workspace` does)",
+            b.display()
+        );
+    }
+    p
+}
+
+/// A small, fast run config (same code paths as the default).
+fn small_config(dir: &Path) -> PathBuf {
+    let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("pour.toml"))
+        .unwrap()
+        .replace("hidden = [400, 300]", "hidden = [64, 48]")
+        .replace("batch_size = 64 ", "batch_size = 16 ")
+        .replace("learning_starts = 64", "learning_starts = 16")
+        .replace("capacity = 1000000", "capacity = 20000");
+    let path = dir.join("small.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// Waits for a child under a watchdog; kills its process group on timeout.
+fn finish(child: Child, limit: Duration) -> Output {
+    let pid = child.id() as i32;
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let _ = tx.send(child.wait_with_output());
+    });
+    match rx.recv_timeout(limit) {
+        Ok(out) => out.unwrap(),
+        Err(_) => {
+            // SAFETY: signalling the process group we created.
+            unsafe { libc::kill(-pid, libc::SIGKILL) };
+            panic!("watchdog: the supervisor was still running after {limit:?}; killed its group");
+        }
+    }
+}
+
+fn start(run_dir: &Path, config: &Path, args: &[&str]) -> Child {
+    Command::new(supervisor())
+        .args(["start", "--json", "--config"])
+        .arg(config)
+        .arg("--run-dir")
+        .arg(run_dir)
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .process_group(0)
+        .spawn()
+        .unwrap()
+}
+
+fn summary(out: &Output) -> serde_json::Value {
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let line = stdout
+        .lines()
+        .last()
+        .unwrap_or_else(|| panic!("no summary; stderr: {stderr}"));
+    serde_json::from_str(line).unwrap_or_else(|e| panic!("{e}: {line}; stderr: {stderr}"))
+}
+
+fn status(run_dir: &Path) -> Option<serde_json::Value> {
+    let text = std::fs::read_to_string(run_dir.join("status.json")).ok()?;
+    serde_json::from_str(&text).ok()
+}
+
+/// Polls the run's status until `pred` holds (watchdog: `limit`).
+fn wait_status(
+    run_dir: &Path,
+    limit: Duration,
+    what: &str,
+    pred: impl Fn(&serde_json::Value) -> bool,
+) -> serde_json::Value {
+    let start = Instant::now();
+    loop {
+        if let Some(s) = status(run_dir)
+            && pred(&s)
+        {
+            return s;
+        }
+        assert!(
+            start.elapsed() < limit,
+            "watchdog: {what} not seen within {limit:?}: {:?}",
+            status(run_dir)
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
+#[test]
+fn two_actors_publish_exactly_what_the_replay_receives() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = small_config(dir.path());
+    let run_dir = dir.path().join("run");
+    let out = finish(
+        start(&run_dir, &config, &["--actors", "2", "--episodes", "4"]),
+        Duration::from_secs(600),
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let s = summary(&out);
+    assert!(s["episodes"].as_u64().unwrap() >= 4, "{s}");
+    let published = s["transitions_published"].as_u64().unwrap();
+    assert!(published > 0);
+    assert_eq!(s["transitions_received"].as_u64(), Some(published), "{s}");
+    assert_eq!(s["transitions_dropped"], 0, "{s}");
+    assert_eq!(
+        s["env_steps"].as_u64(),
+        Some(published),
+        "one transition per step"
+    );
+    assert!(s["updates"].as_u64().unwrap() > 0, "{s}");
+    assert!(
+        s["actor_policy_min"].as_u64().unwrap() > 0,
+        "every actor applied weights: {s}"
+    );
+    for name in ["actor-0", "actor-1", "learner", "replay"] {
+        assert_eq!(
+            s["clean_exits"][name], true,
+            "{name} did not stop in order: {s}"
+        );
+    }
+    assert_eq!(s["ending"], "episodes");
+    // The learner checkpointed on shutdown; `supervisor status` shows the same figures.
+    assert!(
+        run_dir
+            .join("checkpoints/latest/policy.safetensors")
+            .exists()
+    );
+    let st = Command::new(supervisor())
+        .args(["status", "--json", "--run-dir"])
+        .arg(&run_dir)
+        .output()
+        .unwrap();
+    let st: serde_json::Value = serde_json::from_slice(&st.stdout).unwrap();
+    assert_eq!(st["running"], false);
+    for key in [
+        "episodes",
+        "transitions_published",
+        "transitions_received",
+        "updates",
+    ] {
+        assert_eq!(st[key], s[key], "{key}");
+    }
+}
+
+#[test]
+fn a_killed_actor_is_restarted_and_a_second_run_is_not_disturbed() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = small_config(dir.path());
+    let first = dir.path().join("first");
+    let child = start(&first, &config, &["--actors", "2", "--duration", "300"]);
+    let s = wait_status(&first, Duration::from_secs(300), "a first episode", |s| {
+        s["episodes"].as_u64().unwrap_or(0) >= 1
+    });
+    let victim = s["pids"]["actor-0"].as_u64().expect("actor-0's pid") as i32;
+    // SAFETY: SIGKILL to a process of our own run.
+    unsafe { libc::kill(victim, libc::SIGKILL) };
+    let after = wait_status(&first, Duration::from_secs(300), "the restart", |s| {
+        s["actor_restarts"].as_u64().unwrap_or(0) >= 1
+            && s["pids"]["actor-0"]
+                .as_u64()
+                .is_some_and(|p| p as i32 != victim)
+    });
+
+    // A second run beside the first one (its own prefix) runs to its end, losing nothing.
+    let second = dir.path().join("second");
+    let out = finish(
+        start(&second, &config, &["--actors", "1", "--episodes", "2"]),
+        Duration::from_secs(600),
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let s2 = summary(&out);
+    assert_eq!(
+        s2["transitions_received"], s2["transitions_published"],
+        "{s2}"
+    );
+    assert_eq!(s2["transitions_dropped"], 0);
+
+    // The first run goes on after the restart, then stops in order on request.
+    let episodes_then = after["episodes"].as_u64().unwrap();
+    wait_status(
+        &first,
+        Duration::from_secs(300),
+        "episodes after the restart",
+        |s| s["episodes"].as_u64().unwrap_or(0) > episodes_then,
+    );
+    let stop = Command::new(supervisor())
+        .args(["stop", "--run-dir"])
+        .arg(&first)
+        .output()
+        .unwrap();
+    assert!(
+        stop.status.success(),
+        "{}",
+        String::from_utf8_lossy(&stop.stderr)
+    );
+    let out = finish(child, Duration::from_secs(300));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let s1 = summary(&out);
+    assert_eq!(s1["ending"], "stop_request");
+    assert_eq!(s1["actor_restarts"], 1);
+    // Consistent counts: the killed actor's stream may have lost what was still queued in its
+    // own shared memory (at most the subscriber buffer of 256) — never more, and nothing else.
+    let published = s1["transitions_published"].as_i64().unwrap();
+    let received = s1["transitions_received"].as_i64().unwrap();
+    assert!((published - received).abs() <= 256, "{s1}");
+    for name in ["actor-0", "actor-1", "learner", "replay"] {
+        assert_eq!(s1["clean_exits"][name], true, "{name}: {s1}");
+    }
+}
+
+#[test]
+fn after_a_killed_process_tree_the_next_start_cleans_up_and_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = small_config(dir.path());
+    let run_dir = dir.path().join("run");
+    let child = start(&run_dir, &config, &["--actors", "1", "--duration", "300"]);
+    wait_status(&run_dir, Duration::from_secs(300), "a first episode", |s| {
+        s["episodes"].as_u64().unwrap_or(0) >= 1
+    });
+    let prefix = std::fs::read_to_string(run_dir.join("prefix")).unwrap();
+    // SAFETY: SIGKILL to the process group we created (the supervisor and its children).
+    unsafe { libc::kill(-(child.id() as i32), libc::SIGKILL) };
+    let _ = finish(child, Duration::from_secs(60));
+    // Give the kernel a moment to reap the children (they are in the killed group).
+    let since = Instant::now();
+    while std::fs::read_dir("/proc").unwrap().any(|e| {
+        std::fs::read_to_string(e.unwrap().path().join("cmdline"))
+            .is_ok_and(|c| c.contains(&prefix))
+    }) {
+        assert!(
+            since.elapsed() < Duration::from_secs(30),
+            "children of the killed run still alive"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let leftovers = |p: &str| {
+        std::fs::read_dir("/dev/shm")
+            .unwrap()
+            .filter(|e| {
+                e.as_ref()
+                    .unwrap()
+                    .file_name()
+                    .to_string_lossy()
+                    .starts_with(&format!("pour_{p}_"))
+            })
+            .count()
+    };
+    assert!(
+        leftovers(&prefix) > 0,
+        "a SIGKILLed run leaves shared memory behind"
+    );
+
+    let again = dir.path().join("again");
+    let out = finish(
+        start(&again, &config, &["--actors", "1", "--episodes", "1"]),
+        Duration::from_secs(600),
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(String::from_utf8_lossy(&out.stderr).contains("cleaned the shared memory of"));
+    assert_eq!(
+        leftovers(&prefix),
+        0,
+        "the dead run's shared memory was removed"
+    );
+    let s = summary(&out);
+    assert_eq!(s["transitions_received"], s["transitions_published"]);
+}
+
+#[test]
+fn bad_input_is_refused_with_a_clear_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = small_config(dir.path());
+    let run = |args: &[&str]| {
+        let out = Command::new(supervisor())
+            .args(["start"])
+            .args(args)
+            .arg("--run-dir")
+            .arg(dir.path().join("bad"))
+            .output()
+            .unwrap();
+        assert!(!out.status.success(), "{args:?} was accepted");
+        let err = String::from_utf8_lossy(&out.stderr).to_string();
+        assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+        err
+    };
+    assert!(run(&["--actors", "0"]).contains("--actors must be at least 1"));
+    assert!(run(&["--algo", "td4"]).contains("td4"));
+    assert!(run(&["--obs", "cam3"]).contains("cam3"));
+    assert!(run(&["--config", "/nonexistent/pour.toml"]).contains("/nonexistent/pour.toml"));
+    let invalid = dir.path().join("invalid.toml");
+    std::fs::write(&invalid, "[train]\npatients = 1\n").unwrap();
+    assert!(run(&["--config", invalid.to_str().unwrap()]).contains("patients"));
+
+    // A run directory whose checkpoint has another observation mode than the config asks for.
+    let run_dir = dir.path().join("resumed");
+    let out = finish(
+        start(
+            &run_dir,
+            &config,
+            &["--actors", "1", "--episodes", "1", "--obs", "nonvisual"],
+        ),
+        Duration::from_secs(600),
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let out = finish(
+        start(&run_dir, &config, &["--actors", "1", "--episodes", "1"]),
+        Duration::from_secs(600),
+    );
+    assert!(!out.status.success());
+    let log = std::fs::read_to_string(run_dir.join("logs/learner.log")).unwrap();
+    assert!(log.contains("another config"), "{log}");
+    assert!(String::from_utf8_lossy(&out.stderr).contains("learner exited while starting"));
+}
