@@ -4,3 +4,4 @@ pub mod bench;
 pub mod runconfig;
 pub mod runtime;
 pub mod serial;
+pub mod transport_bench;

@@ -91,6 +91,41 @@ enum Command {
         #[arg(long)]
         config: Option<PathBuf>,
     },
+    /// The end-to-end benchmark: env steps/s and updates/s of distributed runs with 1, 2, 4, 8
+    /// actors, with the rate limiter on (the learner bounds the env rate) and off.
+    BenchScaling {
+        /// Actor counts, comma separated.
+        #[arg(long, value_delimiter = ',', default_value = "1,2,4,8")]
+        actors: Vec<u32>,
+        /// Seconds per run.
+        #[arg(long, default_value_t = 60.0)]
+        duration: f64,
+        /// Output directory (one run directory per measurement).
+        #[arg(long, default_value = "runs/bench-scaling")]
+        out: PathBuf,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+    /// The transport benchmark: transitions over iceoryx2 between two processes against an
+    /// in-process crossbeam channel, throughput (saturated) and latency p50/p99 (paced).
+    BenchTransport {
+        /// Records in the saturated phase.
+        #[arg(long, default_value_t = 200_000)]
+        records: u64,
+        /// Records in the paced (latency) phase.
+        #[arg(long, default_value_t = 20_000)]
+        paced: u64,
+        /// Microseconds between paced records.
+        #[arg(long, default_value_t = 50)]
+        pace_us: u64,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+        /// Internal: act as the publishing process, in this prefix.
+        #[arg(long, hide = true)]
+        publisher: Option<String>,
+    },
     /// Check that everything a run needs works on this machine: libtorch (learner), rapier3d
     /// (actor), MCAP (replay) and iceoryx2 shared memory between two processes.
     Selfcheck {
@@ -179,6 +214,32 @@ fn main() -> ExitCode {
             },
             groups,
         ),
+        Command::BenchScaling {
+            actors,
+            duration,
+            out,
+            json,
+        } => bench_scaling(&actors, duration, &out, json),
+        Command::BenchTransport {
+            records,
+            paced,
+            pace_us,
+            publisher: Some(prefix),
+            ..
+        } => pour_deploy::transport_bench::publisher(
+            &prefix,
+            records,
+            paced,
+            Duration::from_micros(pace_us),
+        )
+        .map(|()| true),
+        Command::BenchTransport {
+            records,
+            paced,
+            pace_us,
+            json,
+            publisher: None,
+        } => bench_transport(records, paced, pace_us, json),
         Command::Selfcheck {
             iox_publisher: Some(prefix),
         } => iox_publisher(&prefix),
@@ -389,6 +450,121 @@ fn start_serial(a: StartArgs) -> Result<bool> {
             summary.mean_reward_recent,
             summary.checkpoint.display()
         );
+    }
+    Ok(true)
+}
+
+/// `supervisor bench-scaling`.
+fn bench_scaling(actors: &[u32], duration: f64, out: &Path, json: bool) -> Result<bool> {
+    use pour_deploy::runconfig::RunConfig;
+    use pour_deploy::runtime::{StartOptions, start};
+    if !(duration.is_finite() && duration > 0.0) {
+        bail!("--duration must be positive seconds");
+    }
+    let exe = std::env::current_exe()?;
+    let mut rows = Vec::new();
+    for limiter in [true, false] {
+        for &n in actors {
+            let mut config = RunConfig::default();
+            config.limiter.enabled = limiter;
+            let run_dir = out.join(format!(
+                "actors{n}-limiter-{}",
+                if limiter { "on" } else { "off" }
+            ));
+            let _ = std::fs::remove_dir_all(&run_dir);
+            let o = start(&StartOptions {
+                config,
+                run_dir,
+                actors: n,
+                episodes: None,
+                duration: Some(Duration::from_secs_f64(duration)),
+                bin_dir: exe.parent().context("no folder")?.to_owned(),
+                max_crashes: 5,
+                progress: false,
+            })?;
+            let f = &o.figures;
+            eprintln!(
+                "actors {n}, limiter {}: {:.1} env steps/s, {:.1} updates/s over {:.0} s",
+                if limiter { "on" } else { "off" },
+                f.env_steps as f64 / o.wall_s,
+                f.updates as f64 / o.wall_s,
+                o.wall_s
+            );
+            rows.push((
+                limiter,
+                n,
+                f.env_steps as f64 / o.wall_s,
+                f.updates as f64 / o.wall_s,
+                f.transitions_dropped,
+            ));
+        }
+    }
+    let base = |limiter: bool| {
+        rows.iter()
+            .find(|r| r.0 == limiter && r.1 == actors[0])
+            .map_or(1.0, |r| r.2)
+    };
+    if json {
+        let v: Vec<_> = rows
+            .iter()
+            .map(|r| serde_json::json!({"limiter": r.0, "actors": r.1, "env_steps_per_s": r.2, "updates_per_s": r.3, "transitions_dropped": r.4, "env_speedup": r.2 / base(r.0)}))
+            .collect();
+        println!("{}", serde_json::json!({"scaling": v}));
+    } else {
+        println!(
+            "| rate limiter | actors | env steps/s | updates/s | env speed-up vs {} actor(s) | dropped |\n|---|---|---|---|---|---|",
+            actors[0]
+        );
+        for r in &rows {
+            println!(
+                "| {} | {} | {:.1} | {:.1} | {:.2} | {} |",
+                if r.0 { "on" } else { "off" },
+                r.1,
+                r.2,
+                r.3,
+                r.2 / base(r.0),
+                r.4
+            );
+        }
+    }
+    Ok(true)
+}
+
+/// `supervisor bench-transport`.
+fn bench_transport(records: u64, paced: u64, pace_us: u64, json: bool) -> Result<bool> {
+    if records == 0 {
+        bail!("--records must be at least 1");
+    }
+    let exe = std::env::current_exe()?;
+    let (iox, ch) =
+        pour_deploy::transport_bench::run(&exe, records, paced, Duration::from_micros(pace_us))?;
+    let ratio = ch.records_per_s / iox.records_per_s;
+    if json {
+        println!(
+            "{}",
+            serde_json::json!({
+                "record_bytes": std::mem::size_of::<pour_common::wire::TransitionRecord>(),
+                "iceoryx2": {"records_per_s": iox.records_per_s, "p50_us": iox.p50_us, "p99_us": iox.p99_us, "received": iox.received},
+                "crossbeam": {"records_per_s": ch.records_per_s, "p50_us": ch.p50_us, "p99_us": ch.p99_us, "received": ch.received},
+                "crossbeam_over_iceoryx2": ratio,
+            })
+        );
+    } else {
+        println!(
+            "transitions of {} bytes, {records} saturated + {paced} paced (every {pace_us} µs)",
+            std::mem::size_of::<pour_common::wire::TransitionRecord>()
+        );
+        println!("| transport | records/s | p50 µs | p99 µs |\n|---|---|---|---|");
+        for (name, r) in [
+            ("iceoryx2, two processes", &iox),
+            ("crossbeam, two threads", &ch),
+        ] {
+            println!(
+                "| {name} | {:.0} | {:.1} | {:.1} |",
+                r.records_per_s, r.p50_us, r.p99_us
+            );
+        }
+        println!("crossbeam is {ratio:.2}× iceoryx2's throughput");
     }
     Ok(true)
 }

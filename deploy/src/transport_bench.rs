@@ -1,0 +1,203 @@
+//! The transport benchmark (`supervisor bench-transport`): transitions (the real 2.2 KB
+//! [`TransitionRecord`], the real lossless service with backpressure and wake-ups) from a
+//! publisher process to a subscriber process over iceoryx2, against an in-process crossbeam
+//! channel of the same records between two threads, measured in the same run.
+//!
+//! Two phases each: saturated (the sender goes as fast as backpressure allows: throughput) and
+//! paced (one record every `pace` µs: latency p50/p99 from a timestamp in the record).
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use anyhow::{Context, Result, bail};
+use pour_common::iox::{self, RunPrefix};
+use pour_common::wire::TransitionRecord;
+
+/// Results of one transport.
+#[derive(Debug, Clone, Default)]
+pub struct TransportResult {
+    /// Records per second, saturated.
+    pub records_per_s: f64,
+    /// Median latency, paced, µs.
+    pub p50_us: f64,
+    /// 99th percentile latency, paced, µs.
+    pub p99_us: f64,
+    /// Records received (must equal those sent).
+    pub received: u64,
+}
+
+fn now_ns() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64)
+}
+
+fn record(seq: u64) -> TransitionRecord {
+    let mut r = TransitionRecord::zeroed();
+    r.seq = seq;
+    r.obs_dim = 268;
+    r.action_dim = 3;
+    r.obs
+        .iter_mut()
+        .enumerate()
+        .for_each(|(i, v)| *v = i as f32);
+    r
+}
+
+fn percentile(sorted: &[u64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    sorted[((sorted.len() - 1) as f64 * q).round() as usize] as f64 / 1000.0
+}
+
+/// The publisher process: sends `saturated` records as fast as it can, then `paced` records
+/// one per `pace`, each stamped with its send time (in `policy_version`), then waits for the
+/// receiver's acknowledgement.
+pub fn publisher(prefix: &str, saturated: u64, paced: u64, pace: Duration) -> Result<()> {
+    let prefix = RunPrefix::new(prefix)?;
+    let node = iox::node(&prefix, "bench-publisher")?;
+    let tx = iox::run::transitions(&node)?.sender()?;
+    let mut r = record(0);
+    for seq in 0..saturated + paced {
+        if seq >= saturated {
+            let t = Instant::now();
+            while t.elapsed() < pace {
+                std::hint::spin_loop();
+            }
+        }
+        r.seq = seq;
+        r.policy_version = now_ns();
+        tx.send(r)?;
+    }
+    tx.wait_for_ack(Duration::from_secs(120))?;
+    Ok(())
+}
+
+/// Runs both transports; `exe` is the supervisor binary (re-run as the publisher).
+pub fn run(
+    exe: &std::path::Path,
+    saturated: u64,
+    paced: u64,
+    pace: Duration,
+) -> Result<(TransportResult, TransportResult)> {
+    let prefix = RunPrefix::new(&format!("bench{}", std::process::id()))?;
+    let iox_result = {
+        let node = iox::node(&prefix, "bench-subscriber")?;
+        let service = iox::run::transitions(&node)?;
+        let rx = service.receiver()?;
+        let mut child = Command::new(exe)
+            .args(["bench-transport", "--publisher", prefix.as_str()])
+            .args([
+                "--records",
+                &saturated.to_string(),
+                "--paced",
+                &paced.to_string(),
+            ])
+            .args(["--pace-us", &pace.as_micros().to_string()])
+            .stdout(Stdio::null())
+            .spawn()
+            .context("starting the publisher process")?;
+        let mut received = 0u64;
+        let mut first: Option<Instant> = None;
+        let mut saturated_end = Instant::now();
+        let mut lat = Vec::with_capacity(paced as usize);
+        let deadline = Instant::now() + Duration::from_secs(300);
+        while received < saturated + paced {
+            if Instant::now() > deadline {
+                let _ = child.kill();
+                bail!(
+                    "iceoryx2: only {received} of {} records within 300 s",
+                    saturated + paced
+                );
+            }
+            match rx.try_take()? {
+                Some(r) => {
+                    let t = now_ns();
+                    if first.is_none() {
+                        first = Some(Instant::now());
+                    }
+                    if r.seq != received {
+                        let _ = child.kill();
+                        bail!("iceoryx2: record {} arrived as number {received}", r.seq);
+                    }
+                    received += 1;
+                    if received == saturated {
+                        saturated_end = Instant::now();
+                    }
+                    if r.seq >= saturated {
+                        lat.push(t.saturating_sub(r.policy_version));
+                    }
+                }
+                None => std::hint::spin_loop(),
+            }
+        }
+        rx.acknowledge()?;
+        let status = child.wait()?;
+        if !status.success() {
+            bail!("the publisher process failed: {status}");
+        }
+        lat.sort_unstable();
+        let secs = saturated_end
+            .duration_since(first.unwrap_or(saturated_end))
+            .as_secs_f64()
+            .max(1e-9);
+        TransportResult {
+            records_per_s: saturated as f64 / secs,
+            p50_us: percentile(&lat, 0.5),
+            p99_us: percentile(&lat, 0.99),
+            received,
+        }
+    };
+    let _ = prefix.remove_leftovers();
+
+    // The same records through a bounded crossbeam channel between two threads.
+    let (tx, rx) = crossbeam::channel::bounded::<TransitionRecord>(256);
+    let total = saturated + paced;
+    let sender = std::thread::spawn(move || {
+        let mut r = record(0);
+        for seq in 0..total {
+            if seq >= saturated {
+                let t = Instant::now();
+                while t.elapsed() < pace {
+                    std::hint::spin_loop();
+                }
+            }
+            r.seq = seq;
+            r.policy_version = now_ns();
+            if tx.send(r).is_err() {
+                return;
+            }
+        }
+    });
+    let mut received = 0u64;
+    let mut first = None;
+    let mut saturated_end = Instant::now();
+    let mut lat = Vec::with_capacity(paced as usize);
+    while received < total {
+        let r = rx.recv().context("crossbeam sender vanished")?;
+        let t = now_ns();
+        first.get_or_insert_with(Instant::now);
+        received += 1;
+        if received == saturated {
+            saturated_end = Instant::now();
+        }
+        if r.seq >= saturated {
+            lat.push(t.saturating_sub(r.policy_version));
+        }
+    }
+    sender
+        .join()
+        .map_err(|_| anyhow::anyhow!("sender thread panicked"))?;
+    lat.sort_unstable();
+    let secs = saturated_end
+        .duration_since(first.unwrap_or(saturated_end))
+        .as_secs_f64()
+        .max(1e-9);
+    let channel = TransportResult {
+        records_per_s: saturated as f64 / secs,
+        p50_us: percentile(&lat, 0.5),
+        p99_us: percentile(&lat, 0.99),
+        received,
+    };
+    Ok((iox_result, channel))
+}
