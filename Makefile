@@ -2,19 +2,19 @@
 # libtorch into ./libtorch).
 .PHONY: run test setup
 
-# The main job. Its final form is `supervisor start --actors 8` (issue #5). Until then it trains
-# the thesis's headline agent (TD3, non-visual with κ, default config `deploy/pour.toml`) with
-# serial training in `runs/main` (resumes if that run exists), then evaluates its best checkpoint
+# The main job: `supervisor start --actors 8` with the default config (`deploy/pour.toml`):
+# replay, learner and 8 actors over iceoryx2 train the thesis's headline agent (TD3, non-visual
+# with κ) in `runs/main` until 1000 episodes (or Ctrl-C), then its final checkpoint is evaluated
 # on the testing setting with the thesis's protocol (200 episodes). `make run EPISODES=50` caps
-# the training episodes.
+# the episodes, `ACTORS=4` changes the actor count.
 RUN_DIR ?= runs/main
 EPISODES ?=
+ACTORS ?= 8
 run: setup
 	cargo build --release --workspace --locked
 	target/release/supervisor selfcheck
-	target/release/supervisor start --serial --run-dir $(RUN_DIR) $(if $(EPISODES),--episodes $(EPISODES))
-	ckpt=$(RUN_DIR)/checkpoints/best; test -d $$ckpt || ckpt=$(RUN_DIR)/checkpoints/latest; \
-	target/release/actor eval --setting testing --checkpoint $$ckpt
+	target/release/supervisor start --actors $(ACTORS) --run-dir $(RUN_DIR) $(if $(EPISODES),--episodes $(EPISODES))
+	target/release/actor eval --setting testing --checkpoint $(RUN_DIR)/checkpoints/latest
 
 # Format check, clippy with warnings as errors, and the whole test suite; prints stage timings.
 test:

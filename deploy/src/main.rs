@@ -311,11 +311,14 @@ fn start_distributed(actors: u32, a: StartArgs) -> ExitCode {
             bail!("--episodes must be at least 1");
         }
         let exe = std::env::current_exe().context("locating the supervisor binary")?;
+        // Without --episodes a run ends after the config's `train.max_episodes` (1000, the
+        // thesis's epoch count), summed over the actors.
+        let episodes = a.episodes.or(Some(config.train.max_episodes));
         let opts = pour_deploy::runtime::StartOptions {
             config,
             run_dir: default_run_dir(&a),
             actors,
-            episodes: a.episodes,
+            episodes,
             duration: duration_arg(a.duration)?,
             bin_dir: exe.parent().context("no folder")?.to_owned(),
             max_crashes: 5,
