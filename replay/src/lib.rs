@@ -7,6 +7,7 @@
 pub mod bench;
 pub mod buffer;
 pub mod limiter;
+pub mod log;
 pub mod selfcheck;
 pub mod service;
 pub mod sumtree;
