@@ -135,6 +135,8 @@ pub fn serve(run_dir: &Path, id: u32, prefix: &RunPrefix) -> Result<Counters, Pr
     let node = iox::node(prefix, &format!("actor-{id}"))?;
     let _ = node.wait(Duration::ZERO);
     let sender = run::transitions(&node)?.sender()?;
+    let episodes = run::episodes(&node)?.sender()?;
+    let setting = u32::from(side.env.setting == "testing");
     let policy_len = worker.policy_len();
     let mut weights = iox::weights_service(&node, policy_len)?.subscriber()?;
     let acks = run::acks(&node)?
@@ -187,6 +189,21 @@ pub fn serve(run_dir: &Path, id: u32, prefix: &RunPrefix) -> Result<Counters, Pr
         if !stopping {
             worker.sync(&mut weights)?;
             if let Some(r) = worker.step(&mut sink)? {
+                episodes.send(run::EpisodeRecord {
+                    actor: id,
+                    objects: r.total,
+                    episode: worker.episodes() - 1,
+                    seed: r.seed,
+                    policy_version: worker.policy_version(),
+                    in_box: r.in_box,
+                    in_cup: r.in_cup,
+                    outliers: r.outliers,
+                    steps: r.steps,
+                    side: r.side,
+                    reward: r.reward,
+                    setting,
+                    _pad: 0,
+                })?;
                 recent.push_back(r.outliers);
                 if recent.len() > 20 {
                     recent.pop_front();

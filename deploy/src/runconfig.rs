@@ -91,6 +91,8 @@ pub struct RunConfig {
     pub train: TrainConfig,
     /// The replay's rate limiter (distributed runs).
     pub limiter: pour_replay::limiter::LimiterConfig,
+    /// The replay's transition log, dumps and prefill (distributed runs).
+    pub log: pour_replay::logger::LogConfig,
     /// The environment's object set (every other environment number is the thesis's, see
     /// `actor/README.md`).
     pub env: EnvSection,

@@ -8,6 +8,7 @@ pub mod bench;
 pub mod buffer;
 pub mod limiter;
 pub mod log;
+pub mod logger;
 pub mod selfcheck;
 pub mod service;
 pub mod sumtree;

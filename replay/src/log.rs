@@ -583,6 +583,34 @@ pub fn recover(src: &Path, dst: &Path) -> Result<(u64, u64), LogError> {
     Ok(counts)
 }
 
+/// Writes every transition the buffer holds (oldest slot first) to `path` as a dump.
+pub fn dump(
+    buffer: &crate::buffer::ReplayBuffer,
+    path: &Path,
+    meta: &LogMeta,
+) -> Result<u64, LogError> {
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir).map_err(|source| LogError::Io {
+            path: dir.to_owned(),
+            source,
+        })?;
+    }
+    let tmp = path.with_extension("mcap.tmp");
+    let mut w = LogWriter::create(&tmp, meta, 1 << 20)?;
+    for slot in 0..buffer.len() as u64 {
+        if let Some(t) = buffer.get(slot) {
+            w.transition(&t)?;
+        }
+    }
+    let n = w.transitions_written;
+    w.finish()?;
+    std::fs::rename(&tmp, path).map_err(|source| LogError::Io {
+        path: path.to_owned(),
+        source,
+    })?;
+    Ok(n)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -73,8 +73,18 @@ fn run(run_dir: &std::path::Path, prefix: &str) -> ExitCode {
     match result {
         Ok(c) => {
             eprintln!(
-                "replay: stopped; {} transitions received ({} refused, {} missing from actor streams), {} batches served, {} priority updates",
-                c.received, c.refused, c.gaps, c.batches, c.priority_updates
+                "replay: stopped; {} transitions received ({} refused, {} missing from actor streams), {} prefilled, {} batches served, {} priority updates; {} logged ({} not logged); dump {}",
+                c.received,
+                c.refused,
+                c.gaps,
+                c.prefilled,
+                c.batches,
+                c.priority_updates,
+                c.logged,
+                c.log_dropped,
+                c.dump
+                    .as_ref()
+                    .map_or("none".into(), |p| p.display().to_string())
             );
             ExitCode::SUCCESS
         }

@@ -16,6 +16,8 @@ use serde::Deserialize;
 
 use crate::buffer::{ReplayBuffer, ReplayConfig, ReplayError};
 use crate::limiter::{LimiterConfig, RateLimiter};
+use crate::log::{self, EpisodeMsg, LogError, LogMeta};
+use crate::logger::Logger;
 
 /// Errors of the replay process.
 #[derive(Debug, thiserror::Error)]
@@ -26,6 +28,9 @@ pub enum ServiceError {
     /// The buffer.
     #[error(transparent)]
     Replay(#[from] ReplayError),
+    /// The log, a dump or a prefill file.
+    #[error(transparent)]
+    Log(#[from] LogError),
     /// The run's config.
     #[error("config {path}: {message}")]
     Config {
@@ -50,6 +55,9 @@ pub struct ReplaySide {
     pub agent: AgentView,
     /// Loop settings.
     pub train: TrainView,
+    /// Log, dump and prefill settings.
+    #[serde(default)]
+    pub log: crate::logger::LogConfig,
 }
 
 /// The agent keys the replay needs.
@@ -104,7 +112,7 @@ impl ReplaySide {
 }
 
 /// What the replay counted.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct Counters {
     /// Transitions taken from shared memory.
     pub received: u64,
@@ -116,6 +124,14 @@ pub struct Counters {
     pub batches: u64,
     /// Priority updates applied.
     pub priority_updates: u64,
+    /// Transitions loaded from prefill files.
+    pub prefilled: u64,
+    /// Transitions written to the log.
+    pub logged: u64,
+    /// Messages the log could not take (writer behind).
+    pub log_dropped: u64,
+    /// The dump written on exit.
+    pub dump: Option<std::path::PathBuf>,
 }
 
 /// Runs the replay service of `prefix` with the run directory's config until a termination
@@ -142,10 +158,55 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
 
     let batch_size = side.agent.batch_size;
     let mut buffer = ReplayBuffer::new(&side.replay, obs_dim, action_dim)?;
-    let mut limiter =
-        RateLimiter::new(side.limiter.clone(), batch_size, side.train.learning_starts);
-    let mut rng = StdRng::seed_from_u64(side.train.seed ^ 0x5EED_0F4E_91A7);
     let mut counters = Counters::default();
+    let config_text = std::fs::read_to_string(run_dir.join("config.toml")).unwrap_or_default();
+    let meta = |kind: &str| LogMeta {
+        kind: kind.into(),
+        obs_mode: side.agent.obs.clone(),
+        algo: side.agent.algo.clone(),
+        obs_dim,
+        action_dim,
+        config: config_text.clone(),
+    };
+    for file in &side.log.prefill {
+        let c = log::read(file, false)?;
+        if c.meta.obs_mode != side.agent.obs || c.meta.action_dim != action_dim {
+            return Err(ServiceError::Config {
+                path: file.display().to_string(),
+                message: format!(
+                    "holds {} transitions ({} actions of {}), this run is {} ({} actions of {})",
+                    c.meta.obs_mode,
+                    c.meta.algo,
+                    c.meta.action_dim,
+                    side.agent.obs,
+                    side.agent.algo,
+                    action_dim
+                ),
+            });
+        }
+        for t in &c.transitions {
+            buffer.push(t)?;
+            counters.prefilled += 1;
+        }
+    }
+    let started = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    let mut logger = if side.log.enabled {
+        Some(Logger::start(
+            &run_dir.join("log"),
+            &format!("replay-{started}"),
+            meta("log"),
+            &side.log,
+        )?)
+    } else {
+        None
+    };
+    let episodes = run::episodes(&node)?.receiver()?;
+    let mut limiter =
+        RateLimiter::new(side.limiter.clone(), batch_size, side.train.learning_starts)
+            .with_counts(counters.prefilled, 0);
+    let mut rng = StdRng::seed_from_u64(side.train.seed ^ 0x5EED_0F4E_91A7);
     let mut next_seq: BTreeMap<u32, u64> = BTreeMap::new();
     let mut pending_requests = 0u64;
     let mut batch = Batch::default();
@@ -175,12 +236,16 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
             if !touched.contains(&record.actor) {
                 touched.push(record.actor);
             }
-            match record
-                .decode()
-                .map_err(|e| e.to_string())
-                .and_then(|t| buffer.push(&t).map_err(|e| e.to_string()))
-            {
-                Ok(_) => limiter.inserted(),
+            match record.decode().map_err(|e| e.to_string()).and_then(|t| {
+                buffer.push(&t).map_err(|e| e.to_string())?;
+                Ok(t)
+            }) {
+                Ok(t) => {
+                    limiter.inserted();
+                    if let Some(l) = logger.as_mut() {
+                        l.transition(&t);
+                    }
+                }
                 Err(e) => {
                     counters.refused += 1;
                     if counters.refused <= 10 || counters.refused.is_power_of_two() {
@@ -203,6 +268,30 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
                     .send();
             }
         }
+        // Episode summaries go to the log.
+        episodes.drain(|e| {
+            if let Some(l) = logger.as_mut() {
+                l.episode(EpisodeMsg {
+                    actor: e.actor,
+                    episode: e.episode,
+                    seed: e.seed,
+                    setting: if e.setting == 1 {
+                        "testing"
+                    } else {
+                        "training"
+                    }
+                    .into(),
+                    objects: e.objects,
+                    side: e.side,
+                    in_box: e.in_box,
+                    in_cup: e.in_cup,
+                    outliers: e.outliers,
+                    return_: e.reward,
+                    steps: e.steps,
+                    policy_version: e.policy_version,
+                });
+            }
+        })?;
         // Requests and batches.
         pending_requests += requests.drain(|_| {})?;
         while pending_requests > 0 && !buffer.is_empty() && limiter.can_sample() && !stopping {
@@ -255,10 +344,20 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
                 updates: counters.batches,
                 replay_len: buffer.len() as u64,
                 rate: limiter.inserts() as f64,
+                value: logger.as_ref().map_or(0, |l| l.dropped) as f64,
                 ..Default::default()
             })?;
         }
         if done {
+            if let Some(l) = logger.take() {
+                counters.log_dropped = l.dropped;
+                counters.logged = l.finish()?.transitions;
+            }
+            if side.log.dump_on_exit {
+                let path = run_dir.join("dumps").join(format!("replay-{started}.mcap"));
+                log::dump(&buffer, &path, &meta("dump"))?;
+                counters.dump = Some(path);
+            }
             return Ok(counters);
         }
         transitions.wait(Duration::from_millis(50))?;

@@ -255,3 +255,50 @@ pub fn acks(
         .open_or_create()
         .map_err(|e| err(e.to_string()))
 }
+
+/// An episode an actor finished (actor → replay, for the log's `/pour/episodes` topic).
+#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("pour::EpisodeRecord.v1")]
+#[repr(C)]
+pub struct EpisodeRecord {
+    /// The actor.
+    pub actor: u32,
+    /// Objects of the episode.
+    pub objects: u32,
+    /// The actor's episode counter.
+    pub episode: u64,
+    /// Reset seed.
+    pub seed: u64,
+    /// Policy version at its end.
+    pub policy_version: u64,
+    /// Objects in the box.
+    pub in_box: u32,
+    /// Objects left in the cup.
+    pub in_cup: u32,
+    /// Outliers.
+    pub outliers: u32,
+    /// Steps.
+    pub steps: u32,
+    /// Object size, m.
+    pub side: f32,
+    /// Sum of rewards.
+    pub reward: f32,
+    /// 0 training, 1 testing.
+    pub setting: u32,
+    /// Explicit padding.
+    pub _pad: u32,
+}
+
+/// Episode summaries, actors → replay: lossless.
+pub fn episodes(node: &Node<Ipc>) -> Result<StreamService<EpisodeRecord>, IoxError> {
+    stream_service_waking(
+        node,
+        "pour/episodes",
+        REPLAY_WAKE,
+        StreamSettings {
+            subscriber_buffer: 64,
+            backpressure_timeout: BACKPRESSURE_REPORT,
+            max_publishers: MAX_ACTORS,
+        },
+    )
+}

@@ -1,0 +1,212 @@
+//! The replay's transition log: a writer thread that appends every accepted transition (and
+//! every episode summary) to MCAP files in `<run-dir>/log/`, rotating by size, so the actors'
+//! path never waits on the disk. What cannot be queued (the queue is full) is counted as
+//! dropped and reported, never lost silently.
+use std::path::{Path, PathBuf};
+use std::thread::JoinHandle;
+
+use crossbeam::channel::{Sender, TrySendError, bounded};
+use pour_common::Transition;
+use serde::{Deserialize, Serialize};
+
+use crate::log::{EpisodeMsg, LogError, LogMeta, LogWriter};
+
+/// Log, dump and prefill settings (`[log]` of a run config).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LogConfig {
+    /// Write the transition log (default true).
+    pub enabled: bool,
+    /// Start a new file once one holds this many bytes (default 256 MiB).
+    pub rotate_bytes: u64,
+    /// Uncompressed bytes per zstd chunk (default 1 MiB): a crash loses at most the chunk
+    /// being filled.
+    pub chunk_bytes: u64,
+    /// Messages queued for the writer thread before new ones are dropped and counted
+    /// (default 65 536).
+    pub queue: usize,
+    /// Write the buffer's contents to `<run-dir>/dumps/` when the replay stops (default true).
+    pub dump_on_exit: bool,
+    /// Logs or dumps whose transitions the replay loads before serving (default none).
+    pub prefill: Vec<PathBuf>,
+}
+
+impl Default for LogConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            rotate_bytes: 256 << 20,
+            chunk_bytes: 1 << 20,
+            queue: 65_536,
+            dump_on_exit: true,
+            prefill: Vec::new(),
+        }
+    }
+}
+
+enum Item {
+    Transition(Transition),
+    Episode(EpisodeMsg),
+}
+
+/// What the writer thread did.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct LoggerReport {
+    /// Files written, in order.
+    pub files: Vec<PathBuf>,
+    /// Transitions written.
+    pub transitions: u64,
+    /// Episodes written.
+    pub episodes: u64,
+}
+
+/// The log writer, running on its own thread.
+pub struct Logger {
+    tx: Option<Sender<Item>>,
+    handle: Option<JoinHandle<Result<LoggerReport, LogError>>>,
+    /// Messages dropped because the queue was full.
+    pub dropped: u64,
+}
+
+impl Logger {
+    /// Starts writing files `<dir>/<stem>-NNNN.mcap`.
+    pub fn start(
+        dir: &Path,
+        stem: &str,
+        meta: LogMeta,
+        config: &LogConfig,
+    ) -> Result<Logger, LogError> {
+        std::fs::create_dir_all(dir).map_err(|source| LogError::Io {
+            path: dir.to_owned(),
+            source,
+        })?;
+        let (dir_owned, stem_owned) = (dir.to_owned(), stem.to_owned());
+        let name = move |i: usize| dir_owned.join(format!("{stem_owned}-{i:04}.mcap"));
+        let mut writer = LogWriter::create(&name(0), &meta, config.chunk_bytes)?;
+        let (tx, rx) = bounded::<Item>(config.queue.max(1));
+        let rotate = config.rotate_bytes.max(1);
+        let chunk = config.chunk_bytes;
+        let handle = std::thread::Builder::new()
+            .name("mcap-log".into())
+            .spawn(move || -> Result<LoggerReport, LogError> {
+                let mut report = LoggerReport::default();
+                let mut index = 0;
+                let mut since_check = 0u32;
+                for item in rx {
+                    match item {
+                        Item::Transition(t) => {
+                            writer.transition(&t)?;
+                            report.transitions += 1;
+                        }
+                        Item::Episode(e) => {
+                            writer.episode(&e)?;
+                            report.episodes += 1;
+                        }
+                    }
+                    since_check += 1;
+                    if since_check >= 1000 {
+                        since_check = 0;
+                        if writer.bytes_on_disk() >= rotate {
+                            index += 1;
+                            let next = LogWriter::create(&name(index), &meta, chunk)?;
+                            report
+                                .files
+                                .push(std::mem::replace(&mut writer, next).finish()?);
+                        }
+                    }
+                }
+                report.files.push(writer.finish()?);
+                Ok(report)
+            })
+            .map_err(|source| LogError::Io {
+                path: dir.to_owned(),
+                source,
+            })?;
+        Ok(Logger {
+            tx: Some(tx),
+            handle: Some(handle),
+            dropped: 0,
+        })
+    }
+
+    fn send(&mut self, item: Item) {
+        let Some(tx) = &self.tx else { return };
+        match tx.try_send(item) {
+            Ok(()) => {}
+            Err(TrySendError::Full(_)) | Err(TrySendError::Disconnected(_)) => {
+                self.dropped += 1;
+                if self.dropped.is_power_of_two() {
+                    eprintln!(
+                        "replay: the log writer is behind; {} messages not logged so far",
+                        self.dropped
+                    );
+                }
+            }
+        }
+    }
+
+    /// Queues a transition.
+    pub fn transition(&mut self, t: &Transition) {
+        self.send(Item::Transition(t.clone()));
+    }
+
+    /// Queues an episode summary.
+    pub fn episode(&mut self, e: EpisodeMsg) {
+        self.send(Item::Episode(e));
+    }
+
+    /// Writes what is queued, finishes the files and returns what was written.
+    pub fn finish(mut self) -> Result<LoggerReport, LogError> {
+        self.tx = None;
+        match self.handle.take().map(|h| h.join()) {
+            Some(Ok(r)) => r,
+            Some(Err(_)) => Err(LogError::Write {
+                path: PathBuf::from("log"),
+                detail: "the log writer thread panicked".into(),
+            }),
+            None => Ok(LoggerReport::default()),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_logger_writes_everything_and_rotates() {
+        let dir = tempfile::tempdir().unwrap();
+        let meta = LogMeta {
+            kind: "log".into(),
+            obs_mode: "nonvisual".into(),
+            algo: "td3".into(),
+            obs_dim: 5,
+            action_dim: 2,
+            config: String::new(),
+        };
+        let config = LogConfig {
+            rotate_bytes: 20_000,
+            chunk_bytes: 4096,
+            ..Default::default()
+        };
+        let mut logger = Logger::start(dir.path(), "t", meta, &config).unwrap();
+        for i in 0..5000u32 {
+            logger.transition(&Transition {
+                obs: vec![i as f32; 5],
+                next_obs: vec![0.5; 5],
+                action: vec![0.1, 0.2],
+                step: i,
+                ..Default::default()
+            });
+        }
+        let report = logger.finish().unwrap();
+        assert_eq!(report.transitions, 5000);
+        assert!(report.files.len() > 1, "rotated: {:?}", report.files);
+        let total: usize = report
+            .files
+            .iter()
+            .map(|f| crate::log::read(f, false).unwrap().transitions.len())
+            .sum();
+        assert_eq!(total, 5000);
+    }
+}
