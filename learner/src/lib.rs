@@ -7,6 +7,7 @@ pub mod algo;
 pub mod checkpoint;
 pub mod config;
 pub mod nets;
+pub mod offline;
 pub mod params;
 pub mod policy;
 pub mod selfcheck;

@@ -3,7 +3,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Args, Parser, Subcommand};
-use pour_common::cli::{exit_status, not_yet_implemented, verdict};
+use pour_common::cli::{exit_status, verdict};
 
 /// Trains TD3, DDPG or Double-DQN with libtorch: from the replay service in a distributed run,
 /// or from MCAP logs and dumps alone (`--from-dump`), and publishes versioned weights.
@@ -45,7 +45,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
         Some(Command::Selfcheck) => selfcheck(),
-        None if !cli.train.from_dump.is_empty() => not_yet_implemented("learner --from-dump", 6),
+        None if !cli.train.from_dump.is_empty() => from_dump(&cli.train),
         None => match (&cli.train.run_dir, &cli.train.prefix) {
             (Some(dir), Some(prefix)) => serve(dir, prefix),
             _ => {
@@ -55,6 +55,62 @@ fn main() -> ExitCode {
                 ExitCode::from(2)
             }
         },
+    }
+}
+
+fn from_dump(a: &TrainArgs) -> ExitCode {
+    let run = || -> anyhow::Result<pour_learner::offline::OfflineSummary> {
+        use anyhow::Context;
+        let config = match &a.config {
+            Some(path) => {
+                let text = std::fs::read_to_string(path)
+                    .with_context(|| format!("reading the config {}", path.display()))?;
+                Some(
+                    pour_learner::offline::agent_of(&text)
+                        .map_err(anyhow::Error::msg)
+                        .with_context(|| format!("the [agent] table of {}", path.display()))?,
+                )
+            }
+            None => None,
+        };
+        let updates = a.updates.unwrap_or(10_000);
+        if updates == 0 {
+            anyhow::bail!("--updates must be at least 1");
+        }
+        let run_dir = a
+            .run_dir
+            .clone()
+            .unwrap_or_else(|| PathBuf::from("runs/offline"));
+        let start = std::time::Instant::now();
+        Ok(pour_learner::offline::train(
+            &a.from_dump,
+            config,
+            updates,
+            &run_dir,
+            |u, loss| {
+                eprintln!(
+                    "update {u:>7}/{updates}: critic loss {loss:.4} (mean of the last 1000), {:.0} updates/s",
+                    u as f64 / start.elapsed().as_secs_f64()
+                );
+            },
+        )?)
+    };
+    match run() {
+        Ok(s) => {
+            println!(
+                "{}",
+                serde_json::json!({
+                    "transitions": s.transitions, "updates": s.updates,
+                    "checkpoint": s.checkpoint.display().to_string(),
+                    "critic_loss_recent": s.critic_loss_recent, "wall_s": s.wall_s,
+                })
+            );
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
     }
 }
 

@@ -3,7 +3,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use pour_common::cli::{exit_status, not_yet_implemented, verdict};
+use pour_common::cli::{exit_status, verdict};
 
 /// Holds the replay buffer (uniform or prioritized, with a rate limiter), logs every transition
 /// to MCAP, serves batches to the learner; inspects logs and dumps.
@@ -33,6 +33,13 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Rewrite the readable part of a cut-off log (a crashed writer) as a valid file.
+    Recover {
+        /// The cut-off file.
+        src: PathBuf,
+        /// The file to write.
+        dst: PathBuf,
+    },
     /// Measure insert and sample rates at full capacity (uniform and prioritized).
     Bench {
         /// Buffer capacity.
@@ -55,7 +62,21 @@ enum Command {
 fn main() -> ExitCode {
     match Cli::parse().command {
         Command::Run { run_dir, prefix } => run(&run_dir, &prefix),
-        Command::Inspect { .. } => not_yet_implemented("replay inspect", 6),
+        Command::Inspect { file, json } => inspect(&file, json),
+        Command::Recover { src, dst } => match pour_replay::log::recover(&src, &dst) {
+            Ok((t, e)) => {
+                println!(
+                    "{}: {t} transitions and {e} episodes recovered into {}",
+                    src.display(),
+                    dst.display()
+                );
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::FAILURE
+            }
+        },
         Command::Bench {
             capacity,
             obs,
@@ -138,6 +159,74 @@ fn bench(capacity: usize, obs: pour_common::ObsMode, batches: usize, json: bool)
                 },
                 r.bytes as f64 / 1e6
             );
+        }
+    }
+    ExitCode::SUCCESS
+}
+
+fn inspect(file: &std::path::Path, json: bool) -> ExitCode {
+    let i = match pour_replay::log::inspect(file) {
+        Ok(i) => i,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    let span_s = i.time_span.map(|(a, b)| (b - a) as f64 / 1e9);
+    if json {
+        println!(
+            "{}",
+            serde_json::json!({
+                "file": file.display().to_string(),
+                "kind": i.meta.kind,
+                "transitions": i.transitions,
+                "episodes": i.episodes,
+                "actors": i.actors,
+                "obs_mode": i.meta.obs_mode,
+                "algo": i.meta.algo,
+                "obs_dim": i.meta.obs_dim,
+                "action_dim": i.meta.action_dim,
+                "policy_version_min": i.policy_versions.map(|v| v.0),
+                "policy_version_max": i.policy_versions.map(|v| v.1),
+                "mean_outliers": i.outliers.map(|o| o.0),
+                "std_outliers": i.outliers.map(|o| o.1),
+                "terminated": i.terminated,
+                "truncated": i.truncated,
+                "start_ns": i.time_span.map(|t| t.0),
+                "end_ns": i.time_span.map(|t| t.1),
+                "span_s": span_s,
+                "cut_off": i.cut_off,
+            })
+        );
+    } else {
+        println!(
+            "{} ({}{})",
+            file.display(),
+            i.meta.kind,
+            if i.cut_off {
+                ", cut off: `replay recover` makes a valid file"
+            } else {
+                ""
+            }
+        );
+        println!(
+            "  transitions    {} ({} terminated, {} truncated)",
+            i.transitions, i.terminated, i.truncated
+        );
+        println!("  episodes       {}", i.episodes);
+        println!("  actors         {:?}", i.actors);
+        println!(
+            "  observations   {} ({} values), {} actions of width {}",
+            i.meta.obs_mode, i.meta.obs_dim, i.meta.algo, i.meta.action_dim
+        );
+        if let Some((a, b)) = i.policy_versions {
+            println!("  policy         versions {a} to {b}");
+        }
+        if let Some((m, s)) = i.outliers {
+            println!("  outliers       {m:.2} ± {s:.2} per episode");
+        }
+        if let Some(s) = span_s {
+            println!("  time span      {s:.1} s");
         }
     }
     ExitCode::SUCCESS
