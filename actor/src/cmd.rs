@@ -255,6 +255,14 @@ pub fn render(
     Ok(())
 }
 
+/// Where `actor eval` records Foxglove scenes.
+pub struct Record<'a> {
+    /// The MCAP file.
+    pub path: Option<&'a Path>,
+    /// Episodes recorded (the first ones).
+    pub episodes: u32,
+}
+
 /// `actor eval`: the thesis's protocol on a checkpoint.
 pub fn eval(
     checkpoint: &Path,
@@ -263,9 +271,20 @@ pub fn eval(
     episodes: u32,
     seed: u64,
     json: bool,
+    record: Record,
 ) -> Result<()> {
     use pour_actor::env::Shape;
-    use pour_actor::eval::{evaluate, thesis_table};
+    use pour_actor::eval::{evaluate_observed, thesis_table};
+    use pour_actor::foxglove::{EPISODE_SPACING_S, SceneRecorder};
+    let mut recorder = match record.path {
+        Some(p) => Some(SceneRecorder::create(p)?),
+        None => None,
+    };
+    let mut record_error = None;
+    let step_s = {
+        let c = EnvConfig::default();
+        c.frames_per_step as f64 / c.frame_rate as f64
+    };
     if episodes == 0 {
         bail!("--episodes must be at least 1");
     }
@@ -286,25 +305,56 @@ pub fn eval(
     };
     tch::set_num_threads(1);
     let start = Instant::now();
-    let results = evaluate(policy, config, episodes, seed, |i, r| {
-        let line = serde_json::json!({
-            "episode": i, "seed": r.seed, "objects": r.total, "side": r.side, "in_box": r.in_box,
-            "in_cup": r.in_cup, "outliers": r.outliers, "reward": r.reward, "steps": r.steps,
-            "truncated": r.truncated, "end_dy": r.end[0], "end_dz": r.end[1],
-        });
-        if json {
-            println!("{line}");
+    let observe = |episode: usize, step: u32, env: &PourEnv| {
+        if let Some(rec) = recorder.as_mut()
+            && (episode as u32) < record.episodes
+            && record_error.is_none()
+            && let Err(e) = rec.record(
+                env,
+                episode as f64 * EPISODE_SPACING_S + step as f64 * step_s,
+            )
+        {
+            record_error = Some(e);
         }
-        if (i + 1) % 20 == 0 || i + 1 == episodes as usize {
-            eprintln!(
-                "eval {:>3}/{episodes}: last episode {} of {} outside, {:.1} episodes/s",
-                i + 1,
-                r.outliers,
-                r.total,
-                (i + 1) as f64 / start.elapsed().as_secs_f64()
-            );
-        }
-    })?;
+    };
+    let results = evaluate_observed(
+        policy,
+        config,
+        episodes,
+        seed,
+        |i, r| {
+            let line = serde_json::json!({
+                "episode": i, "seed": r.seed, "objects": r.total, "side": r.side, "in_box": r.in_box,
+                "in_cup": r.in_cup, "outliers": r.outliers, "reward": r.reward, "steps": r.steps,
+                "truncated": r.truncated, "end_dy": r.end[0], "end_dz": r.end[1],
+            });
+            if json {
+                println!("{line}");
+            }
+            if (i + 1) % 20 == 0 || i + 1 == episodes as usize {
+                eprintln!(
+                    "eval {:>3}/{episodes}: last episode {} of {} outside, {:.1} episodes/s",
+                    i + 1,
+                    r.outliers,
+                    r.total,
+                    (i + 1) as f64 / start.elapsed().as_secs_f64()
+                );
+            }
+        },
+        observe,
+    )?;
+    if let Some(e) = record_error {
+        return Err(e.into());
+    }
+    if let Some(rec) = recorder {
+        let frames = rec.frames;
+        let path = rec.finish()?;
+        eprintln!(
+            "recorded {frames} scenes of {} episode(s) to {} (open it in Foxglove's 3D panel)",
+            record.episodes.min(episodes),
+            path.display()
+        );
+    }
     let s = Summary::of(&results);
     if json {
         let mut v = summary_json(&s);

@@ -14,7 +14,20 @@ pub fn evaluate(
     env_config: EnvConfig,
     episodes: u32,
     seed: u64,
+    progress: impl FnMut(usize, &EpisodeResult),
+) -> Result<Vec<EpisodeResult>, WorkerError> {
+    evaluate_observed(policy, env_config, episodes, seed, progress, |_, _, _| {})
+}
+
+/// Like [`evaluate`]; `observe(episode, step, env)` also sees the environment after each reset
+/// (step 0) and each step (recording scenes, for instance).
+pub fn evaluate_observed(
+    policy: Policy,
+    env_config: EnvConfig,
+    episodes: u32,
+    seed: u64,
     mut progress: impl FnMut(usize, &EpisodeResult),
+    mut observe: impl FnMut(usize, u32, &PourEnv),
 ) -> Result<Vec<EpisodeResult>, WorkerError> {
     if env_config.obs != policy.config().obs {
         return Err(WorkerError::Mode {
@@ -28,10 +41,12 @@ pub fn evaluate(
     for i in 0..episodes as u64 {
         let episode_seed = seed.wrapping_add(i);
         let mut obs = env.reset(episode_seed)?;
+        observe(i as usize, 0, &env);
         let mut reward = 0.0;
         loop {
             let (action, _) = chooser.choose(&obs, u64::MAX)?;
             let step = env.step(action)?;
+            observe(i as usize, step.info.steps, &env);
             reward += step.reward;
             if step.terminated || step.truncated {
                 let r = EpisodeResult::from_last_step(episode_seed, reward, &step);

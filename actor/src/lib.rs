@@ -8,6 +8,7 @@ pub mod baseline;
 pub mod env;
 pub mod eval;
 pub mod explore;
+pub mod foxglove;
 pub mod process;
 pub mod render;
 pub mod selfcheck;

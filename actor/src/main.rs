@@ -51,6 +51,12 @@ enum Command {
         /// line.
         #[arg(long)]
         json: bool,
+        /// Record the first episodes as Foxglove scenes (foxglove.SceneUpdate) in this MCAP file.
+        #[arg(long, value_name = "FILE.mcap")]
+        record: Option<PathBuf>,
+        /// Episodes to record with --record.
+        #[arg(long, default_value_t = 3)]
+        record_episodes: u32,
     },
     /// Run a scripted policy: `stay` pours where the arm starts, `grid` searches pour positions.
     Baseline {
@@ -128,6 +134,8 @@ fn main() -> ExitCode {
             episodes,
             seed,
             json,
+            record,
+            record_episodes,
         } => report(cmd::eval(
             &checkpoint,
             &setting,
@@ -135,6 +143,10 @@ fn main() -> ExitCode {
             episodes,
             seed,
             json,
+            cmd::Record {
+                path: record.as_deref(),
+                episodes: record_episodes,
+            },
         )),
         Command::Baseline {
             policy,

@@ -438,6 +438,19 @@ impl ArmConfig {
         &self.params
     }
 
+    /// World positions of the arm's joint frames for `q`: the base, DH frames 1–6 (frame 6 is
+    /// the flange) and the cup centre (for drawing the arm).
+    pub fn joint_positions(&self, q: &[f64; 6]) -> Vec<[f64; 3]> {
+        let mut pose = self.params.base;
+        let mut out = vec![pose.translation];
+        for i in 0..6 {
+            pose = pose.compose(&dh_link(q[i], UR5_D[i], UR5_A[i], UR5_ALPHA[i]));
+            out.push(pose.translation);
+        }
+        out.push(self.cup_pose(q).translation);
+        out
+    }
+
     /// World pose of the cup frame for joint angles `q`.
     pub fn cup_pose(&self, q: &[f64; 6]) -> Pose {
         self.params

@@ -241,6 +241,11 @@ impl PourEnv {
         [p.y as f32, p.z as f32]
     }
 
+    /// The arm's joint angles, rad.
+    pub fn joints(&self) -> [f64; 6] {
+        self.q
+    }
+
     /// The movement square: [[y_min, y_max], [z_min, z_max]], world, m.
     pub fn square(&self) -> [[f32; 2]; 2] {
         self.square
