@@ -1,6 +1,5 @@
 //! Invariant: the supervisor's command line answers `--help` and `--version`, refuses bad values
-//! with a message naming the choices, and a command that does not exist yet says so with a
-//! non-zero exit instead of pretending to work.
+//! with a message naming the choices, and `status` / `stop` without a run say so clearly.
 use std::process::Command;
 
 fn supervisor(args: &[&str]) -> (i32, String, String) {
@@ -44,10 +43,17 @@ fn bad_values_are_refused_with_the_choices() {
 }
 
 #[test]
-fn unimplemented_commands_say_so_and_fail() {
-    for cmd in ["start", "status", "stop"] {
+fn status_and_stop_need_a_run() {
+    for cmd in ["status", "stop"] {
         let (code, _, err) = supervisor(&[cmd]);
-        assert_eq!(code, i32::from(pour_common::cli::NOT_IMPLEMENTED), "{cmd}");
-        assert!(err.contains("not yet implemented"), "{cmd}: {err}");
+        assert_ne!(code, 0, "{cmd}");
+        assert!(err.contains("--run-dir is required"), "{cmd}: {err}");
+        let dir = tempfile::tempdir().unwrap();
+        let (code, _, err) = supervisor(&[cmd, "--run-dir", dir.path().to_str().unwrap()]);
+        assert_ne!(code, 0, "{cmd}");
+        assert!(
+            err.contains(dir.path().to_str().unwrap()) && !err.contains("panicked"),
+            "{cmd}: {err}"
+        );
     }
 }
