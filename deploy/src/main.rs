@@ -62,6 +62,12 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Write a running run's replay contents to `<run-dir>/dumps/` (the MCAP format).
+    Dump {
+        /// The run directory.
+        #[arg(long)]
+        run_dir: Option<PathBuf>,
+    },
     /// Stop a running run in order (actors, then learner checkpoint, then replay flush).
     Stop {
         /// The run directory.
@@ -197,6 +203,13 @@ fn main() -> ExitCode {
         }),
         Command::Status { run_dir, json } => status(run_dir, json),
         Command::Stop { run_dir } => stop(run_dir),
+        Command::Dump { run_dir } => run_dir
+            .context("--run-dir is required")
+            .and_then(|d| pour_deploy::runtime::dump(&d, Duration::from_secs(300)))
+            .map(|p| {
+                println!("{}", p.display());
+                true
+            }),
         Command::BenchLearning {
             out,
             jobs,

@@ -694,3 +694,30 @@ pub fn stop(dir: &Path, timeout: Duration) -> Result<()> {
     }
     Ok(())
 }
+
+/// `supervisor dump`: asks the run's replay to write its contents to `<run>/dumps/<name>` and
+/// waits until the file is there.
+pub fn dump(dir: &Path, timeout: Duration) -> Result<PathBuf> {
+    let pid = fs::read_to_string(dir.join("supervisor.pid"))
+        .ok()
+        .and_then(|p| p.trim().parse::<u32>().ok())
+        .filter(|p| pid_alive(*p))
+        .with_context(|| format!("no running supervisor in {}", dir.display()))?;
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    let name = format!("requested-{secs}.mcap");
+    let path = dir.join("dumps").join(&name);
+    fs::write(dir.join("dump-request"), &name)?;
+    let start = Instant::now();
+    while !path.exists() || dir.join("dump-request").exists() {
+        if start.elapsed() > timeout || !pid_alive(pid) {
+            bail!(
+                "the replay did not write {} within {timeout:?}",
+                path.display()
+            );
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    Ok(path)
+}

@@ -179,6 +179,32 @@ fn a_runs_log_is_what_the_replay_received_and_trains_an_offline_agent() {
     );
     assert_eq!(last_json(&eval)["episodes"], 5);
 
+    // A replay pre-filled from the dump starts with its transitions.
+    let prefilled = dir.path().join("prefilled.toml");
+    std::fs::write(
+        &prefilled,
+        std::fs::read_to_string(&config).unwrap().replace(
+            "prefill = []",
+            &format!("prefill = [{:?}]", dumps[0].display().to_string()),
+        ),
+    )
+    .unwrap();
+    let again = dir.path().join("again");
+    let out = finish(
+        start(&again, &prefilled, &["--actors", "1", "--episodes", "1"]),
+        Duration::from_secs(600),
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let replay_log = std::fs::read_to_string(again.join("logs/replay.log")).unwrap();
+    assert!(
+        replay_log.contains(&format!("{} prefilled", dumped.transitions.len())),
+        "{replay_log}"
+    );
+
     // A config of another observation mode is refused with a clear message.
     let cam2 = dir.path().join("cam2.toml");
     std::fs::write(
@@ -227,6 +253,26 @@ fn a_killed_replay_leaves_a_log_that_reads_to_its_last_chunk_and_recovers() {
         );
         std::thread::sleep(Duration::from_millis(100));
     };
+    // A dump on request, while the run goes on.
+    let out = Command::new(bin("supervisor"))
+        .args(["dump", "--run-dir"])
+        .arg(&run_dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let dump = PathBuf::from(String::from_utf8_lossy(&out.stdout).trim());
+    let dumped = log::read(&dump, false).unwrap();
+    assert_eq!(dumped.meta.kind, "dump");
+    assert!(
+        dumped.transitions.len() >= 400,
+        "{}",
+        dumped.transitions.len()
+    );
+
     let logs_before = files_in(&run_dir.join("log"));
     // SAFETY: SIGKILL to our run's replay.
     unsafe { libc::kill(replay_pid, libc::SIGKILL) };

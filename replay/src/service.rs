@@ -336,6 +336,14 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
         }
         if done || last_stats.elapsed() >= Duration::from_millis(500) {
             last_stats = Instant::now();
+            // A dump on request (`supervisor dump`): the request file names the dump to write.
+            let request = run_dir.join("dump-request");
+            if let Ok(name) = std::fs::read_to_string(&request) {
+                let path = run_dir.join("dumps").join(name.trim());
+                let n = log::dump(&buffer, &path, &meta("dump"))?;
+                std::fs::remove_file(&request).ok();
+                eprintln!("replay: dumped {n} transitions to {}", path.display());
+            }
             stats.publish(StatsRecord {
                 role: Role::Replay as u32,
                 state,
