@@ -40,6 +40,9 @@ pub struct ActorSide {
     pub env: EnvView,
     /// The run seed.
     pub train: TrainView,
+    /// The actor's share of the rate limiter.
+    #[serde(default)]
+    pub limiter: LimiterView,
 }
 
 /// Environment keys.
@@ -56,6 +59,26 @@ pub struct EnvView {
 pub struct TrainView {
     /// Run seed.
     pub seed: u64,
+}
+
+/// Rate limiter keys.
+#[derive(Debug, Clone, Deserialize)]
+pub struct LimiterView {
+    /// Transitions an actor may have beyond those admitted.
+    #[serde(default = "default_window")]
+    pub actor_window: u64,
+}
+
+fn default_window() -> u64 {
+    64
+}
+
+impl Default for LimiterView {
+    fn default() -> Self {
+        LimiterView {
+            actor_window: default_window(),
+        }
+    }
 }
 
 /// The environment config of a run's `[env]` section for observation mode `obs`.
@@ -78,13 +101,64 @@ pub fn env_config(
 /// few seconds), so nothing is lost while both live.
 struct IoxSink<'a> {
     sender: &'a StreamSender<TransitionRecord>,
+    acks: &'a AckSubscriber,
+    node: &'a iceoryx2::prelude::Node<iox::Ipc>,
+    id: u32,
     seq: u64,
+    /// Records the replay has taken out of this process's shared memory.
+    taken: u64,
+    /// Records the replay's rate limiter has admitted.
+    admitted: u64,
+    window: u64,
     waits: u64,
+    stopping: bool,
+}
+
+type AckSubscriber = iceoryx2::port::subscriber::Subscriber<iox::Ipc, Ack, ()>;
+
+impl IoxSink<'_> {
+    fn take_acks(&mut self) -> Result<(), IoxError> {
+        while let Some(s) = self.acks.receive().map_err(|e| IoxError::Receive {
+            service: "pour/replay/acks".into(),
+            detail: e.to_string(),
+        })? {
+            let a: Ack = *s.payload();
+            if a.actor == self.id {
+                self.taken = self.taken.max(a.taken);
+                self.admitted = self.admitted.max(a.admitted);
+            }
+        }
+        Ok(())
+    }
 }
 
 impl TransitionSink for IoxSink<'_> {
     fn add(&mut self, t: Transition) -> Result<(), SinkError> {
         let record = TransitionRecord::encode(&t, self.seq).map_err(|_| SinkError::Timeout)?;
+        // Keep at most `window` transitions beyond what the rate limiter has admitted, so a
+        // throttled run's data stays fresh and every actor gets its share.
+        let since = Instant::now();
+        let mut reported = false;
+        loop {
+            self.take_acks().map_err(|_| SinkError::Disconnected)?;
+            if self.seq < self.admitted + self.window || self.stopping {
+                break;
+            }
+            if self.node.wait(Duration::from_millis(1)).is_err() {
+                self.stopping = true;
+            }
+            if !reported && since.elapsed() > run::BACKPRESSURE_REPORT {
+                reported = true;
+                self.waits += 1;
+                eprintln!(
+                    "actor {}: the replay has admitted only {} of {} transitions for {:?}; waiting",
+                    self.id,
+                    self.admitted,
+                    self.seq,
+                    run::BACKPRESSURE_REPORT
+                );
+            }
+        }
         loop {
             match self.sender.send(record) {
                 Ok(()) => {
@@ -150,21 +224,15 @@ pub fn serve(run_dir: &Path, id: u32, prefix: &RunPrefix) -> Result<Counters, Pr
     let mut stats = iox::stats_service(&node)?.publisher()?;
     let mut sink = IoxSink {
         sender: &sender,
+        acks: &acks,
+        node: &node,
+        id,
         seq: 0,
+        taken: 0,
+        admitted: 0,
+        window: side.limiter.actor_window.max(1),
         waits: 0,
-    };
-    let mut acknowledged = 0u64;
-    let take_acks = |acknowledged: &mut u64| -> Result<(), IoxError> {
-        while let Some(s) = acks.receive().map_err(|e| IoxError::Receive {
-            service: "pour/replay/acks".into(),
-            detail: e.to_string(),
-        })? {
-            let a: Ack = *s.payload();
-            if a.actor == id {
-                *acknowledged = (*acknowledged).max(a.taken);
-            }
-        }
-        Ok(())
+        stopping: false,
     };
 
     // The first weights come from the learner; act only with them.
@@ -210,16 +278,17 @@ pub fn serve(run_dir: &Path, id: u32, prefix: &RunPrefix) -> Result<Counters, Pr
                 }
             }
         }
-        take_acks(&mut acknowledged)?;
-        let drained = acknowledged >= sink.seq;
-        if stopping && !drained {
+        let stopping = stopping || sink.stopping;
+        sink.take_acks()?;
+        if stopping && sink.taken < sink.seq {
             // Queued samples live in this process's shared memory: wait for the replay.
             let deadline = Instant::now() + Duration::from_secs(30);
-            while acknowledged < sink.seq && Instant::now() < deadline {
+            while sink.taken < sink.seq && Instant::now() < deadline {
                 std::thread::sleep(Duration::from_millis(5));
-                take_acks(&mut acknowledged)?;
+                sink.take_acks()?;
             }
         }
+        let acknowledged = sink.taken;
         if stopping || last_stats.elapsed() >= Duration::from_millis(500) {
             if window.0.elapsed() >= Duration::from_secs(1) {
                 rate = (worker.steps() - window.1) as f64 / window.0.elapsed().as_secs_f64();

@@ -21,6 +21,9 @@ pub struct LimiterConfig {
     pub samples_per_insert: f64,
     /// Slack, in batches, either way before sampling or inserting waits (default 8).
     pub tolerance_batches: f64,
+    /// Transitions an actor may have sent that the limiter has not admitted yet; beyond this it
+    /// waits (default 64: the lag of a throttled actor's data stays small).
+    pub actor_window: u64,
 }
 
 impl Default for LimiterConfig {
@@ -29,6 +32,7 @@ impl Default for LimiterConfig {
             enabled: true,
             samples_per_insert: 64.0,
             tolerance_batches: 8.0,
+            actor_window: 64,
         }
     }
 }

@@ -208,6 +208,9 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
             .with_counts(counters.prefilled, 0);
     let mut rng = StdRng::seed_from_u64(side.train.seed ^ 0x5EED_0F4E_91A7);
     let mut next_seq: BTreeMap<u32, u64> = BTreeMap::new();
+    let mut waiting: BTreeMap<u32, std::collections::VecDeque<pour_common::Transition>> =
+        BTreeMap::new();
+    let mut next_actor = 0u32;
     let mut pending_requests = 0u64;
     let mut batch = Batch::default();
     let mut payload = Vec::new();
@@ -219,12 +222,12 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
         if node.wait(Duration::ZERO).is_err() {
             stopping = true;
         }
-        // Transitions, as far as the rate limiter lets in (all of them when stopping).
+        // Every transition leaves shared memory at once (iceoryx2 hands out one publisher's
+        // records before another's, so taking only what the limiter allows would starve some
+        // actors); the rate limiter then admits them round-robin across actors. Actors keep at
+        // most `limiter.actor_window` transitions not yet admitted (they wait on the acks).
         let mut touched: Vec<u32> = Vec::new();
-        while stopping || limiter.can_insert() {
-            let Some(record) = transitions.try_take()? else {
-                break;
-            };
+        while let Some(record) = transitions.try_take()? {
             counters.received += 1;
             let expected = next_seq.entry(record.actor).or_insert(0);
             if record.seq < *expected {
@@ -236,34 +239,49 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
             if !touched.contains(&record.actor) {
                 touched.push(record.actor);
             }
-            match record.decode().map_err(|e| e.to_string()).and_then(|t| {
-                buffer.push(&t).map_err(|e| e.to_string())?;
-                Ok(t)
-            }) {
-                Ok(t) => {
+            match record.decode() {
+                Ok(t) => waiting.entry(record.actor).or_default().push_back(t),
+                Err(e) => refuse(&mut counters, record.actor, &e.to_string()),
+            }
+        }
+        while stopping || limiter.can_insert() {
+            // The next actor after the last one served that has something waiting.
+            let Some(actor) = waiting
+                .range(next_actor..)
+                .chain(waiting.range(..next_actor))
+                .find(|(_, q)| !q.is_empty())
+                .map(|(a, _)| *a)
+            else {
+                break;
+            };
+            next_actor = actor + 1;
+            let t = waiting
+                .get_mut(&actor)
+                .and_then(|q| q.pop_front())
+                .expect("non-empty");
+            if !touched.contains(&actor) {
+                touched.push(actor);
+            }
+            match buffer.push(&t) {
+                Ok(_) => {
                     limiter.inserted();
                     if let Some(l) = logger.as_mut() {
                         l.transition(&t);
                     }
                 }
-                Err(e) => {
-                    counters.refused += 1;
-                    if counters.refused <= 10 || counters.refused.is_power_of_two() {
-                        eprintln!(
-                            "replay: refused a transition from actor {} ({e}); {} refused so far",
-                            record.actor, counters.refused
-                        );
-                    }
-                }
+                Err(e) => refuse(&mut counters, actor, &e.to_string()),
             }
         }
         for actor in touched {
+            let taken = next_seq.get(&actor).copied().unwrap_or(0);
+            let queued = waiting.get(&actor).map_or(0, |q| q.len() as u64);
             if let Ok(s) = acks.loan_uninit() {
                 let _ = s
                     .write_payload(Ack {
                         actor,
                         _pad: 0,
-                        taken: next_seq[&actor],
+                        taken,
+                        admitted: taken.saturating_sub(queued),
                     })
                     .send();
             }
@@ -330,7 +348,9 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
         })?;
         counters.refused += bad_priorities;
 
-        let done = stopping && !transitions_waiting(&transitions)?;
+        let done = stopping
+            && !transitions_waiting(&transitions)?
+            && waiting.values().all(|q| q.is_empty());
         if done {
             state = 2;
         }
@@ -369,6 +389,16 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
             return Ok(counters);
         }
         transitions.wait(Duration::from_millis(50))?;
+    }
+}
+
+fn refuse(counters: &mut Counters, actor: u32, why: &str) {
+    counters.refused += 1;
+    if counters.refused <= 10 || counters.refused.is_power_of_two() {
+        eprintln!(
+            "replay: refused a transition from actor {actor} ({why}); {} refused so far",
+            counters.refused
+        );
     }
 }
 

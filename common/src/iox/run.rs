@@ -219,11 +219,12 @@ mod tests {
     }
 }
 
-/// The replay's acknowledgement of an actor's stream: everything up to `seq` (exclusive) of
-/// that actor's incarnation has left shared memory and is the replay's. A stopping actor waits
-/// for it, since samples still queued live in the actor's own shared memory and die with it.
+/// The replay's acknowledgement of an actor's stream. `taken`: records that have left shared
+/// memory and are the replay's (a stopping actor waits for all of them, since samples still
+/// queued live in the actor's own shared memory and die with it). `admitted`: records the rate
+/// limiter has let into the buffer (an actor keeps at most its window beyond this).
 #[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("pour::Ack.v1")]
+#[type_name("pour::Ack.v2")]
 #[repr(C)]
 pub struct Ack {
     /// The actor.
@@ -232,6 +233,8 @@ pub struct Ack {
     pub _pad: u32,
     /// Records taken so far from it (its next expected `seq`).
     pub taken: u64,
+    /// Records admitted into the buffer (or refused) so far.
+    pub admitted: u64,
 }
 
 /// Acks, replay → actors: latest-value (safe overflow on).
