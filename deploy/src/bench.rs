@@ -216,6 +216,35 @@ pub fn run(jobs: Vec<Job>, opts: &Options) -> Result<Vec<Outcome>> {
     Ok(done)
 }
 
+/// Reads the outcomes a (possibly cut-off) benchmark left in `<out>/results.json`.
+pub fn load(out: &Path) -> Result<Vec<Outcome>> {
+    let path = out.join("results.json");
+    let text = fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    let v: Vec<Value> =
+        serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
+    v.into_iter()
+        .map(|o| {
+            let name = |k: &str| {
+                o[k].as_str()
+                    .map(str::to_owned)
+                    .with_context(|| format!("{k} missing"))
+            };
+            Ok(Outcome {
+                job: Job {
+                    group: name("group")?,
+                    algo: name("algo")?.parse().map_err(anyhow::Error::msg)?,
+                    obs: name("obs")?.parse().map_err(anyhow::Error::msg)?,
+                    seed: o["seed"].as_u64().context("seed missing")?,
+                },
+                train: o["train"].clone(),
+                eval: o["eval"].clone(),
+                train_s: o["train_s"].as_f64().unwrap_or(f64::NAN),
+                eval_s: o["eval_s"].as_f64().unwrap_or(f64::NAN),
+            })
+        })
+        .collect()
+}
+
 /// The thesis-style table: per group the median seed (by mean outliers) and the best seed,
 /// then one row per agent with wall time and env steps.
 pub fn table(outcomes: &[Outcome]) -> String {

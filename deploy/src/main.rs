@@ -96,6 +96,9 @@ enum Command {
         /// Config file for training.
         #[arg(long)]
         config: Option<PathBuf>,
+        /// Only print the table of what `--out` already holds (a finished or cut-off run).
+        #[arg(long)]
+        report: bool,
     },
     /// The end-to-end benchmark: env steps/s and updates/s of distributed runs with 1, 2, 4, 8
     /// actors, with the rate limiter on (the learner bounds the env rate) and off.
@@ -211,12 +214,22 @@ fn main() -> ExitCode {
                 true
             }),
         Command::BenchLearning {
+            out, report: true, ..
+        } => {
+            let outcomes = pour_deploy::bench::load(&out);
+            outcomes.map(|o| {
+                println!("{}", pour_deploy::bench::table(&o));
+                !o.is_empty()
+            })
+        }
+        Command::BenchLearning {
             out,
             jobs,
             eval_episodes,
             episodes,
             groups,
             config,
+            report: false,
         } => bench_learning(
             pour_deploy::bench::Options {
                 out,
