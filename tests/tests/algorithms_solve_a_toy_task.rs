@@ -53,6 +53,8 @@ fn config(algo: Algo) -> AgentConfig {
     let mut c = AgentConfig::thesis(algo, ObsMode::Nonvisual);
     c.net.hidden = [64, 64];
     c.gamma = 0.9;
+    // The toy's rewards are already of order one.
+    c.reward_scale = 1.0;
     c.action_bound = MOVE;
     c.td3.actor_lr = 1e-3;
     c.td3.critic_lr = 1e-3;
