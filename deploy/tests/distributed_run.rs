@@ -2,76 +2,15 @@
 //! processes' own counters), survives a SIGKILLed actor, keeps two runs apart, cleans up after a
 //! SIGKILLed process tree, and refuses bad input with a clear error. Every child runs under a
 //! watchdog; nothing asserts a runtime.
-use std::os::unix::process::CommandExt;
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
+use std::path::Path;
+use std::process::Command;
 use std::time::{Duration, Instant};
 
-fn supervisor() -> PathBuf {
-    let p = PathBuf::from(env!("CARGO_BIN_EXE_supervisor"));
-    for bin in ["actor", "learner", "replay"] {
-        let b = p.parent().unwrap().join(bin);
-        assert!(
-            b.exists(),
-            "{} is missing: build the workspace's binaries first (`cargo test --workspace` does)",
-            b.display()
-        );
-    }
-    p
-}
+mod support;
+use support::{bin, finish, small_config, start, summary};
 
-/// A small, fast run config (same code paths as the default).
-fn small_config(dir: &Path) -> PathBuf {
-    let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("pour.toml"))
-        .unwrap()
-        .replace("hidden = [400, 300]", "hidden = [64, 48]")
-        .replace("batch_size = 64 ", "batch_size = 16 ")
-        .replace("learning_starts = 64", "learning_starts = 16")
-        .replace("capacity = 1000000", "capacity = 20000");
-    let path = dir.join("small.toml");
-    std::fs::write(&path, text).unwrap();
-    path
-}
-
-/// Waits for a child under a watchdog; kills its process group on timeout.
-fn finish(child: Child, limit: Duration) -> Output {
-    let pid = child.id() as i32;
-    let (tx, rx) = std::sync::mpsc::channel();
-    std::thread::spawn(move || {
-        let _ = tx.send(child.wait_with_output());
-    });
-    match rx.recv_timeout(limit) {
-        Ok(out) => out.unwrap(),
-        Err(_) => {
-            // SAFETY: signalling the process group we created.
-            unsafe { libc::kill(-pid, libc::SIGKILL) };
-            panic!("watchdog: the supervisor was still running after {limit:?}; killed its group");
-        }
-    }
-}
-
-fn start(run_dir: &Path, config: &Path, args: &[&str]) -> Child {
-    Command::new(supervisor())
-        .args(["start", "--json", "--config"])
-        .arg(config)
-        .arg("--run-dir")
-        .arg(run_dir)
-        .args(args)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .process_group(0)
-        .spawn()
-        .unwrap()
-}
-
-fn summary(out: &Output) -> serde_json::Value {
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    let line = stdout
-        .lines()
-        .last()
-        .unwrap_or_else(|| panic!("no summary; stderr: {stderr}"));
-    serde_json::from_str(line).unwrap_or_else(|e| panic!("{e}: {line}; stderr: {stderr}"))
+fn supervisor() -> std::path::PathBuf {
+    bin("supervisor")
 }
 
 fn status(run_dir: &Path) -> Option<serde_json::Value> {
@@ -105,7 +44,7 @@ fn wait_status(
 #[test]
 fn two_actors_publish_exactly_what_the_replay_receives() {
     let dir = tempfile::tempdir().unwrap();
-    let config = small_config(dir.path());
+    let config = small_config(dir.path(), 1 << 20);
     let run_dir = dir.path().join("run");
     let out = finish(
         start(&run_dir, &config, &["--actors", "2", "--episodes", "4"]),
@@ -165,7 +104,7 @@ fn two_actors_publish_exactly_what_the_replay_receives() {
 #[test]
 fn a_killed_actor_is_restarted_and_a_second_run_is_not_disturbed() {
     let dir = tempfile::tempdir().unwrap();
-    let config = small_config(dir.path());
+    let config = small_config(dir.path(), 1 << 20);
     let first = dir.path().join("first");
     let child = start(&first, &config, &["--actors", "2", "--duration", "300"]);
     let s = wait_status(&first, Duration::from_secs(300), "a first episode", |s| {
@@ -239,7 +178,7 @@ fn a_killed_actor_is_restarted_and_a_second_run_is_not_disturbed() {
 #[test]
 fn after_a_killed_process_tree_the_next_start_cleans_up_and_runs() {
     let dir = tempfile::tempdir().unwrap();
-    let config = small_config(dir.path());
+    let config = small_config(dir.path(), 1 << 20);
     let run_dir = dir.path().join("run");
     let child = start(&run_dir, &config, &["--actors", "1", "--duration", "300"]);
     wait_status(&run_dir, Duration::from_secs(300), "a first episode", |s| {
@@ -301,7 +240,7 @@ fn after_a_killed_process_tree_the_next_start_cleans_up_and_runs() {
 #[test]
 fn bad_input_is_refused_with_a_clear_error() {
     let dir = tempfile::tempdir().unwrap();
-    let config = small_config(dir.path());
+    let config = small_config(dir.path(), 1 << 20);
     let run = |args: &[&str]| {
         let out = Command::new(supervisor())
             .args(["start"])

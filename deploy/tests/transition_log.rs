@@ -2,76 +2,14 @@
 //! received (bit-identical to its dump), `replay inspect --json` agrees with the run's counters,
 //! `learner --from-dump` trains a checkpoint `actor eval` accepts, a SIGKILLed replay leaves a
 //! log that reads to its last chunk and recovers, and bad files are refused without a panic.
-use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
+mod support;
+use support::{bin, finish, small_config, start, summary as last_json};
+
 use pour_replay::log;
-
-fn bin(name: &str) -> PathBuf {
-    let p = PathBuf::from(env!("CARGO_BIN_EXE_supervisor"))
-        .parent()
-        .unwrap()
-        .join(name);
-    assert!(
-        p.exists(),
-        "{} is missing: `cargo test --workspace` builds it",
-        p.display()
-    );
-    p
-}
-
-fn small_config(dir: &Path, chunk_bytes: u64) -> PathBuf {
-    let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("pour.toml"))
-        .unwrap()
-        .replace("hidden = [400, 300]", "hidden = [64, 48]")
-        .replace("batch_size = 64 ", "batch_size = 16 ")
-        .replace("learning_starts = 64", "learning_starts = 16")
-        .replace("capacity = 1000000", "capacity = 20000")
-        .replace(
-            "chunk_bytes = 1048576",
-            &format!("chunk_bytes = {chunk_bytes}"),
-        );
-    let path = dir.join("small.toml");
-    std::fs::write(&path, text).unwrap();
-    path
-}
-
-fn finish(child: Child, limit: Duration) -> Output {
-    let pid = child.id() as i32;
-    let (tx, rx) = std::sync::mpsc::channel();
-    std::thread::spawn(move || {
-        let _ = tx.send(child.wait_with_output());
-    });
-    match rx.recv_timeout(limit) {
-        Ok(out) => out.unwrap(),
-        Err(_) => {
-            // SAFETY: signalling the process group we created.
-            unsafe { libc::kill(-pid, libc::SIGKILL) };
-            panic!("watchdog: still running after {limit:?}; killed");
-        }
-    }
-}
-
-fn start(run_dir: &Path, config: &Path, args: &[&str]) -> Child {
-    Command::new(bin("supervisor"))
-        .args(["start", "--json", "--config"])
-        .arg(config)
-        .arg("--run-dir")
-        .arg(run_dir)
-        .args(args)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .process_group(0)
-        .spawn()
-        .unwrap()
-}
-
-fn last_json(out: &Output) -> serde_json::Value {
-    let s = String::from_utf8_lossy(&out.stdout);
-    serde_json::from_str(s.lines().last().expect("output")).expect("JSON")
-}
 
 fn files_in(dir: &Path) -> Vec<PathBuf> {
     let mut v: Vec<PathBuf> = std::fs::read_dir(dir)

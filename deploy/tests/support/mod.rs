@@ -1,0 +1,85 @@
+//! Helpers the multi-process tests share: the binaries, a small run config, starting a
+//! supervisor in its own process group and waiting for it under a watchdog.
+#![allow(dead_code)]
+use std::os::unix::process::CommandExt;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::Duration;
+
+/// A binary of the workspace (they are all built beside the supervisor).
+pub fn bin(name: &str) -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_BIN_EXE_supervisor"))
+        .parent()
+        .unwrap()
+        .to_owned();
+    for b in ["actor", "learner", "replay", "supervisor"] {
+        let p = dir.join(b);
+        assert!(
+            p.exists(),
+            "{} is missing: `cargo test --workspace` builds it",
+            p.display()
+        );
+    }
+    dir.join(name)
+}
+
+/// The default config with small networks and buffers (the same code paths) and zstd chunks of
+/// `chunk_bytes`, written into `dir`.
+pub fn small_config(dir: &Path, chunk_bytes: u64) -> PathBuf {
+    let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("pour.toml"))
+        .unwrap()
+        .replace("hidden = [400, 300]", "hidden = [64, 48]")
+        .replace("batch_size = 64 ", "batch_size = 16 ")
+        .replace("learning_starts = 64", "learning_starts = 16")
+        .replace("capacity = 1000000", "capacity = 20000")
+        .replace(
+            "chunk_bytes = 1048576",
+            &format!("chunk_bytes = {chunk_bytes}"),
+        );
+    let path = dir.join("small.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// Waits for a child under a watchdog; kills its process group on timeout.
+pub fn finish(child: Child, limit: Duration) -> Output {
+    let pid = child.id() as i32;
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let _ = tx.send(child.wait_with_output());
+    });
+    match rx.recv_timeout(limit) {
+        Ok(out) => out.unwrap(),
+        Err(_) => {
+            // SAFETY: signalling the process group we created.
+            unsafe { libc::kill(-pid, libc::SIGKILL) };
+            panic!("watchdog: the supervisor was still running after {limit:?}; killed its group");
+        }
+    }
+}
+
+/// `supervisor start --json --config CONFIG --run-dir RUN_DIR ARGS…` in its own process group.
+pub fn start(run_dir: &Path, config: &Path, args: &[&str]) -> Child {
+    Command::new(bin("supervisor"))
+        .args(["start", "--json", "--config"])
+        .arg(config)
+        .arg("--run-dir")
+        .arg(run_dir)
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .process_group(0)
+        .spawn()
+        .unwrap()
+}
+
+/// The JSON object on the last line of a command's stdout.
+pub fn summary(out: &Output) -> serde_json::Value {
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let line = stdout
+        .lines()
+        .last()
+        .unwrap_or_else(|| panic!("no summary; stderr: {stderr}"));
+    serde_json::from_str(line).unwrap_or_else(|e| panic!("{e}: {line}; stderr: {stderr}"))
+}
