@@ -15,6 +15,8 @@ pub struct Square {
     pub offset: Option<Vec<f32>>,
     /// Half side, m.
     pub half: Option<f32>,
+    /// Where the wrist axis pierces the cup (cup-frame y, z), m.
+    pub grasp: Option<Vec<f64>>,
 }
 
 fn env_for(setting: &str) -> Result<PourEnv> {
@@ -35,6 +37,15 @@ fn env_with(setting: &str, square: &Square) -> Result<PourEnv> {
             bail!("--square-half must be in (0, 0.5) m, not {h}");
         }
         config.square_half = h;
+    }
+    if let Some(g) = &square.grasp {
+        if !g.iter().all(|v| v.abs() <= 0.15) {
+            bail!("--grasp must lie within 0.15 m of the cup centre, not {g:?}");
+        }
+        let mut params = *config.arm.params();
+        params.grasp = [0.0, g[0], g[1]];
+        config.arm = pour_actor::env::arm::ArmConfig::new(params)
+            .map_err(|e| anyhow::anyhow!("--grasp {g:?}: {e}"))?;
     }
     Ok(PourEnv::new(config)?)
 }
@@ -183,7 +194,15 @@ fn print_summary(name: &str, s: &Summary) {
 
 /// `actor bench`: steps/s of full episodes (reset excluded) with the training setting's largest
 /// pile, pouring where the arm starts.
-pub fn bench(obs: ObsMode, objects: u32, json: bool) -> Result<()> {
+pub fn bench(obs: ObsMode, objects: u32, policy: &str, json: bool) -> Result<()> {
+    // `stay` never moves the arm: the time is the pour's. `sweep` moves every step by up to the
+    // action bound on both axes (a deterministic sin/cos sweep), as an exploring agent does:
+    // the time then includes the substeps that keep the fast-moving wall from passing objects.
+    let sweep = match policy {
+        "stay" => false,
+        "sweep" => true,
+        other => bail!("--policy must be stay or sweep, not {other:?}"),
+    };
     let mut env = PourEnv::new(EnvConfig {
         obs,
         ..EnvConfig::default()
@@ -195,7 +214,13 @@ pub fn bench(obs: ObsMode, objects: u32, json: bool) -> Result<()> {
         seed += 1;
         let t = Instant::now();
         loop {
-            let s = env.step(Action::default())?;
+            let action = if sweep {
+                let k = steps as f32 * 0.7;
+                Action::continuous(&[0.1 * k.sin(), 0.1 * (1.3 * k).cos()])
+            } else {
+                Action::default()
+            };
+            let s = env.step(action)?;
             steps += 1;
             frames += u64::from(s.info.frames);
             if s.terminated || s.truncated {
@@ -206,13 +231,13 @@ pub fn bench(obs: ObsMode, objects: u32, json: bool) -> Result<()> {
     }
     let sps = steps as f64 / busy;
     println!(
-        "{obs}: {objects} objects, {sps:.1} steps/s, {:.0} frames/s (one thread; episodes of the stay policy; the end-of-episode settling is in the time and the frames, resets are in neither)",
+        "{obs}: {objects} objects, {sps:.1} steps/s, {:.0} frames/s (one thread; episodes of the {policy} policy; the end-of-episode settling is in the time and the frames, resets are in neither)",
         frames as f64 / busy
     );
     if json {
         println!(
             "{}",
-            serde_json::json!({"mode": obs.name(), "objects": objects, "steps_per_second": sps, "frames_per_second": frames as f64 / busy})
+            serde_json::json!({"mode": obs.name(), "objects": objects, "policy": policy, "steps_per_second": sps, "frames_per_second": frames as f64 / busy})
         );
     }
     Ok(())

@@ -79,6 +79,10 @@ enum Command {
         /// Half side of the movement square, m; default the config's.
         #[arg(long)]
         square_half: Option<f32>,
+        /// Where the wrist axis pierces the cup (cup frame: y toward the box, z along the cup
+        /// axis from its centre), m; default the config's grasp.
+        #[arg(long, num_args = 2, value_names = ["GY", "GZ"], allow_hyphen_values = true)]
+        grasp: Option<Vec<f64>>,
         /// First episode seed.
         #[arg(long, default_value_t = 0)]
         seed: u64,
@@ -112,6 +116,10 @@ enum Command {
         /// Objects in the cup.
         #[arg(long, default_value_t = 40)]
         objects: u32,
+        /// `stay` (the arm never moves) or `sweep` (it moves every step by up to the action
+        /// bound, as an exploring agent does).
+        #[arg(long, default_value = "stay")]
+        policy: String,
         /// Print one JSON object on the last line.
         #[arg(long)]
         json: bool,
@@ -155,6 +163,7 @@ fn main() -> ExitCode {
             points,
             square_offset,
             square_half,
+            grasp,
             seed,
             json,
         } => report(cmd::baseline(
@@ -163,13 +172,19 @@ fn main() -> ExitCode {
             cmd::Square {
                 offset: square_offset,
                 half: square_half,
+                grasp,
             },
             episodes,
             points,
             seed,
             json,
         )),
-        Command::Bench { obs, objects, json } => report(cmd::bench(obs, objects, json)),
+        Command::Bench {
+            obs,
+            objects,
+            policy,
+            json,
+        } => report(cmd::bench(obs, objects, &policy, json)),
         Command::Render {
             seed,
             at,
