@@ -62,12 +62,13 @@ fn summary_json(s: &Summary) -> serde_json::Value {
     })
 }
 
-/// `actor baseline --policy stay|grid`.
+/// `actor baseline --policy stay|at|grid`.
 #[allow(clippy::too_many_arguments)]
 pub fn baseline(
     policy: &str,
     setting: &str,
     square: Square,
+    at: Option<Vec<f32>>,
     episodes: u32,
     points: u32,
     seed: u64,
@@ -77,11 +78,17 @@ pub fn baseline(
     if episodes == 0 {
         bail!("--episodes must be at least 1");
     }
+    if (policy == "at") != at.is_some() {
+        bail!("--at Y Z goes with --policy at, and only with it");
+    }
     match policy {
-        "stay" => {
+        "stay" | "at" => {
             let mut results = Vec::new();
             for i in 0..episodes as u64 {
-                let r = baseline::stay(&mut env, seed + i)?;
+                let r = match &at {
+                    Some(p) => baseline::pour_at(&mut env, seed + i, p[0], p[1])?,
+                    None => baseline::stay(&mut env, seed + i)?,
+                };
                 eprintln!(
                     "episode {:>3}: {:>2} of {:>2} outside ({} in box), {} steps",
                     i + 1,
@@ -93,7 +100,7 @@ pub fn baseline(
                 results.push(r);
             }
             let s = Summary::of(&results);
-            print_summary("stay", &s);
+            print_summary(policy, &s);
             if json {
                 println!("{}", summary_json(&s));
             }
@@ -174,7 +181,7 @@ pub fn baseline(
                 println!("{v}");
             }
         }
-        other => bail!("unknown policy {other:?}; expected stay or grid"),
+        other => bail!("unknown policy {other:?}; expected stay, at or grid"),
     }
     Ok(())
 }

@@ -60,9 +60,13 @@ enum Command {
     },
     /// Run a scripted policy: `stay` pours where the arm starts, `grid` searches pour positions.
     Baseline {
-        /// stay or grid.
+        /// `stay` (pour where the arm starts), `at` (pour from the ready position `--at`) or
+        /// `grid` (map the square).
         #[arg(long)]
         policy: String,
+        /// The ready position for `--policy at`: cup centre (y, z), world, m.
+        #[arg(long, num_args = 2, value_names = ["Y", "Z"])]
+        at: Option<Vec<f32>>,
         /// training or testing.
         #[arg(long, default_value = "training")]
         setting: String,
@@ -158,6 +162,7 @@ fn main() -> ExitCode {
         )),
         Command::Baseline {
             policy,
+            at,
             setting,
             episodes,
             points,
@@ -174,6 +179,7 @@ fn main() -> ExitCode {
                 half: square_half,
                 grasp,
             },
+            at,
             episodes,
             points,
             seed,

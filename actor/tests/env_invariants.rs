@@ -3,7 +3,9 @@
 //! - an upright cup held still for 5 s keeps every object inside, for every training size (none
 //!   tunnels through the wall or bottom, none jitters out);
 //! - at every step, objects in the box + in the cup + outliers = the pile's amount;
-//! - rotating past 100° terminates; the 80-step limit truncates with the −200 penalty.
+//! - rotating past 100° terminates; the 80-step limit truncates with the −200 penalty;
+//! - anywhere in the movement square, at any tilt up to the done angle, the cup clears the box,
+//!   the floor and the walls (rapier would move the kinematic cup through them).
 use pour_actor::baseline;
 use pour_actor::env::settings::{Setting, Shape, TRAINING_SIDES};
 use pour_actor::env::{Action, EnvConfig, PourEnv};
@@ -205,5 +207,52 @@ fn rotation_terminates_and_the_step_limit_truncates() {
     assert!(
         env.step(Action::default()).is_err(),
         "stepping a finished episode is refused"
+    );
+}
+
+/// The square's bottom edge is the physical limit of the task: anywhere in the square, at any
+/// tilt the episode reaches, the cup is clear of the box and the floor; 3 cm lower, on the box's
+/// side, the tilted cup's rim cuts into the box's walls. (The best pour positions lie along that
+/// bottom edge: the lower the pour, the less the objects scatter; below it the cup would pass
+/// through the box, which rapier allows because the cup is kinematic.)
+#[test]
+fn the_movement_square_keeps_the_cup_clear_of_the_box_and_floor() {
+    use pour_actor::env::arm::PlanePose;
+    use pour_actor::env::episode::cup_pose;
+    let mut env = PourEnv::new(EnvConfig::default()).unwrap();
+    env.reset_with_amount(0, 30).unwrap();
+    let config = env.config().clone();
+    let arm = &config.arm;
+    let q_ref = env.joints();
+    let scene = env.scene().unwrap();
+    let [[y0, y1], [z0, z1]] = env.square();
+    let overlaps = |y: f32, z: f32, theta: f32| {
+        let pose = PlanePose {
+            y: y as f64,
+            z: z as f64,
+            theta: theta as f64,
+        };
+        let q = arm.ik(pose, &q_ref).unwrap();
+        scene.cup_overlaps_fixed(cup_pose(arm, &q))
+    };
+    // The tilt at which (y, z) first overlaps, if any tilt up to the done angle does.
+    let overlapping_tilt = |y: f32, z: f32| {
+        (0..=20)
+            .map(|it| -config.done_angle * it as f32 / 20.0)
+            .find(|theta| overlaps(y, z, *theta))
+    };
+    let n = 8;
+    for iy in 0..=n {
+        for iz in 0..=n {
+            let y = y0 + (y1 - y0) * iy as f32 / n as f32;
+            let z = z0 + (z1 - z0) * iz as f32 / n as f32;
+            if let Some(theta) = overlapping_tilt(y, z) {
+                panic!("the cup at y {y:.3} z {z:.3} θ {theta:.2} overlaps the scene");
+            }
+        }
+    }
+    assert!(
+        overlapping_tilt(y1, z0 - 0.03).is_some(),
+        "3 cm below the square's corner on the box's side, the tilting cup should cut into the box"
     );
 }
