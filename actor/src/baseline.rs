@@ -99,6 +99,13 @@ pub struct Summary {
     pub acceptable_successes: usize,
     /// Mean episode reward.
     pub mean_reward: f64,
+    /// Objects in the box over objects, all episodes: how much was poured where it should be.
+    pub in_box_fraction: f64,
+    /// Episodes that ended with at least 5 % of their objects still in the cup (a timeout, or a
+    /// cup turned past the done angle before its pile slid out). Their objects are neither in
+    /// the box nor outliers, so such episodes can count as successes without pouring: read
+    /// the successes beside this column.
+    pub kept_in_cup: usize,
 }
 
 impl Summary {
@@ -123,6 +130,12 @@ impl Summary {
                 .filter(|r| (r.outliers as f64) < 0.05 * r.total as f64)
                 .count(),
             mean_reward: results.iter().map(|r| r.reward as f64).sum::<f64>() / n as f64,
+            in_box_fraction: results.iter().map(|r| r.in_box as f64).sum::<f64>()
+                / objects.max(1) as f64,
+            kept_in_cup: results
+                .iter()
+                .filter(|r| (r.in_cup as f64) >= 0.05 * r.total as f64)
+                .count(),
         }
     }
 }

@@ -59,6 +59,8 @@ fn summary_json(s: &Summary) -> serde_json::Value {
         "total_successes": s.total_successes,
         "acceptable_successes": s.acceptable_successes,
         "mean_reward": s.mean_reward,
+        "in_box_fraction": s.in_box_fraction,
+        "kept_in_cup": s.kept_in_cup,
     })
 }
 
@@ -188,14 +190,16 @@ pub fn baseline(
 
 fn print_summary(name: &str, s: &Summary) {
     println!(
-        "{name}: {} episodes, outliers mean {:.2} σ {:.2} ({:.1} % of objects), total successes {}, acceptable successes {}, mean reward {:.1}",
+        "{name}: {} episodes, outliers mean {:.2} σ {:.2} ({:.1} % of objects), total successes {}, acceptable successes {}, mean reward {:.1}, {:.1} % of objects in the box, {} episodes kept ≥ 5 % in the cup",
         s.episodes,
         s.mean_outliers,
         s.std_outliers,
         100.0 * s.outlier_fraction,
         s.total_successes,
         s.acceptable_successes,
-        s.mean_reward
+        s.mean_reward,
+        100.0 * s.in_box_fraction,
+        s.kept_in_cup
     );
 }
 

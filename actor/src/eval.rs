@@ -77,7 +77,7 @@ pub fn thesis_table(setting: &str, columns: &[(String, Summary)]) -> String {
     }
     out.push('\n');
     let label = format!("{} setting", capitalise(setting));
-    let rows: [(&str, Cell); 6] = [
+    let rows: [(&str, Cell); 8] = [
         ("μ", Box::new(|s| format!("{:.2}", s.mean_outliers))),
         ("σ", Box::new(|s| format!("{:.2}", s.std_outliers))),
         ("0 outlier", Box::new(|s| s.total_successes.to_string())),
@@ -86,6 +86,11 @@ pub fn thesis_table(setting: &str, columns: &[(String, Summary)]) -> String {
             Box::new(|s| s.acceptable_successes.to_string()),
         ),
         ("mean reward", Box::new(|s| format!("{:.1}", s.mean_reward))),
+        (
+            "in box %",
+            Box::new(|s| format!("{:.1}", 100.0 * s.in_box_fraction)),
+        ),
+        ("kept in cup", Box::new(|s| s.kept_in_cup.to_string())),
         ("episodes", Box::new(|s| s.episodes.to_string())),
     ];
     for (i, (name, cell)) in rows.iter().enumerate() {
@@ -123,6 +128,8 @@ mod tests {
             total_successes: 65,
             acceptable_successes: 180,
             mean_reward: -12.0,
+            in_box_fraction: 0.95,
+            kept_in_cup: 7,
         };
         let t = thesis_table("testing", &[("TD3".into(), s), ("DDPG".into(), s)]);
         let lines: Vec<&str> = t.lines().collect();
@@ -130,5 +137,30 @@ mod tests {
         assert!(lines[1].starts_with("Testing setting") && lines[1].contains("1.30"));
         assert!(lines[3].contains("0 outlier") && lines[3].matches("65").count() == 2);
         assert!(lines[4].contains("outliers < 5%") && lines[4].contains("180"));
+        assert!(lines[6].contains("in box %") && lines[6].contains("95.0"));
+        assert!(lines[7].contains("kept in cup") && lines[7].matches(" 7").count() == 2);
+    }
+
+    #[test]
+    fn successes_without_pouring_are_counted_apart() {
+        use crate::baseline::EpisodeResult;
+        let episode = |in_box, in_cup, outliers| EpisodeResult {
+            seed: 0,
+            total: in_box + in_cup + outliers,
+            in_box,
+            in_cup,
+            outliers,
+            reward: 0.0,
+            steps: 10,
+            truncated: false,
+            side: 0.02,
+            end: [0.0, 0.0],
+        };
+        // A pour, a cup that kept its pile, and one that kept 1 of 40 (under 5 %).
+        let s = Summary::of(&[episode(40, 0, 0), episode(0, 40, 0), episode(38, 1, 1)]);
+        assert_eq!(s.total_successes, 2);
+        assert_eq!(s.acceptable_successes, 3);
+        assert_eq!(s.kept_in_cup, 1);
+        assert!((s.in_box_fraction - 78.0 / 120.0).abs() < 1e-12);
     }
 }

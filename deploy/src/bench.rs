@@ -256,7 +256,7 @@ pub fn table(outcomes: &[Outcome]) -> String {
     }
     let f = |v: &Value, k: &str| v[k].as_f64().unwrap_or(f64::NAN);
     let mut out = String::from(
-        "| agent (testing setting, 200 episodes) | seeds | μ | σ | TS (0 outliers) | AS (< 5 %) | mean reward |\n|---|---|---|---|---|---|---|\n",
+        "| agent (testing setting, 200 episodes) | seeds | μ | σ | TS (0 outliers) | AS (< 5 %) | mean reward | in box % | kept in cup |\n|---|---|---|---|---|---|---|---|---|\n",
     );
     for g in &groups {
         let mut rows: Vec<&Outcome> = outcomes.iter().filter(|o| &o.job.group == g).collect();
@@ -264,7 +264,7 @@ pub fn table(outcomes: &[Outcome]) -> String {
         let median = rows[(rows.len() - 1) / 2];
         for (label, o) in [("median", median), ("best", rows[0])] {
             out += &format!(
-                "| {g}, {label} seed ({}) | {} | {:.2} | {:.2} | {} | {} | {:.1} |\n",
+                "| {g}, {label} seed ({}) | {} | {:.2} | {:.2} | {} | {} | {:.1} | {} | {} |\n",
                 o.job.seed,
                 rows.len(),
                 f(&o.eval, "mean_outliers"),
@@ -272,6 +272,13 @@ pub fn table(outcomes: &[Outcome]) -> String {
                 o.eval["total_successes"],
                 o.eval["acceptable_successes"],
                 f(&o.eval, "mean_reward"),
+                // Results written before these columns existed have neither.
+                o.eval["in_box_fraction"]
+                    .as_f64()
+                    .map_or("–".into(), |v| format!("{:.1}", 100.0 * v)),
+                o.eval["kept_in_cup"]
+                    .as_u64()
+                    .map_or("–".into(), |v| v.to_string()),
             );
         }
     }
