@@ -210,6 +210,39 @@ fn rotation_terminates_and_the_step_limit_truncates() {
     );
 }
 
+/// A cup turned fast past the done angle still holds most of its pile at that moment. The pile
+/// keeps sliding out while the cup is held there, so it must be counted where it lands, not as
+/// "in the cup" (which scored 0 outliers without pouring). Both upright episodes that time out
+/// keep their pile in the cup (above), so "in the cup" stays meaningful.
+#[test]
+fn a_cup_turned_fast_past_the_done_angle_pours_its_pile_before_it_is_counted() {
+    let mut env = PourEnv::new(EnvConfig {
+        obs: ObsMode::Structural,
+        ..EnvConfig::default()
+    })
+    .unwrap();
+    for seed in 0..3 {
+        env.reset_with_amount(seed, 40).unwrap();
+        let mut steps = 0;
+        let last = loop {
+            // Stay put (the square's top edge) and speed the rotation up by the most a step allows.
+            let s = env.step(Action::continuous(&[0.0, -0.05, -0.1])).unwrap();
+            steps += 1;
+            if s.terminated || s.truncated {
+                break s;
+            }
+        };
+        assert!(last.terminated && steps < 20, "seed {seed}: {steps} steps");
+        let c = last.info.counts;
+        assert_eq!(c.in_box + c.in_cup + c.outliers, 40);
+        assert!(
+            c.in_cup <= 1,
+            "seed {seed}: {} of 40 counted in the cup after a fast turn past 100°: {c:?}",
+            c.in_cup
+        );
+    }
+}
+
 /// The square's bottom edge is the physical limit of the task: anywhere in the square, at any
 /// tilt the episode reaches, the cup is clear of the box and the floor; 3 cm lower, on the box's
 /// side, the tilted cup's rim cuts into the box's walls. (The best pour positions lie along that

@@ -4,7 +4,9 @@
 //! moves the cup to its target (IK, joint speeds ≤ 3.14 rad/s, no rotation while it moves), then
 //! the wrist rotates at ω for the rest of the step. An episode terminates when the cup has
 //! rotated past 100° or is empty; it is truncated (a timeout, −200) after 80 steps. Outliers are
-//! counted once the poured objects have come to rest (or `settle_max_s` has passed).
+//! counted once every object has come to rest (or `settle_max_s` has passed), with the cup held
+//! where the episode ended: objects still sliding out of a cup turned past 100° are part of the
+//! pour and land where they land.
 use pour_common::ObsMode;
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
@@ -63,12 +65,17 @@ pub struct EnvConfig {
     /// Most frames the dropped objects get to settle before the first step; filling stops
     /// earlier once nothing moves (ours: at most 4 s).
     pub fill_frames: usize,
-    /// Longest wait for poured objects to come to rest at the end of an episode, s (ours).
+    /// Longest wait for the objects to come to rest at the end of an episode, s (ours). The wait
+    /// covers the objects still in the cup too: a cup turned past 100° keeps sliding its pile
+    /// out (its lower wall then falls toward the rim at ~16°, far steeper than μ 0.06 holds).
+    /// Counting those objects as "in the cup" let a policy that turns the cup fast end an
+    /// episode before the pile leaves and score 0 outliers without pouring.
     pub settle_max_s: f32,
     /// Speed under which an object counts as at rest, m/s (ours).
     pub rest_speed: f32,
-    /// Farthest any point of the cup may move in one physics substep, m (ours: 4 mm, below the
-    /// 5 mm wall); frames in which the arm moves faster are split into substeps.
+    /// Farthest any point of the cup may move in one physics substep, m (ours: 1 mm, a tenth of
+    /// the 10 mm wall; 4 mm lets the sideways-shaking test push an object out); frames in which
+    /// the arm moves faster are split into substeps (at most 16).
     pub max_wall_travel: f32,
     /// Solver iterations per frame (rapier's `num_solver_iterations`, default 4). Ours: 2. The
     /// outlier map over the plane with 2 matches the one with 4 within episode noise and runs
@@ -403,10 +410,10 @@ impl PourEnv {
             Phase::Ready
         };
         if terminated || truncated {
-            // Hold the cup still until what was poured has come to rest.
+            // Hold the cup still until every object, poured or still sliding out, is at rest.
             let max_frames = (c.settle_max_s * c.frame_rate) as usize;
             for frame in 0..max_frames {
-                if scene.poured_objects_at_rest(c.rest_speed) {
+                if scene.objects_at_rest(c.rest_speed) {
                     break;
                 }
                 drive_cup(scene, cup_pose(&c.arm, &self.q));

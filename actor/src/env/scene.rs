@@ -373,16 +373,12 @@ impl Scene {
         counts
     }
 
-    /// Whether every object outside the cup has come to rest (speed under `speed` m/s).
-    pub fn poured_objects_at_rest(&self, speed: f32) -> bool {
-        let inv = self.world.bodies[self.cup].position().inverse();
+    /// Whether every object, in the cup or out of it, has come to rest (asleep, or slower than
+    /// `speed` m/s).
+    pub fn objects_at_rest(&self, speed: f32) -> bool {
         self.objects.iter().all(|h| {
             let b = &self.world.bodies[*h];
-            b.is_sleeping()
-                || b.linvel().length() < speed
-                || self
-                    .config
-                    .in_cup_local(inv.transform_point(b.translation()), 0.0)
+            b.is_sleeping() || b.linvel().length() < speed
         })
     }
 }
