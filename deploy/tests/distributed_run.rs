@@ -7,7 +7,7 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 mod support;
-use support::{bin, finish, small_config, start, summary};
+use support::{bin, finish, small_config, start, start_ok, summary};
 
 fn supervisor() -> std::path::PathBuf {
     bin("supervisor")
@@ -46,15 +46,7 @@ fn two_actors_publish_exactly_what_the_replay_receives() {
     let dir = tempfile::tempdir().unwrap();
     let config = small_config(dir.path(), 1 << 20);
     let run_dir = dir.path().join("run");
-    let out = finish(
-        start(&run_dir, &config, &["--actors", "2", "--episodes", "4"]),
-        Duration::from_secs(600),
-    );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = start_ok(&run_dir, &config, &["--actors", "2", "--episodes", "4"]);
     let s = summary(&out);
     assert!(s["episodes"].as_u64().unwrap() >= 4, "{s}");
     let published = s["transitions_published"].as_u64().unwrap();
@@ -122,15 +114,7 @@ fn a_killed_actor_is_restarted_and_a_second_run_is_not_disturbed() {
 
     // A second run beside the first one (its own prefix) runs to its end, losing nothing.
     let second = dir.path().join("second");
-    let out = finish(
-        start(&second, &config, &["--actors", "1", "--episodes", "2"]),
-        Duration::from_secs(600),
-    );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = start_ok(&second, &config, &["--actors", "1", "--episodes", "2"]);
     let s2 = summary(&out);
     assert_eq!(
         s2["transitions_received"], s2["transitions_published"],
@@ -218,15 +202,7 @@ fn after_a_killed_process_tree_the_next_start_cleans_up_and_runs() {
     );
 
     let again = dir.path().join("again");
-    let out = finish(
-        start(&again, &config, &["--actors", "1", "--episodes", "1"]),
-        Duration::from_secs(600),
-    );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = start_ok(&again, &config, &["--actors", "1", "--episodes", "1"]);
     assert!(String::from_utf8_lossy(&out.stderr).contains("cleaned the shared memory of"));
     assert_eq!(
         leftovers(&prefix),
@@ -264,18 +240,10 @@ fn bad_input_is_refused_with_a_clear_error() {
 
     // A run directory whose checkpoint has another observation mode than the config asks for.
     let run_dir = dir.path().join("resumed");
-    let out = finish(
-        start(
-            &run_dir,
-            &config,
-            &["--actors", "1", "--episodes", "1", "--obs", "nonvisual"],
-        ),
-        Duration::from_secs(600),
-    );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    start_ok(
+        &run_dir,
+        &config,
+        &["--actors", "1", "--episodes", "1", "--obs", "nonvisual"],
     );
     let out = finish(
         start(&run_dir, &config, &["--actors", "1", "--episodes", "1"]),

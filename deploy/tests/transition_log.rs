@@ -7,7 +7,7 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 mod support;
-use support::{bin, finish, small_config, start, summary as last_json};
+use support::{bin, finish, small_config, start, start_ok, summary as last_json};
 
 use pour_replay::log;
 
@@ -38,15 +38,7 @@ fn a_runs_log_is_what_the_replay_received_and_trains_an_offline_agent() {
     let dir = tempfile::tempdir().unwrap();
     let config = small_config(dir.path(), 1 << 20);
     let run_dir = dir.path().join("run");
-    let out = finish(
-        start(&run_dir, &config, &["--actors", "2", "--episodes", "4"]),
-        Duration::from_secs(600),
-    );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = start_ok(&run_dir, &config, &["--actors", "2", "--episodes", "4"]);
     let s = last_json(&out);
     let received = s["transitions_received"].as_u64().unwrap();
 
@@ -128,15 +120,7 @@ fn a_runs_log_is_what_the_replay_received_and_trains_an_offline_agent() {
     )
     .unwrap();
     let again = dir.path().join("again");
-    let out = finish(
-        start(&again, &prefilled, &["--actors", "1", "--episodes", "1"]),
-        Duration::from_secs(600),
-    );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    start_ok(&again, &prefilled, &["--actors", "1", "--episodes", "1"]);
     let replay_log = std::fs::read_to_string(again.join("logs/replay.log")).unwrap();
     assert!(
         replay_log.contains(&format!("{} prefilled", dumped.transitions.len())),

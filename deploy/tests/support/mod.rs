@@ -73,6 +73,18 @@ pub fn start(run_dir: &Path, config: &Path, args: &[&str]) -> Child {
         .unwrap()
 }
 
+/// Runs `supervisor start` to its end (watchdog 600 s) and asserts it succeeded, showing its
+/// stderr if not.
+pub fn start_ok(run_dir: &Path, config: &Path, args: &[&str]) -> Output {
+    let out = finish(start(run_dir, config, args), Duration::from_secs(600));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
 /// The JSON object on the last line of a command's stdout.
 pub fn summary(out: &Output) -> serde_json::Value {
     let stdout = String::from_utf8_lossy(&out.stdout);
