@@ -728,17 +728,16 @@ mod tests {
         let err = read(&foreign, false).unwrap_err();
         assert!(matches!(err, LogError::Foreign { .. }), "{err}");
 
-        // Our metadata but a transitions channel with another schema.
-        let wrong = dir.path().join("wrong.mcap");
-        {
-            let file = File::create(&wrong).unwrap();
+        // Our metadata and one message on the transitions channel, of the given schema.
+        let one_message = |path: &Path, schema: &str, schema_text: &[u8], message: &[u8]| {
+            let file = File::create(path).unwrap();
             let mut w = WriteOptions::new().create(file).unwrap();
             w.write_metadata(&Metadata {
                 name: "pour".into(),
                 metadata: meta().to_map(),
             })
             .unwrap();
-            let s = w.add_schema("other.Thing", "jsonschema", b"{}").unwrap();
+            let s = w.add_schema(schema, "jsonschema", schema_text).unwrap();
             let c = w
                 .add_channel(s, TRANSITIONS, "json", &BTreeMap::new())
                 .unwrap();
@@ -749,46 +748,26 @@ mod tests {
                     log_time: 1,
                     publish_time: 1,
                 },
-                b"{}",
+                message,
             )
             .unwrap();
             w.finish().unwrap();
-        }
+        };
+
+        // A transitions channel with another schema.
+        let wrong = dir.path().join("wrong.mcap");
+        one_message(&wrong, "other.Thing", b"{}", b"{}");
         let err = read(&wrong, false).unwrap_err();
         assert!(matches!(err, LogError::WrongSchema { .. }), "{err}");
 
         // Right schema, garbage message.
         let garbage = dir.path().join("garbage.mcap");
-        {
-            let file = File::create(&garbage).unwrap();
-            let mut w = WriteOptions::new().create(file).unwrap();
-            w.write_metadata(&Metadata {
-                name: "pour".into(),
-                metadata: meta().to_map(),
-            })
-            .unwrap();
-            let s = w
-                .add_schema(
-                    "pour.Transition",
-                    "jsonschema",
-                    TRANSITION_SCHEMA.as_bytes(),
-                )
-                .unwrap();
-            let c = w
-                .add_channel(s, TRANSITIONS, "json", &BTreeMap::new())
-                .unwrap();
-            w.write_to_known_channel(
-                &MessageHeader {
-                    channel_id: c,
-                    sequence: 0,
-                    log_time: 1,
-                    publish_time: 1,
-                },
-                br#"{"actor": "x"}"#,
-            )
-            .unwrap();
-            w.finish().unwrap();
-        }
+        one_message(
+            &garbage,
+            "pour.Transition",
+            TRANSITION_SCHEMA.as_bytes(),
+            br#"{"actor": "x"}"#,
+        );
         let err = read(&garbage, false).unwrap_err();
         assert!(matches!(err, LogError::BadMessage { .. }), "{err}");
     }
