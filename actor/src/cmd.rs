@@ -13,8 +13,8 @@ use pour_common::ObsMode;
 pub struct Square {
     /// Centre relative to the cup's start (Δy, Δz), m.
     pub offset: Option<Vec<f32>>,
-    /// Half side, m.
-    pub half: Option<f32>,
+    /// Half sides (y, z), m.
+    pub half: Option<Vec<f32>>,
     /// Where the wrist axis pierces the cup (cup-frame y, z), m.
     pub grasp: Option<Vec<f64>>,
 }
@@ -32,11 +32,11 @@ fn env_with(setting: &str, square: &Square) -> Result<PourEnv> {
     if let Some(o) = &square.offset {
         config.square_offset = [o[0], o[1]];
     }
-    if let Some(h) = square.half {
-        if !(h > 0.0 && h < 0.5) {
-            bail!("--square-half must be in (0, 0.5) m, not {h}");
+    if let Some(h) = &square.half {
+        if !h.iter().all(|h| *h > 0.0 && *h < 0.5) {
+            bail!("--square-half must be in (0, 0.5) m on both axes, not {h:?}");
         }
-        config.square_half = h;
+        config.square_half = [h[0], h[1]];
     }
     if let Some(g) = &square.grasp {
         if !g.iter().all(|v| v.abs() <= 0.15) {
@@ -111,47 +111,60 @@ pub fn baseline(
             if points < 2 {
                 bail!("--points must be at least 2");
             }
+            // `points` along y; z gets the same spacing over its (possibly longer) side.
             let [[y0, y1], [z0, z1]] = env.square();
-            let mut cells: Vec<(f32, f32, Summary)> = Vec::new();
+            let (ny, nz) = grid_shape(points, y1 - y0, z1 - z0);
+            let mut cells: Vec<(f32, f32, Option<Summary>)> = Vec::new();
             let start = Instant::now();
-            for iz in (0..points).rev() {
-                for iy in 0..points {
-                    let y = y0 + (y1 - y0) * iy as f32 / (points - 1) as f32;
-                    let z = z0 + (z1 - z0) * iz as f32 / (points - 1) as f32;
-                    let results: Vec<EpisodeResult> = (0..episodes as u64)
-                        .map(|i| baseline::pour_at(&mut env, seed + i, y, z))
-                        .collect::<Result<_, _>>()?;
-                    let s = Summary::of(&results);
+            for iz in (0..nz).rev() {
+                for iy in 0..ny {
+                    let y = y0 + (y1 - y0) * iy as f32 / (ny - 1) as f32;
+                    let z = z0 + (z1 - z0) * iz as f32 / (nz - 1) as f32;
+                    // Cells where the upright cup would cut into the scene are not ready
+                    // positions: the arm never goes there (see `PourEnv::lowest_target`).
+                    let s = if env.reachable(y, z) {
+                        let results: Vec<EpisodeResult> = (0..episodes as u64)
+                            .map(|i| baseline::pour_at(&mut env, seed + i, y, z))
+                            .collect::<Result<_, _>>()?;
+                        Some(Summary::of(&results))
+                    } else {
+                        None
+                    };
                     eprintln!(
-                        "y {y:.3} z {z:.3}: outlier fraction {:.3} ({} of {} cells, {:.0} s)",
-                        s.outlier_fraction,
+                        "y {y:.3} z {z:.3}: {} ({} of {} cells, {:.0} s)",
+                        s.map_or("not reachable".to_string(), |s| format!(
+                            "outlier fraction {:.3}",
+                            s.outlier_fraction
+                        )),
                         cells.len() + 1,
-                        points * points,
+                        ny * nz,
                         start.elapsed().as_secs_f32()
                     );
                     cells.push((y, z, s));
                 }
             }
-            let best = cells
-                .iter()
-                .min_by(|a, b| a.2.outlier_fraction.total_cmp(&b.2.outlier_fraction))
-                .expect("at least 4 cells");
-            let worst = cells
-                .iter()
-                .map(|c| c.2.outlier_fraction)
-                .fold(0.0, f64::max);
+            let measured = || cells.iter().filter_map(|c| c.2.map(|s| (c.0, c.1, s)));
+            let Some(best) =
+                measured().min_by(|a, b| a.2.outlier_fraction.total_cmp(&b.2.outlier_fraction))
+            else {
+                bail!("no grid cell is reachable");
+            };
+            let worst = measured().map(|c| c.2.outlier_fraction).fold(0.0, f64::max);
             println!(
-                "outlier fraction over the movement square (rows: z high to low; columns: y toward the box)"
+                "outlier fraction over the movement plane (rows: z high to low; columns: y toward the box; -: the cup would cut into the box)"
             );
             print!("{:>8}", "z \\ y");
-            for cell in &cells[..points as usize] {
+            for cell in &cells[..ny as usize] {
                 print!("{:>8.3}", cell.0);
             }
             println!();
-            for row in cells.chunks(points as usize) {
+            for row in cells.chunks(ny as usize) {
                 print!("{:>8.3}", row[0].1);
                 for c in row {
-                    print!("{:>8.3}", c.2.outlier_fraction);
+                    match c.2 {
+                        Some(s) => print!("{:>8.3}", s.outlier_fraction),
+                        None => print!("{:>8}", "-"),
+                    }
                 }
                 println!();
             }
@@ -159,13 +172,21 @@ pub fn baseline(
             let box_z = env
                 .scene()
                 .map_or(0.0, |s| s.box_base.z + s.config.box_height / 2.0);
+            let edge = [y0, y1].iter().any(|v| (best.0 - v).abs() < 1e-4)
+                || [z0, z1].iter().any(|v| (best.1 - v).abs() < 1e-4)
+                || !env.reachable(best.0, best.1 - (z1 - z0) / (nz - 1) as f32);
             println!(
-                "best position y {:.3} z {:.3} (box-relative {:+.3}, {:+.3}): outlier fraction {:.3}; worst {:.3}",
+                "best position y {:.3} z {:.3} (box-relative {:+.3}, {:+.3}): outlier fraction {:.3}, {}; worst {:.3}",
                 best.0,
                 best.1,
                 best.0 - box_y,
                 best.1 - box_z,
                 best.2.outlier_fraction,
+                if edge {
+                    "on the plane's edge"
+                } else {
+                    "inside the plane"
+                },
                 worst
             );
             print_summary("grid best", &best.2);
@@ -173,11 +194,12 @@ pub fn baseline(
                 let mut v = summary_json(&best.2);
                 v["best_y"] = (best.0 - box_y).into();
                 v["best_z"] = (best.1 - box_z).into();
+                v["best_on_edge"] = edge.into();
                 v["worst_outlier_fraction"] = worst.into();
                 v["grid"] = cells
                     .iter()
                     .map(|c| {
-                        serde_json::json!({"y": c.0 - box_y, "z": c.1 - box_z, "outlier_fraction": c.2.outlier_fraction})
+                        serde_json::json!({"y": c.0 - box_y, "z": c.1 - box_z, "outlier_fraction": c.2.map(|s| s.outlier_fraction)})
                     })
                     .collect();
                 println!("{v}");
@@ -186,6 +208,12 @@ pub fn baseline(
         other => bail!("unknown policy {other:?}; expected stay, at or grid"),
     }
     Ok(())
+}
+
+/// Grid points (along y, along z) for `points` along y and the same spacing along z.
+fn grid_shape(points: u32, width: f32, height: f32) -> (u32, u32) {
+    let nz = ((height / width) * (points - 1) as f32).round() as u32 + 1;
+    (points, nz.max(2))
 }
 
 fn print_summary(name: &str, s: &Summary) {

@@ -76,13 +76,13 @@ enum Command {
         /// Grid points per axis for `grid`.
         #[arg(long, default_value_t = 5)]
         points: u32,
-        /// Centre of the movement square relative to the cup's start (Δy, Δz), m; default the
+        /// Centre of the movement rectangle relative to the cup's start (Δy, Δz), m; default the
         /// config's.
         #[arg(long, num_args = 2, value_names = ["DY", "DZ"], allow_hyphen_values = true)]
         square_offset: Option<Vec<f32>>,
-        /// Half side of the movement square, m; default the config's.
-        #[arg(long)]
-        square_half: Option<f32>,
+        /// Half sides of the movement rectangle (y, z), m; default the config's.
+        #[arg(long, num_args = 2, value_names = ["HY", "HZ"])]
+        square_half: Option<Vec<f32>>,
         /// Where the wrist axis pierces the cup (cup frame: y toward the box, z along the cup
         /// axis from its centre), m; default the config's grasp.
         #[arg(long, num_args = 2, value_names = ["GY", "GZ"], allow_hyphen_values = true)]

@@ -4,8 +4,8 @@
 //!   tunnels through the wall or bottom, none jitters out);
 //! - at every step, objects in the box + in the cup + outliers = the pile's amount;
 //! - rotating past 100° terminates; the 80-step limit truncates with the −200 penalty;
-//! - anywhere in the movement square, at any tilt up to the done angle, the cup clears the box,
-//!   the floor and the walls (rapier would move the kinematic cup through them).
+//! - wherever an agent drives it, the cup never cuts into the box, its walls or the floor
+//!   (rapier would move the kinematic cup through them).
 use pour_actor::baseline;
 use pour_actor::env::settings::{Setting, Shape, TRAINING_SIDES};
 use pour_actor::env::{Action, EnvConfig, PourEnv};
@@ -243,49 +243,105 @@ fn a_cup_turned_fast_past_the_done_angle_pours_its_pile_before_it_is_counted() {
     }
 }
 
-/// The square's bottom edge is the physical limit of the task: anywhere in the square, at any
-/// tilt the episode reaches, the cup is clear of the box and the floor; 3 cm lower, on the box's
-/// side, the tilted cup's rim cuts into the box's walls. (The best pour positions lie along that
-/// bottom edge: the lower the pour, the less the objects scatter; below it the cup would pass
-/// through the box, which rapier allows because the cup is kinematic.)
-#[test]
-fn the_movement_square_keeps_the_cup_clear_of_the_box_and_floor() {
-    use pour_actor::env::arm::PlanePose;
-    use pour_actor::env::episode::cup_pose;
-    let mut env = PourEnv::new(EnvConfig::default()).unwrap();
-    env.reset_with_amount(0, 30).unwrap();
-    let config = env.config().clone();
-    let arm = &config.arm;
-    let q_ref = env.joints();
-    let scene = env.scene().unwrap();
-    let [[y0, y1], [z0, z1]] = env.square();
-    let overlaps = |y: f32, z: f32, theta: f32| {
-        let pose = PlanePose {
-            y: y as f64,
-            z: z as f64,
-            theta: theta as f64,
-        };
-        let q = arm.ik(pose, &q_ref).unwrap();
-        scene.cup_overlaps_fixed(cup_pose(arm, &q))
-    };
-    // The tilt at which (y, z) first overlaps, if any tilt up to the done angle does.
-    let overlapping_tilt = |y: f32, z: f32| {
-        (0..=20)
-            .map(|it| -config.done_angle * it as f32 / 20.0)
-            .find(|theta| overlaps(y, z, *theta))
-    };
-    let n = 8;
-    for iy in 0..=n {
-        for iz in 0..=n {
-            let y = y0 + (y1 - y0) * iy as f32 / n as f32;
-            let z = z0 + (z1 - z0) * iz as f32 / n as f32;
-            if let Some(theta) = overlapping_tilt(y, z) {
-                panic!("the cup at y {y:.3} z {z:.3} θ {theta:.2} overlaps the scene");
+/// Steps the walks `walks` (per step: (Δy, Δz, Δω) from the step's index) and returns how
+/// many steps ended with the cup overlapping the box, its walls or the floor, and how many
+/// steps clipped a target (β > 0).
+fn overlapping_steps(config: EnvConfig, walks: &[fn(u32) -> [f32; 3]]) -> (u32, u32) {
+    let mut env = PourEnv::new(config).unwrap();
+    let (mut overlaps, mut clipped) = (0, 0);
+    for (seed, walk) in walks.iter().enumerate() {
+        env.reset_with_amount(seed as u64, 30).unwrap();
+        for i in 0.. {
+            let s = env.step(Action::continuous(&walk(i))).unwrap();
+            let scene = env.scene().unwrap();
+            let pose = *scene.world.bodies[scene.cup].position();
+            overlaps += u32::from(scene.cup_overlaps_fixed(pose));
+            clipped += u32::from(s.info.beta > 0);
+            if s.terminated || s.truncated {
+                break;
             }
         }
     }
+    (overlaps, clipped)
+}
+
+/// Rapier moves the kinematic cup through fixed bodies, so the environment keeps it out of them
+/// (`actor::env::reach`): an agent driving the cup down and toward the box — slowly, fast,
+/// zig-zagging, turning at the fixed ω or as fast as the wrist allows — never ends a step with
+/// the cup inside the box's walls or the floor. The same walks without the rule do, so the walks
+/// reach the scene and the rule is what keeps the cup out.
+#[test]
+fn the_cup_never_cuts_into_the_box_or_the_floor() {
+    let walks: [fn(u32) -> [f32; 3]; 4] = [
+        |_| [0.05, -0.05, -0.1],
+        |_| [0.02, -0.05, 0.0],
+        |i| [if i % 4 < 2 { 0.05 } else { -0.03 }, -0.05, -0.05],
+        |i| [if i < 6 { -0.05 } else { 0.05 }, -0.05, -0.02],
+    ];
+    for obs in [ObsMode::NonvisualKappa, ObsMode::Cam1] {
+        let config = EnvConfig {
+            obs,
+            ..EnvConfig::default()
+        };
+        let (overlaps, clipped) = overlapping_steps(config.clone(), &walks);
+        assert_eq!(
+            overlaps, 0,
+            "{obs:?}: the cup ended {overlaps} steps inside the scene"
+        );
+        assert!(
+            clipped > 0,
+            "{obs:?}: the walks never reached the square's edge"
+        );
+        let (overlaps, _) = overlapping_steps(
+            EnvConfig {
+                cup_clearance: false,
+                ..config
+            },
+            &walks,
+        );
+        assert!(
+            overlaps > 0,
+            "{obs:?}: without the clearance rule the walks should cut into the scene"
+        );
+    }
+}
+
+/// A target below the allowed floor is raised to it and counted in β, like one outside the
+/// square; the upright start region above the floor is left alone.
+#[test]
+fn a_target_inside_the_scene_is_raised_and_counted_in_beta() {
+    let mut env = PourEnv::new(EnvConfig::default()).unwrap();
+    let [[y0, y1], [z0, z1]] = env.square();
+    let y = y1;
+    let floor = env.lowest_target(y);
     assert!(
-        overlapping_tilt(y1, z0 - 0.03).is_some(),
-        "3 cm below the square's corner on the box's side, the tilting cup should cut into the box"
+        floor > z0 + 0.01 && floor < z1,
+        "the square's bottom on the box's side should lie inside the scene (floor {floor:.3}, square z {z0:.3}..{z1:.3})"
+    );
+    assert!(env.reachable(y, floor + 0.001) && !env.reachable(y, floor - 0.001));
+    assert!(
+        env.reachable(y0, z0),
+        "the corner away from the box is clear"
+    );
+    env.reset_with_amount(0, 30).unwrap();
+    // Walk straight to (y, z0): the target below the floor gets raised.
+    let mut last = None;
+    for _ in 0..30 {
+        let cup = env.cup();
+        let s = env
+            .step(Action::continuous(&[y - cup[0], z0 - cup[1]]))
+            .unwrap();
+        let done = s.terminated || s.truncated;
+        last = Some(s);
+        if done || env.cup()[1] < floor + 0.02 {
+            break;
+        }
+    }
+    let s = last.unwrap();
+    assert!(s.info.beta >= 1, "{:?}", s.info);
+    assert!(
+        s.info.cup[1] >= floor - 0.005,
+        "cup at z {:.3}, below the floor {floor:.3}",
+        s.info.cup[1]
     );
 }

@@ -308,14 +308,16 @@ impl std::error::Error for IkError {}
 pub struct ArmParams {
     /// World ← DH-base transform. Default: rotation Rz(π/2) (DH x along world +y, DH z up;
     /// chosen so that q1 = 0 puts the shoulder axis along world +x), origin at
-    /// (−(d4 + d6 + tool_length), −0.39, 0.30) m:
+    /// (−(d4 + d6 + tool_length), −0.39, 0.25) m:
     /// x so that the tool tip lands exactly in the plane x = 0 (the arm itself stays at
     /// x ≤ −tool_length, clear of everything in the plane); y = −0.39 on the side away from the
-    /// box; z = 0.30, a riser above the table, which centres the shoulder on the reachable
-    /// region's height. This placement balances the two elbow singularities over
-    /// y ∈ [−0.15, 0.40], z ∈ [0.15, 0.60]: at most 0.90 of [`REACH`] at the far corner and
-    /// an elbow no more folded than about 160°, while the task square y ∈ [0, 0.2],
-    /// z ∈ [0.25, 0.45] stays within 0.36..0.63 of reach (elbow at most 138°).
+    /// box; z = 0.25, a riser above the table, which centres the shoulder on the reachable
+    /// region's height (0.30 for a cup held at its centre, less the default grasp's 5 cm, so
+    /// that the arm takes the same poses). This placement balances the two elbow singularities
+    /// over cup-centre positions y ∈ [−0.15, 0.40], z ∈ [0.15, 0.60] (upright): at most 0.91
+    /// of [`REACH`] at the far corner and an elbow no more folded than about 160°, while the
+    /// movement plane y ∈ [−0.1, 0.1], z ∈ [0.15, 0.45] stays within 0.24..0.57 of reach
+    /// (elbow at most 153°, at its corner nearest the shoulder).
     pub base: Pose,
     /// Distance along the tool axis from the flange to the movement plane (m). Default
     /// [`DEFAULT_TOOL_LENGTH`] = 0.12, a side gripper's length. Changing it (or `grasp[0]`)
@@ -323,8 +325,12 @@ pub struct ArmParams {
     pub tool_length: f64,
     /// Where the tool axis pierces the cup's mid-plane, in the cup frame (origin at the cup
     /// centre, z along the cup axis bottom→top, y toward the box when upright), m. Default
-    /// (0, 0, 0): the cup rotates about its centre, which keeps it from swinging while it is
-    /// tilted.
+    /// (0, 0, −0.05): the gripper holds the cup 5 cm above its bottom, level with the centre of
+    /// mass of a settled pile (45 cubes of 25 mm fill it to about 9 cm), which keeps the load's
+    /// torque on the wrist small. The thesis gives no grasp; this one is ours. The cup then
+    /// swings toward the box as it tilts, so a still cup pours farther than one turned about
+    /// its centre: pouring where the arm starts loses about 80 % of the objects instead of 44 %
+    /// (measured in `docs/results.md`).
     pub grasp: [f64; 3],
     /// q2 + q3 + q4 (rad), held fixed to remove the planar arm's redundancy. Default π/2: the
     /// wrist-1 link (d5) points horizontally toward the box, which puts the wrist point 9.5 cm
@@ -345,10 +351,10 @@ impl Default for ArmParams {
             base: Pose::rot_z(FRAC_PI_2).with_translation([
                 -(UR5_D[3] + UR5_D[5] + tool_length),
                 -0.39,
-                0.30,
+                0.25,
             ]),
             tool_length,
-            grasp: [0.0; 3],
+            grasp: [0.0, 0.0, -0.05],
             wrist_angle: FRAC_PI_2,
             q5: 0.0,
             elbow_up: true,
@@ -736,7 +742,7 @@ mod tests {
     #[test]
     fn ik_fk_round_trip_default_grasp() {
         let ratio = round_trip(&ArmConfig::default());
-        assert!(ratio < 0.91, "reach ratio {ratio}");
+        assert!(ratio < 0.92, "reach ratio {ratio}");
     }
 
     #[test]
@@ -790,7 +796,7 @@ mod tests {
             (lo, hi, fold.to_degrees())
         };
         let ext = stats(EXT_Y, EXT_Z);
-        let task = stats((0.0, 0.2), (0.25, 0.45));
+        let task = stats((-0.1, 0.1), (0.15, 0.45));
         println!(
             "extended region: reach ratio {:.3}..{:.3}, max |q3| {:.1} deg",
             ext.0, ext.1, ext.2
@@ -800,7 +806,7 @@ mod tests {
             task.0, task.1, task.2
         );
         assert!(ext.1 < 0.91 && ext.2 < 162.0);
-        assert!(task.1 < 0.65 && task.2 < 140.0);
+        assert!(task.1 < 0.6 && task.2 < 155.0);
     }
 
     #[test]

@@ -14,6 +14,7 @@ use rapier3d::prelude::*;
 
 use super::actions::Action;
 use super::arm::{self, ArmConfig, PlanePose};
+use super::reach::Reach;
 use super::reward::{Movement, RewardConfig, Settlement};
 use super::scene::{Counts, Scene, SceneConfig};
 use super::sensors;
@@ -49,17 +50,24 @@ pub struct EnvConfig {
     pub theta_min: f32,
     /// |θ| past which the episode is done, rad (thesis §3.3.1: 100°).
     pub done_angle: f32,
-    /// Centre of the movement square relative to the cup centre's start (y, z), m.
+    /// Centre of the movement plane's rectangle relative to the cup centre's start (y, z), m.
     ///
-    /// **Deviation.** The thesis (§3.2) puts it 10 cm toward the box and 10 cm lower, a choice
+    /// **Deviation.** The thesis (§3.2) centres its 0.2 m × 0.2 m square 10 cm toward the box
+    /// and 10 cm lower, which puts the start at its top corner away from the box, a choice
     /// "based on our experience" with its simulator. In this scene the objects leave the rim at
-    /// about 0.7–0.9 m/s and land 10–15 cm beyond it, so every good ready position lies at or
-    /// beyond that square's corner away from the box (measured map: `docs/results.md`). The
-    /// square keeps the thesis's size and is centred 15 cm straight below the start instead, so
-    /// the good region lies inside it; the start is 5 cm above its top edge.
+    /// about 0.7–0.9 m/s and land 10–15 cm beyond it, so the good ready positions lie at or
+    /// beyond that square's corner away from the box (measured map: `docs/results.md`). Ours is
+    /// centred straight below the start, which lies in the middle of its top edge.
     pub square_offset: [f32; 2],
-    /// Half side of the movement square, m (thesis §3.1: ±0.1 m).
-    pub square_half: f32,
+    /// Half sides of the rectangle (y, z), m. The thesis (§3.1): ±0.1 m on both axes. Ours:
+    /// ±0.1 m in y and ±0.15 m in z (**deviation**), so that the plane holds both the start (as
+    /// the thesis's does) and, 20–30 cm below it, the best pouring positions with room around
+    /// them; its bottom, 15 cm above the box's walls, is where the cup's clearance rule
+    /// ([`EnvConfig::cup_clearance`]) already raises the targets next to the box.
+    pub square_half: [f32; 2],
+    /// Whether targets from which the tilting cup would cut into the box or the floor are
+    /// clipped like targets outside the square (counted in β). Ours: true; see [`super::reach`].
+    pub cup_clearance: bool,
     /// Largest random rotation of joints 2 and 3 at the start, degrees (thesis Algorithm 3.1).
     pub start_perturbation_deg: f32,
     /// Most frames the dropped objects get to settle before the first step; filling stops
@@ -102,7 +110,8 @@ impl Default for EnvConfig {
             theta_min: -2.8,
             done_angle: 100f32.to_radians(),
             square_offset: [0.0, -0.15],
-            square_half: 0.10,
+            square_half: [0.10, 0.15],
+            cup_clearance: true,
             start_perturbation_deg: 5.0,
             fill_frames: 240,
             settle_max_s: 3.0,
@@ -190,6 +199,7 @@ pub struct PourEnv {
     pile: Option<Pile>,
     done: bool,
     square: [[f32; 2]; 2],
+    reach: Option<Reach>,
     target: [f32; 3],
 }
 
@@ -218,14 +228,24 @@ impl PourEnv {
             start.y as f32 + config.square_offset[0],
             start.z as f32 + config.square_offset[1],
         );
-        let h = config.square_half;
+        let [hy, hz] = config.square_half;
+        if !(hy > 0.0 && hz > 0.0) {
+            return Err(EnvError::Config("square_half must be positive".into()));
+        }
         let box_base = config
             .scene
             .box_base(Vector::new(0.0, start.y as f32, start.z as f32));
         let target = [box_base.x, box_base.y, box_base.z + config.scene.box_height];
+        let square = [[cy - hy, cy + hy], [cz - hz, cz + hz]];
+        let reach = if config.cup_clearance {
+            Some(reach_of(&config, &square, start_q)?)
+        } else {
+            None
+        };
         Ok(PourEnv {
             q: start_q,
-            square: [[cy - h, cy + h], [cz - h, cz + h]],
+            square,
+            reach,
             config,
             scene: None,
             theta_sign: 1.0,
@@ -256,6 +276,25 @@ impl PourEnv {
     /// The movement square: [[y_min, y_max], [z_min, z_max]], world, m.
     pub fn square(&self) -> [[f32; 2]; 2] {
         self.square
+    }
+
+    /// The lowest height the arm takes an upright cup centre at `y` to unclipped in the first
+    /// step: the square's bottom, or higher where the cup turning at the initial ω would touch
+    /// the scene ([`EnvConfig::cup_clearance`]).
+    pub fn lowest_target(&self, y: f32) -> f32 {
+        let c = &self.config;
+        let z0 = self.square[1][0];
+        let theta_end = (c.omega_initial * c.frames_per_step as f32 / c.frame_rate).min(0.0);
+        self.reach
+            .as_ref()
+            .map_or(z0, |r| r.centre_floor(y, 0.0, theta_end).max(z0))
+    }
+
+    /// Whether a cup centre at (y, z), upright, is a target the arm goes to unclipped in the
+    /// first step (inside the square and not below [`PourEnv::lowest_target`]).
+    pub fn reachable(&self, y: f32, z: f32) -> bool {
+        let [[y0, y1], [_, z1]] = self.square;
+        (y0..=y1).contains(&y) && (self.lowest_target(y)..=z1).contains(&z)
     }
 
     /// The scene of the running (or last) episode.
@@ -354,10 +393,18 @@ impl PourEnv {
             }
             v.clamp(range[0], range[1])
         };
-        let ty = clip(before.y as f32 + action.dy, self.square[0]);
-        let tz = clip(before.z as f32 + action.dz, self.square[1]);
         let domega = if visual { action.domega } else { 0.0 };
         self.omega = (self.omega + domega).clamp(-c.speed_limit, c.speed_limit);
+        let theta = before.theta as f32;
+        // The tilt this step ends at if the arm arrives at once (the most it can turn).
+        let theta_end =
+            (theta + self.omega * c.frames_per_step as f32 / c.frame_rate).clamp(c.theta_min, 0.0);
+        let ty = clip(before.y as f32 + action.dy, self.square[0]);
+        let [z_low, z_high] = self.square[1];
+        let z_low = self.reach.as_ref().map_or(z_low, |r| {
+            r.centre_floor(ty, theta, theta_end).clamp(z_low, z_high)
+        });
+        let tz = clip(before.z as f32 + action.dz, [z_low, z_high]);
 
         let target = c.arm.ik(
             PlanePose {
@@ -569,21 +616,35 @@ fn drive_cup(scene: &mut Scene, mut pose: Pose) {
     body.set_next_kinematic_position(pose);
 }
 
+/// The region the cup may go to (see [`super::reach`]) for this config and square: the wrist
+/// axis's floor over every y the axis takes while the cup centre stays in the square, at every
+/// tilt the wrist allows.
+fn reach_of(
+    config: &EnvConfig,
+    square: &[[f32; 2]; 2],
+    start_q: [f64; 6],
+) -> Result<Reach, EnvError> {
+    let c = config;
+    let start = c.arm.plane_pose(&start_q);
+    let scene = Scene::new(
+        c.scene.clone(),
+        1.0 / c.frame_rate,
+        Vector::new(0.0, start.y as f32, start.z as f32),
+        cup_pose(&c.arm, &start_q),
+    );
+    let grasp = c.arm.params().grasp;
+    let r = (grasp[1].hypot(grasp[2]) as f32) + 0.01;
+    Reach::compute(
+        &scene,
+        grasp,
+        [square[0][0] - r, square[0][1] + r],
+        [0.0, square[1][1] + 1.0],
+        -c.theta_min,
+    )
+    .map_err(|e| EnvError::Config(format!("no clear height above the movement square: {e}")))
+}
+
 /// The cup body's pose (rapier) for joints `q`.
 pub fn cup_pose(arm: &ArmConfig, q: &[f64; 6]) -> Pose {
-    let p = arm.cup_pose(q);
-    let r = p.rotation;
-    let m = Mat3::from_cols(
-        Vector::new(r[0][0] as f32, r[1][0] as f32, r[2][0] as f32),
-        Vector::new(r[0][1] as f32, r[1][1] as f32, r[2][1] as f32),
-        Vector::new(r[0][2] as f32, r[1][2] as f32, r[2][2] as f32),
-    );
-    Pose::from_parts(
-        Vector::new(
-            p.translation[0] as f32,
-            p.translation[1] as f32,
-            p.translation[2] as f32,
-        ),
-        Rotation::from_mat3(&m).normalize(),
-    )
+    super::reach::to_rapier(&arm.cup_pose(q))
 }

@@ -3,12 +3,14 @@
 //!
 //! Rooms: [`physics`] (the rapier world), [`scene`] (cup, box, floor, objects), [`arm`] (UR5
 //! kinematics), [`settings`] (object sets and shapes, κ), [`actions`] (continuous bounds and the
-//! discrete tables), [`reward`] (the thesis's reward terms), [`sensors`] (Cam1, Cam2), and
+//! discrete tables), [`reward`] (the thesis's reward terms), [`reach`] (where the cup may go without touching
+//! the scene), [`sensors`] (Cam1, Cam2), and
 //! [`episode`] (the MDP that ties them together).
 pub mod actions;
 pub mod arm;
 pub mod episode;
 pub mod physics;
+pub mod reach;
 pub mod reward;
 pub mod scene;
 pub mod sensors;

@@ -324,27 +324,7 @@ impl Scene {
     /// the arena walls, the box). The cup is kinematic: rapier moves it through fixed bodies
     /// without a contact, so the movement square has to keep it clear of them (tested).
     pub fn cup_overlaps_fixed(&self, cup_pose: Pose) -> bool {
-        let bodies = &self.world.bodies;
-        let cup_parts: Vec<(Pose, &dyn rapier3d::parry::shape::Shape)> = self.world.bodies
-            [self.cup]
-            .colliders()
-            .iter()
-            .map(|h| {
-                let c = &self.world.colliders[*h];
-                let local = c.position_wrt_parent().copied().unwrap_or_default();
-                (cup_pose * local, c.shape())
-            })
-            .collect();
-        self.world.colliders.iter().any(|(_, c)| {
-            let fixed = c
-                .parent()
-                .is_some_and(|b| bodies[b].body_type() == RigidBodyType::Fixed);
-            fixed
-                && cup_parts.iter().any(|(pose, shape)| {
-                    rapier3d::parry::query::intersection_test(pose, *shape, c.position(), c.shape())
-                        .is_ok_and(|i| i.intersecting)
-                })
-        })
+        super::reach::Clearance::of(self).overlaps(cup_pose)
     }
 
     /// The fastest object's speed, m/s.
