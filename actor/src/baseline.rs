@@ -1,6 +1,7 @@
 //! Scripted policies: `stay` pours where the arm starts; `grid` pours from each of a grid of
 //! fixed ready positions in the movement plane and maps the outliers — the ceiling for a
 //! non-visual policy, which can only choose where to pour.
+use crate::env::actions::MAX_DISPLACEMENT;
 use crate::env::{Action, EnvError, PourEnv};
 
 /// The outcome of one episode.
@@ -71,15 +72,31 @@ pub fn run_episode(
 
 /// `stay`: never moves; pours where the episode starts.
 pub fn stay(env: &mut PourEnv, seed: u64) -> Result<EpisodeResult, EnvError> {
-    run_episode(env, seed, |_, _| Action::default())
+    run_episode(env, seed, scripted(None))
 }
 
-/// Pours from the fixed ready position (y, z) (world, m): each step moves toward it (at most
-/// the action bound per axis); the cup pours at the fixed ω whenever it is not moving.
+/// Pours from the fixed ready position (y, z) (world, m); see [`scripted`].
 pub fn pour_at(env: &mut PourEnv, seed: u64, y: f32, z: f32) -> Result<EpisodeResult, EnvError> {
-    run_episode(env, seed, |_, cup| {
-        Action::continuous(&[y - cup[0], z - cup[1]])
-    })
+    run_episode(env, seed, scripted(Some([y, z])))
+}
+
+/// The scripted policy (observation, cup centre → action) of `stay` (`at` = None: never moves)
+/// and of a fixed ready position `at` (y, z) (world, m): move the cup centre there (at most the
+/// action bound per axis and step; the wrist turns at the fixed ω whenever the arm has arrived
+/// within a step), then stand still and pour, as `stay` does at the start: the wrist turns
+/// about its axis and the arm no longer moves.
+pub fn scripted(at: Option<[f32; 2]>) -> impl FnMut(&[f32], [f32; 2]) -> Action {
+    let mut there = at.is_none();
+    move |_, cup| match at {
+        Some([y, z]) if !there => {
+            let d = [y - cup[0], z - cup[1]];
+            // This step's target is within reach: the arm gets there (or as near as the
+            // clearance rule lets it) and then only pours.
+            there = d.iter().all(|v| v.abs() <= MAX_DISPLACEMENT);
+            Action::continuous(&d)
+        }
+        _ => Action::default(),
+    }
 }
 
 /// Summary of many episodes, in the thesis's terms.
@@ -137,5 +154,26 @@ impl Summary {
                 .filter(|r| (r.in_cup as f64) >= 0.05 * r.total as f64)
                 .count(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_ready_position_is_approached_then_the_arm_stands_still() {
+        let mut policy = scripted(Some([0.05, 0.2]));
+        // 25 cm away: a full step toward it, clipped to the bound.
+        let a = policy(&[], [0.0, 0.45]);
+        assert_eq!((a.dy, a.dz), (0.05, -MAX_DISPLACEMENT));
+        // Within one step's reach: exactly there.
+        let a = policy(&[], [0.0, 0.28]);
+        assert!((a.dy - 0.05).abs() < 1e-6 && (a.dz + 0.08).abs() < 1e-6);
+        // Then it only pours, even though the tilting cup has swung away from the point.
+        let a = policy(&[], [0.07, 0.19]);
+        assert_eq!(a, Action::default());
+        let mut still = scripted(None);
+        assert_eq!(still(&[], [0.3, 0.1]), Action::default());
     }
 }

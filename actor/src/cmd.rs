@@ -295,13 +295,9 @@ pub fn render(
     let view = render::View::default();
     let mut frames = vec![render::frame(env.scene().expect("reset"), &view)];
     let every = every.max(1);
+    let mut policy = baseline::scripted(at.map(|p| [p[0], p[1]]));
     loop {
-        let cup = env.cup();
-        let action = match &at {
-            Some(p) => Action::continuous(&[p[0] - cup[0], p[1] - cup[1]]),
-            None => Action::default(),
-        };
-        let s = env.step(action)?;
+        let s = env.step(policy(&[], env.cup()))?;
         if s.info.steps % every == 0 || s.terminated || s.truncated {
             frames.push(render::frame(env.scene().expect("reset"), &view));
         }

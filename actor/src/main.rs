@@ -65,7 +65,7 @@ enum Command {
         #[arg(long)]
         policy: String,
         /// The ready position for `--policy at`: cup centre (y, z), world, m.
-        #[arg(long, num_args = 2, value_names = ["Y", "Z"])]
+        #[arg(long, num_args = 2, value_names = ["Y", "Z"], allow_hyphen_values = true)]
         at: Option<Vec<f32>>,
         /// training or testing.
         #[arg(long, default_value = "training")]
@@ -100,7 +100,7 @@ enum Command {
         #[arg(long, default_value_t = 0)]
         seed: u64,
         /// Pour from this ready position (y, z in m, world) instead of where the arm starts.
-        #[arg(long, num_args = 2, value_names = ["Y", "Z"])]
+        #[arg(long, num_args = 2, value_names = ["Y", "Z"], allow_hyphen_values = true)]
         at: Option<Vec<f32>>,
         /// training or testing.
         #[arg(long, default_value = "training")]
