@@ -39,15 +39,21 @@ fn env_with(setting: &str, square: &Square) -> Result<PourEnv> {
         config.square_half = [h[0], h[1]];
     }
     if let Some(g) = &square.grasp {
-        if !g.iter().all(|v| v.abs() <= 0.15) {
-            bail!("--grasp must lie within 0.15 m of the cup centre, not {g:?}");
-        }
-        let mut params = *config.arm.params();
-        params.grasp = [0.0, g[0], g[1]];
-        config.arm = pour_actor::env::arm::ArmConfig::new(params)
-            .map_err(|e| anyhow::anyhow!("--grasp {g:?}: {e}"))?;
+        set_grasp(&mut config, g)?;
     }
     Ok(PourEnv::new(config)?)
+}
+
+/// `--grasp GY GZ`: where the wrist axis pierces the cup (cup frame), m.
+fn set_grasp(config: &mut EnvConfig, g: &[f64]) -> Result<()> {
+    if !g.iter().all(|v| v.abs() <= 0.15) {
+        bail!("--grasp must lie within 0.15 m of the cup centre, not {g:?}");
+    }
+    let mut params = *config.arm.params();
+    params.grasp = [0.0, g[0], g[1]];
+    config.arm = pour_actor::env::arm::ArmConfig::new(params)
+        .map_err(|e| anyhow::anyhow!("--grasp {g:?}: {e}"))?;
+    Ok(())
 }
 
 fn summary_json(s: &Summary) -> serde_json::Value {
@@ -233,7 +239,13 @@ fn print_summary(name: &str, s: &Summary) {
 
 /// `actor bench`: steps/s of full episodes (reset excluded) with the training setting's largest
 /// pile, pouring where the arm starts.
-pub fn bench(obs: ObsMode, objects: u32, policy: &str, json: bool) -> Result<()> {
+pub fn bench(
+    obs: ObsMode,
+    objects: u32,
+    policy: &str,
+    grasp: Option<Vec<f64>>,
+    json: bool,
+) -> Result<()> {
     // `stay` never moves the arm: the time is the pour's. `sweep` moves every step by up to the
     // action bound on both axes (a deterministic sin/cos sweep), as an exploring agent does:
     // the time then includes the substeps that keep the fast-moving wall from passing objects.
@@ -242,10 +254,14 @@ pub fn bench(obs: ObsMode, objects: u32, policy: &str, json: bool) -> Result<()>
         "sweep" => true,
         other => bail!("--policy must be stay or sweep, not {other:?}"),
     };
-    let mut env = PourEnv::new(EnvConfig {
+    let mut config = EnvConfig {
         obs,
         ..EnvConfig::default()
-    })?;
+    };
+    if let Some(g) = &grasp {
+        set_grasp(&mut config, g)?;
+    }
+    let mut env = PourEnv::new(config)?;
     let (mut steps, mut frames, mut busy) = (0u64, 0u64, 0.0f64);
     let mut seed = 0;
     while busy < 5.0 {

@@ -124,6 +124,10 @@ enum Command {
         /// bound, as an exploring agent does).
         #[arg(long, default_value = "stay")]
         policy: String,
+        /// Where the wrist axis pierces the cup (cup frame: y toward the box, z along the cup
+        /// axis from its centre), m; default the config's grasp.
+        #[arg(long, num_args = 2, value_names = ["GY", "GZ"], allow_hyphen_values = true)]
+        grasp: Option<Vec<f64>>,
         /// Print one JSON object on the last line.
         #[arg(long)]
         json: bool,
@@ -189,8 +193,9 @@ fn main() -> ExitCode {
             obs,
             objects,
             policy,
+            grasp,
             json,
-        } => report(cmd::bench(obs, objects, &policy, json)),
+        } => report(cmd::bench(obs, objects, &policy, grasp, json)),
         Command::Render {
             seed,
             at,
