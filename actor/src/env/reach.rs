@@ -226,3 +226,47 @@ pub fn to_rapier(p: &arm::Pose) -> Pose {
         Rotation::from_mat3(&m).normalize(),
     )
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_grasp_offset_turns_with_the_cup() {
+        let grasp = [0.0, 0.0, -0.05];
+        let [y, z] = grasp_offset(grasp, 0.0);
+        assert!(
+            y.abs() < 1e-7 && (z + 0.05).abs() < 1e-7,
+            "upright: {y} {z}"
+        );
+        // Turned by −90° the cup's axis points toward the box (+y), so a point below its
+        // centre lies on the side away from the box.
+        let [y, z] = grasp_offset(grasp, -std::f32::consts::FRAC_PI_2);
+        assert!((y + 0.05).abs() < 1e-6 && z.abs() < 1e-6, "tilted: {y} {z}");
+    }
+
+    #[test]
+    fn the_floor_is_the_highest_entry_around_the_point_and_over_the_turn() {
+        // Rows: tilts 0°, −2°, −4°; columns: y = 0, 0.0025, 0.005.
+        let reach = Reach {
+            y0: 0.0,
+            floor: vec![
+                vec![0.10, 0.11, 0.12],
+                vec![0.10, 0.15, 0.12],
+                vec![0.30, 0.30, 0.30],
+            ],
+            grasp: [0.0; 3],
+        };
+        // Between two y samples at one tilt: the higher of the two.
+        assert_eq!(reach.axis_floor(0.001, 0.0, 0.0), 0.11);
+        // A turn from 0° to −1° brackets rows 0 and 1.
+        assert_eq!(reach.axis_floor(0.001, 0.0, -STEP_TILT / 2.0), 0.15);
+        // Turning the other way round gives the same.
+        assert_eq!(reach.axis_floor(0.001, -STEP_TILT / 2.0, 0.0), 0.15);
+        // Past the last row or column, the nearest entries stand.
+        assert_eq!(reach.axis_floor(1.0, -1.0, -2.0), 0.30);
+        assert_eq!(reach.axis_floor(-1.0, 0.0, 0.0), 0.10);
+        // With no grasp offset the centre's floor is the axis's.
+        assert_eq!(reach.centre_floor(0.001, 0.0, 0.0), 0.11);
+    }
+}
