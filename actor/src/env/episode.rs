@@ -2,7 +2,9 @@
 //!
 //! One step is `frames_per_step` frames (10 at 60 Hz = 0.1667 s). Within a step the arm first
 //! moves the cup to its target (IK, joint speeds ≤ 3.14 rad/s, no rotation while it moves), then
-//! the wrist rotates at ω for the rest of the step. An episode terminates when the cup has
+//! the wrist rotates at ω for the rest of the step. Targets outside the movement plane, or from
+//! which the turning cup would cut into the box or the floor ([`super::reach`]), are clipped
+//! and counted in β. An episode terminates when the cup has
 //! rotated past 100° or is empty; it is truncated (a timeout, −200) after 80 steps. Outliers are
 //! counted once every object has come to rest (or `settle_max_s` has passed), with the cup held
 //! where the episode ended: objects still sliding out of a cup turned past 100° are part of the
