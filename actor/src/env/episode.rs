@@ -377,7 +377,7 @@ impl PourEnv {
     }
 
     /// Takes one step. Continuous policies pass [`Action::continuous`], Double-DQN
-    /// [`actions::discrete`]; for non-visual modes Δω is ignored (ω stays fixed).
+    /// [`super::actions::discrete`]; for non-visual modes Δω is ignored (ω stays fixed).
     pub fn step(&mut self, action: Action) -> Result<Step, EnvError> {
         if self.done || self.scene.is_none() {
             return Err(EnvError::NotRunning);
