@@ -357,10 +357,7 @@ pub fn eval(
         None => None,
     };
     let mut record_error = None;
-    let step_s = {
-        let c = EnvConfig::default();
-        c.frames_per_step as f64 / c.frame_rate as f64
-    };
+    let step_s = f64::from(EnvConfig::default().step_seconds());
     if episodes == 0 {
         bail!("--episodes must be at least 1");
     }

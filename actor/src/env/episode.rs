@@ -95,6 +95,13 @@ pub struct EnvConfig {
     pub kappa_scale: f32,
 }
 
+impl EnvConfig {
+    /// Length of one RL step, s (`frames_per_step` / `frame_rate`).
+    pub fn step_seconds(&self) -> f32 {
+        self.frames_per_step as f32 / self.frame_rate
+    }
+}
+
 impl Default for EnvConfig {
     fn default() -> Self {
         Self {
@@ -286,7 +293,7 @@ impl PourEnv {
     pub fn lowest_target(&self, y: f32) -> f32 {
         let c = &self.config;
         let z0 = self.square[1][0];
-        let theta_end = (c.omega_initial * c.frames_per_step as f32 / c.frame_rate).min(0.0);
+        let theta_end = (c.omega_initial * c.step_seconds()).min(0.0);
         self.reach
             .as_ref()
             .map_or(z0, |r| r.centre_floor(y, 0.0, theta_end).max(z0))
@@ -399,8 +406,7 @@ impl PourEnv {
         self.omega = (self.omega + domega).clamp(-c.speed_limit, c.speed_limit);
         let theta = before.theta as f32;
         // The tilt this step ends at if the arm arrives at once (the most it can turn).
-        let theta_end =
-            (theta + self.omega * c.frames_per_step as f32 / c.frame_rate).clamp(c.theta_min, 0.0);
+        let theta_end = (theta + self.omega * c.step_seconds()).clamp(c.theta_min, 0.0);
         let ty = clip(before.y as f32 + action.dy, self.square[0]);
         let [z_low, z_high] = self.square[1];
         let z_low = self.reach.as_ref().map_or(z_low, |r| {
@@ -648,5 +654,5 @@ fn reach_of(
 
 /// The cup body's pose (rapier) for joints `q`.
 pub fn cup_pose(arm: &ArmConfig, q: &[f64; 6]) -> Pose {
-    super::reach::to_rapier(&arm.cup_pose(q))
+    super::physics::to_rapier(&arm.cup_pose(q))
 }

@@ -100,3 +100,21 @@ impl World {
         );
     }
 }
+
+/// The rapier pose of an arm-side pose.
+pub fn to_rapier(p: &super::arm::Pose) -> Pose {
+    let r = p.rotation;
+    let m = Mat3::from_cols(
+        Vector::new(r[0][0] as f32, r[1][0] as f32, r[2][0] as f32),
+        Vector::new(r[0][1] as f32, r[1][1] as f32, r[2][1] as f32),
+        Vector::new(r[0][2] as f32, r[1][2] as f32, r[2][2] as f32),
+    );
+    Pose::from_parts(
+        Vector::new(
+            p.translation[0] as f32,
+            p.translation[1] as f32,
+            p.translation[2] as f32,
+        ),
+        Rotation::from_mat3(&m).normalize(),
+    )
+}

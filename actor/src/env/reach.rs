@@ -20,7 +20,8 @@ use rapier3d::parry::bounding_volume::{Aabb, BoundingVolume};
 use rapier3d::parry::shape::Shape;
 use rapier3d::prelude::*;
 
-use super::arm::{self, PlanePose};
+use super::arm::PlanePose;
+use super::physics::to_rapier;
 use super::scene::Scene;
 
 /// Spacing of the floor table along y (m).
@@ -122,7 +123,7 @@ pub enum ReachError {
 impl Reach {
     /// Computes the floor for wrist-axis positions y ∈ `y_range`, searching heights in
     /// `z_range`, at tilts from 0 to −`max_tilt`, for a cup held at `grasp` (cup frame, as
-    /// [`arm::ArmParams::grasp`]).
+    /// [`super::arm::ArmParams::grasp`]).
     pub fn compute(
         scene: &Scene,
         grasp: [f64; 3],
@@ -207,24 +208,6 @@ impl Reach {
         let off = grasp_offset(self.grasp, theta);
         self.axis_floor(y + off[0], theta, theta_end) - off[1]
     }
-}
-
-/// The rapier pose of an arm-side pose.
-pub fn to_rapier(p: &arm::Pose) -> Pose {
-    let r = p.rotation;
-    let m = Mat3::from_cols(
-        Vector::new(r[0][0] as f32, r[1][0] as f32, r[2][0] as f32),
-        Vector::new(r[0][1] as f32, r[1][1] as f32, r[2][1] as f32),
-        Vector::new(r[0][2] as f32, r[1][2] as f32, r[2][2] as f32),
-    );
-    Pose::from_parts(
-        Vector::new(
-            p.translation[0] as f32,
-            p.translation[1] as f32,
-            p.translation[2] as f32,
-        ),
-        Rotation::from_mat3(&m).normalize(),
-    )
 }
 
 #[cfg(test)]
