@@ -31,6 +31,30 @@ pub struct EpisodeResult {
 }
 
 impl EpisodeResult {
+    /// As the learner loop's report of episode `episode` of actor `actor`, ended with weights
+    /// `policy_version`.
+    pub fn report(
+        &self,
+        actor: u32,
+        episode: u64,
+        policy_version: u64,
+    ) -> pour_common::EpisodeReport {
+        pour_common::EpisodeReport {
+            actor,
+            episode,
+            seed: self.seed,
+            objects: self.total,
+            side: self.side,
+            in_box: self.in_box,
+            in_cup: self.in_cup,
+            outliers: self.outliers,
+            reward: self.reward,
+            steps: self.steps,
+            truncated: self.truncated,
+            policy_version,
+        }
+    }
+
     /// The result of an episode whose last step was `last`, with `reward` summed over it.
     pub fn from_last_step(seed: u64, reward: f32, last: &crate::env::Step) -> EpisodeResult {
         let c = last.info.counts;

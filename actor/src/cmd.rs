@@ -361,7 +361,7 @@ pub fn eval(
     if episodes == 0 {
         bail!("--episodes must be at least 1");
     }
-    let policy = pour_learner::checkpoint::load_policy(checkpoint)
+    let policy = pour_agent::checkpoint::load_policy(checkpoint)
         .with_context(|| format!("loading the checkpoint {}", checkpoint.display()))?;
     let agent = policy.config().clone();
     let setting_v: Setting = setting.parse().map_err(anyhow::Error::msg)?;

@@ -2,7 +2,7 @@
 //! setting, outliers μ and σ, total successes (no outlier), acceptable successes (outliers under
 //! 5 % of the objects), mean reward. Episode `i` is reset with seed `seed + i`, so every agent
 //! evaluated with the same seed meets the same piles and start poses (paired comparison).
-use pour_learner::Policy;
+use pour_agent::Policy;
 
 use crate::baseline::{EpisodeResult, Summary};
 use crate::env::{EnvConfig, PourEnv};

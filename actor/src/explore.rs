@@ -1,7 +1,7 @@
 //! Exploration, the actor's side of learning: Ornstein–Uhlenbeck noise (thesis §3.5.1) or
 //! Gaussian noise (its code) for TD3 and DDPG, ε-greedy for Double-DQN (§3.5.3). Each actor draws
 //! from its own seeded generator.
-use pour_learner::config::{DdqnConfig, NoiseConfig};
+use pour_common::config::{ExploreConfig, NoiseConfig};
 use rand::Rng;
 use rand::rngs::StdRng;
 
@@ -73,7 +73,7 @@ pub enum Exploration {
         dim: usize,
     },
     /// ε-greedy over discrete actions.
-    EpsilonGreedy(DdqnConfig),
+    EpsilonGreedy(ExploreConfig),
     /// None (evaluation).
     Greedy,
 }
@@ -160,7 +160,7 @@ mod tests {
     #[test]
     fn epsilon_greedy_explores_as_the_schedule_says() {
         let mut rng = StdRng::seed_from_u64(5);
-        let e = Exploration::EpsilonGreedy(DdqnConfig::default());
+        let e = Exploration::EpsilonGreedy(ExploreConfig::default());
         let other = |step| {
             let mut r = StdRng::seed_from_u64(step);
             (0..10_000)

@@ -7,14 +7,13 @@ use std::collections::VecDeque;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
+use pour_common::RunConfig;
+use pour_common::config::ConfigError;
 use pour_common::iox::run::{self, Ack};
 use pour_common::iox::{self, IoxError, Role, RunPrefix, StatsRecord, StreamSender};
 use pour_common::wire::TransitionRecord;
 use pour_common::{SinkError, Transition, TransitionSink};
-use pour_learner::AgentConfig;
-use serde::Deserialize;
 
-use crate::env::{EnvConfig, Setting, Shape};
 use crate::worker::{ActorWorker, WorkerError};
 
 /// Errors of the actor process.
@@ -26,75 +25,12 @@ pub enum ProcessError {
     /// The environment or policy.
     #[error(transparent)]
     Worker(#[from] WorkerError),
-    /// The config.
-    #[error("{0}")]
-    Config(String),
-}
-
-/// The parts of the run config an actor reads.
-#[derive(Debug, Clone, Deserialize)]
-pub struct ActorSide {
-    /// The agent (policy network and exploration).
-    pub agent: AgentConfig,
-    /// The objects.
-    pub env: EnvView,
-    /// The run seed.
-    pub train: TrainView,
-    /// The actor's share of the rate limiter.
-    #[serde(default)]
-    pub limiter: LimiterView,
-}
-
-/// Environment keys.
-#[derive(Debug, Clone, Deserialize)]
-pub struct EnvView {
-    /// training or testing.
-    pub setting: String,
-    /// Shapes.
-    pub shapes: Vec<String>,
-}
-
-/// Loop keys.
-#[derive(Debug, Clone, Deserialize)]
-pub struct TrainView {
-    /// Run seed.
-    pub seed: u64,
-}
-
-/// Rate limiter keys.
-#[derive(Debug, Clone, Deserialize)]
-pub struct LimiterView {
-    /// Transitions an actor may have beyond those admitted.
-    #[serde(default = "default_window")]
-    pub actor_window: u64,
-}
-
-fn default_window() -> u64 {
-    64
-}
-
-impl Default for LimiterView {
-    fn default() -> Self {
-        LimiterView {
-            actor_window: default_window(),
-        }
-    }
-}
-
-/// The environment config of a run's `[env]` section for observation mode `obs`.
-pub fn env_config(
-    setting: &str,
-    shapes: &[String],
-    obs: pour_common::ObsMode,
-) -> Result<EnvConfig, String> {
-    let setting: Setting = setting.parse()?;
-    let shapes = Shape::parse_list(&shapes.join(","))?;
-    Ok(EnvConfig {
-        setting,
-        shapes,
-        obs,
-        ..EnvConfig::default()
-    })
+    /// The run's config.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// The learner sent no weights in time.
+    #[error("no weights from the learner after {0:?}")]
+    NoWeights(Duration),
 }
 
 /// Hands transitions to the replay over iceoryx2; a full replay makes it wait (reporting every
@@ -194,23 +130,19 @@ pub struct Counters {
     pub policy_version: u64,
 }
 
+/// How long an actor waits for the learner's first weights.
+pub const FIRST_WEIGHTS_TIMEOUT: Duration = Duration::from_secs(120);
+
 /// Runs actor `id` of `prefix` until a termination signal.
 pub fn serve(run_dir: &Path, id: u32, prefix: &RunPrefix) -> Result<Counters, ProcessError> {
-    let path = run_dir.join("config.toml");
-    let text = std::fs::read_to_string(&path)
-        .map_err(|e| ProcessError::Config(format!("{}: {e}", path.display())))?;
-    let side: ActorSide = toml::from_str(&text)
-        .map_err(|e| ProcessError::Config(format!("{}: {e}", path.display())))?;
-    let env = env_config(&side.env.setting, &side.env.shapes, side.agent.obs)
-        .map_err(ProcessError::Config)?;
+    let config = RunConfig::load_run(run_dir)?;
     tch::set_num_threads(1);
-    let mut worker = ActorWorker::new(id, side.train.seed, env, &side.agent)?;
+    let mut worker = ActorWorker::new(id, &config)?;
 
     let node = iox::node(prefix, &format!("actor-{id}"))?;
     let _ = node.wait(Duration::ZERO);
     let sender = run::transitions(&node)?.sender()?;
     let episodes = run::episodes(&node)?.sender()?;
-    let setting = u32::from(side.env.setting == "testing");
     let policy_len = worker.policy_len();
     let mut weights = iox::weights_service(&node, policy_len)?.subscriber()?;
     let acks = run::acks(&node)?
@@ -230,7 +162,7 @@ pub fn serve(run_dir: &Path, id: u32, prefix: &RunPrefix) -> Result<Counters, Pr
         seq: 0,
         taken: 0,
         admitted: 0,
-        window: side.limiter.actor_window.max(1),
+        window: config.limiter.actor_window.max(1),
         waits: 0,
         stopping: false,
     };
@@ -241,10 +173,8 @@ pub fn serve(run_dir: &Path, id: u32, prefix: &RunPrefix) -> Result<Counters, Pr
         if node.wait(Duration::from_millis(20)).is_err() {
             return Ok(Counters::default());
         }
-        if start.elapsed() > Duration::from_secs(120) {
-            return Err(ProcessError::Config(
-                "no weights from the learner after 120 s".into(),
-            ));
+        if start.elapsed() > FIRST_WEIGHTS_TIMEOUT {
+            return Err(ProcessError::NoWeights(FIRST_WEIGHTS_TIMEOUT));
         }
     }
 
@@ -257,21 +187,8 @@ pub fn serve(run_dir: &Path, id: u32, prefix: &RunPrefix) -> Result<Counters, Pr
         if !stopping {
             worker.sync(&mut weights)?;
             if let Some(r) = worker.step(&mut sink)? {
-                episodes.send(run::EpisodeRecord {
-                    actor: id,
-                    objects: r.total,
-                    episode: worker.episodes() - 1,
-                    seed: r.seed,
-                    policy_version: worker.policy_version(),
-                    in_box: r.in_box,
-                    in_cup: r.in_cup,
-                    outliers: r.outliers,
-                    steps: r.steps,
-                    side: r.side,
-                    reward: r.reward,
-                    setting,
-                    _pad: 0,
-                })?;
+                let report = r.report(id, worker.episodes() - 1, worker.policy_version());
+                episodes.send(run::EpisodeRecord::new(&report, config.env.setting))?;
                 recent.push_back(r.outliers);
                 if recent.len() > 20 {
                     recent.pop_front();

@@ -3,8 +3,9 @@
 //! [`TransitionSink`]; [`ActorWorker::sync`] takes new weights from a [`WeightSource`]. Serial
 //! training calls both in the thesis's loop; the distributed actor process calls them over
 //! iceoryx2. The worker does not know which.
-use pour_common::{Transition, TransitionSink, WeightSource};
-use pour_learner::{AgentConfig, Decision, Policy};
+use pour_agent::{AgentConfig, Decision, Policy};
+use pour_common::config::ExploreConfig;
+use pour_common::{RunConfig, Transition, TransitionSink, WeightSource};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 
@@ -20,7 +21,7 @@ pub enum WorkerError {
     Env(#[from] EnvError),
     /// The policy refused an observation or weights.
     #[error(transparent)]
-    Policy(#[from] pour_learner::LearnerError),
+    Policy(#[from] pour_agent::AgentError),
     /// The transition could not be handed over.
     #[error("transition not accepted: {0}")]
     Sink(#[from] pour_common::SinkError),
@@ -45,6 +46,16 @@ pub fn episode_seed(run_seed: u64, actor: u32, episode: u64) -> u64 {
     z ^ (z >> 31)
 }
 
+/// The environment config of a run: its `[env]` objects, observing the agent's mode.
+pub fn env_config(config: &RunConfig) -> EnvConfig {
+    EnvConfig {
+        setting: config.env.setting,
+        shapes: config.env.shapes.clone(),
+        obs: config.agent.obs,
+        ..EnvConfig::default()
+    }
+}
+
 /// Chooses an action: the policy's, explored (training) or not (evaluation).
 pub struct Chooser {
     /// The policy network.
@@ -56,18 +67,23 @@ pub struct Chooser {
 }
 
 impl Chooser {
-    /// A chooser for training: exploration from the agent's config, seeded by `seed`.
-    pub fn training(config: &AgentConfig, seed: u64) -> Result<Chooser, WorkerError> {
+    /// A chooser for training: the policy of `config`, exploring as `explore` says, seeded by
+    /// `seed`.
+    pub fn training(
+        config: &AgentConfig,
+        explore: &ExploreConfig,
+        seed: u64,
+    ) -> Result<Chooser, WorkerError> {
         let exploration = if config.algo.discrete() {
-            Exploration::EpsilonGreedy(config.ddqn.clone())
+            Exploration::EpsilonGreedy(explore.clone())
         } else {
-            Exploration::continuous(&config.noise, config.obs.action_dim())
+            Exploration::continuous(&explore.noise, config.obs.action_dim())
         };
         Ok(Chooser {
             policy: Policy::new(config)?,
             exploration,
             rng: StdRng::seed_from_u64(seed),
-            warmup_steps: config.warmup_steps,
+            warmup_steps: explore.warmup_steps,
         })
     }
 
@@ -131,13 +147,20 @@ pub struct ActorWorker {
 }
 
 impl ActorWorker {
-    /// Actor `id` of a run seeded `run_seed`; the environment must observe the agent's mode.
-    pub fn new(
+    /// Actor `id` of the run `config` (its seed is `train.seed`, its environment
+    /// [`env_config`] of the run).
+    pub fn new(id: u32, config: &RunConfig) -> Result<ActorWorker, WorkerError> {
+        ActorWorker::with_env(id, config, env_config(config))
+    }
+
+    /// Actor `id` of the run `config` on an environment of its own; it must observe the
+    /// agent's mode.
+    pub fn with_env(
         id: u32,
-        run_seed: u64,
+        config: &RunConfig,
         env_config: EnvConfig,
-        agent: &AgentConfig,
     ) -> Result<ActorWorker, WorkerError> {
+        let (run_seed, agent) = (config.train.seed, &config.agent);
         if env_config.obs != agent.obs {
             return Err(WorkerError::Mode {
                 env: env_config.obs,
@@ -149,7 +172,7 @@ impl ActorWorker {
             id,
             run_seed,
             env: PourEnv::new(env_config)?,
-            chooser: Chooser::training(agent, seed)?,
+            chooser: Chooser::training(agent, &config.explore, seed)?,
             obs: None,
             episode: 0,
             episode_step: 0,

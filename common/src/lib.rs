@@ -5,10 +5,14 @@
 //! the one function per iceoryx2 service that creates or opens it ([`iox`]), so that every
 //! process builds a service with the same settings.
 pub mod cli;
+pub mod config;
 pub mod iox;
 pub mod spec;
 pub mod transition;
 pub mod wire;
 
+pub use config::RunConfig;
 pub use spec::{Algo, ObsLayout, ObsMode};
-pub use transition::{Batch, SinkError, Transition, TransitionSink, WeightSource, Weights};
+pub use transition::{
+    Batch, EpisodeReport, SinkError, Transition, TransitionSink, WeightSink, WeightSource, Weights,
+};

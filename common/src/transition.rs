@@ -155,6 +155,56 @@ pub struct Weights {
     pub data: Vec<f32>,
 }
 
+/// One finished training episode, as every runner hands it to the learner loop (its row of
+/// `metrics.csv`, its early-stopping score) and to the transition log.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct EpisodeReport {
+    /// The actor that ran it.
+    pub actor: u32,
+    /// The actor's episode counter (from 0).
+    pub episode: u64,
+    /// The seed it was reset with.
+    pub seed: u64,
+    /// Objects dropped into the cup.
+    pub objects: u32,
+    /// Cube side of the pile, m.
+    pub side: f32,
+    /// Objects in the box at the end.
+    pub in_box: u32,
+    /// Objects left in the cup at the end.
+    pub in_cup: u32,
+    /// Objects elsewhere (the thesis's outliers).
+    pub outliers: u32,
+    /// Sum of the rewards.
+    pub reward: f32,
+    /// Steps taken.
+    pub steps: u32,
+    /// Whether it ended by timeout.
+    pub truncated: bool,
+    /// Policy version acting at its end.
+    pub policy_version: u64,
+}
+
+/// Where a learner publishes its weights (serial: a channel; distributed: an iceoryx2
+/// publisher; offline: nowhere).
+pub trait WeightSink {
+    /// The error of one publication.
+    type Error: std::error::Error + Send + Sync + 'static;
+    /// Publishes `w` to every actor.
+    fn publish(&mut self, w: Weights) -> Result<(), Self::Error>;
+}
+
+/// A sink that keeps nothing (offline training has no actors).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NoActors;
+
+impl WeightSink for NoActors {
+    type Error = std::convert::Infallible;
+    fn publish(&mut self, _: Weights) -> Result<(), Self::Error> {
+        Ok(())
+    }
+}
+
 /// Where an actor puts its transitions (serial: a channel; distributed: an iceoryx2 publisher).
 pub trait TransitionSink {
     /// Hands over one transition; an error means it was not accepted (the caller counts it).
@@ -189,6 +239,21 @@ pub mod channel {
     impl TransitionSink for ChannelSink {
         fn add(&mut self, t: Transition) -> Result<(), SinkError> {
             self.0.send(t).map_err(|_| SinkError::Disconnected)
+        }
+    }
+
+    /// The learner's end for weights.
+    pub struct ChannelPublisher(pub Sender<Weights>);
+
+    /// The actors' end of a [`ChannelPublisher`] is gone.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+    #[error("the actor side of the weights channel has disconnected")]
+    pub struct Disconnected;
+
+    impl WeightSink for ChannelPublisher {
+        type Error = Disconnected;
+        fn publish(&mut self, w: Weights) -> Result<(), Disconnected> {
+            self.0.send(w).map_err(|_| Disconnected)
         }
     }
 

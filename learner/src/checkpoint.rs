@@ -1,91 +1,32 @@
-//! Checkpoints: one directory holding every network (safetensors, one file per store:
-//! `policy.safetensors` is what actors and `actor eval` load), the agent's resolved config
-//! (`agent.toml`), the training counters (`state.json`) and, when the caller has one, the run's
-//! resolved config (`run.toml`).
-//!
-//! A checkpoint is written into `<dir>.tmp` and renamed over `<dir>`, so a crash mid-write never
-//! leaves a half checkpoint where a good one was. Adam's moment estimates are not saved: a
-//! resumed run restarts them (documented; the networks and counters resume exactly).
-use std::fs;
-use std::path::{Path, PathBuf};
+//! Checkpoints of whole agents (every network, to resume training), in the format of
+//! [`pour_agent::checkpoint`].
+use std::path::Path;
 
-use serde::{Deserialize, Serialize};
+use pour_agent::checkpoint as format;
+pub use pour_agent::checkpoint::{TrainState, load_config, load_policy, load_state};
 use tch::Device;
 
+use crate::LearnerError;
 use crate::algo::{self, Agent};
-use crate::config::AgentConfig;
-use crate::{LearnerError, Policy};
 
-/// Training progress saved with the networks.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-#[serde(default)]
-pub struct TrainState {
-    /// Updates done.
-    pub updates: u64,
-    /// Episodes finished.
-    pub episodes: u64,
-    /// Environment steps taken.
-    pub env_steps: u64,
-    /// Policy version published last.
-    pub policy_version: u64,
-    /// Best early-stopping score so far (mean training reward over the recent window).
-    pub best_score: Option<f64>,
-    /// Episodes since the best score improved (early stopping counts these).
-    pub episodes_since_best: u64,
-}
-
-fn err(path: &Path, e: impl std::fmt::Display) -> LearnerError {
-    LearnerError::Checkpoint {
-        path: path.to_owned(),
-        message: e.to_string(),
-    }
-}
-
-/// Writes `agent` and `state` to the checkpoint directory `dir` (replacing it atomically).
+/// Writes `agent` and `state` (its update counter set from the agent) with the run's resolved
+/// config text to the checkpoint directory `dir`, replacing it atomically.
 pub fn save(
     dir: &Path,
     agent: &dyn Agent,
     state: &TrainState,
-    run_config: Option<&str>,
+    run_config: &str,
 ) -> Result<(), LearnerError> {
-    let tmp = PathBuf::from(format!("{}.tmp", dir.display()));
-    if tmp.exists() {
-        fs::remove_dir_all(&tmp).map_err(|e| err(&tmp, e))?;
-    }
-    fs::create_dir_all(&tmp).map_err(|e| err(&tmp, e))?;
-    for (stem, vs) in agent.stores() {
-        let file = tmp.join(format!("{stem}.safetensors"));
-        vs.save(&file).map_err(|e| err(&file, e))?;
-    }
-    let config = toml::to_string(agent.config()).map_err(|e| err(&tmp, e))?;
-    fs::write(tmp.join("agent.toml"), config).map_err(|e| err(&tmp, e))?;
     let mut state = state.clone();
     state.updates = agent.updates();
-    let json = serde_json::to_string_pretty(&state).map_err(|e| err(&tmp, e))?;
-    fs::write(tmp.join("state.json"), json).map_err(|e| err(&tmp, e))?;
-    if let Some(run) = run_config {
-        fs::write(tmp.join("run.toml"), run).map_err(|e| err(&tmp, e))?;
-    }
-    if dir.exists() {
-        fs::remove_dir_all(dir).map_err(|e| err(dir, e))?;
-    }
-    fs::rename(&tmp, dir).map_err(|e| err(dir, e))
-}
-
-/// The agent config of a checkpoint.
-pub fn load_config(dir: &Path) -> Result<AgentConfig, LearnerError> {
-    let file = dir.join("agent.toml");
-    let text = fs::read_to_string(&file).map_err(|e| err(&file, e))?;
-    let config: AgentConfig = toml::from_str(&text).map_err(|e| err(&file, e))?;
-    config.validate()?;
-    Ok(config)
-}
-
-/// The training counters of a checkpoint.
-pub fn load_state(dir: &Path) -> Result<TrainState, LearnerError> {
-    let file = dir.join("state.json");
-    let text = fs::read_to_string(&file).map_err(|e| err(&file, e))?;
-    serde_json::from_str(&text).map_err(|e| err(&file, e))
+    let stores = agent.stores();
+    Ok(format::save(
+        dir,
+        &stores,
+        agent.config(),
+        &state,
+        run_config,
+    )?)
 }
 
 /// Rebuilds the agent of a checkpoint, every network loaded, to resume training.
@@ -96,19 +37,7 @@ pub fn load_agent(
     let config = load_config(dir)?;
     let state = load_state(dir)?;
     let mut agent = algo::build(&config, device)?;
-    for (stem, vs) in agent.stores_mut() {
-        let file = dir.join(format!("{stem}.safetensors"));
-        vs.load(&file).map_err(|e| err(&file, e))?;
-    }
+    format::load_stores(dir, agent.stores_mut())?;
     agent.set_updates(state.updates);
     Ok((agent, state))
-}
-
-/// The policy of a checkpoint, for acting (`actor eval`).
-pub fn load_policy(dir: &Path) -> Result<Policy, LearnerError> {
-    let config = load_config(dir)?;
-    let state = load_state(dir)?;
-    let mut policy = Policy::new(&config)?;
-    policy.load_file(&dir.join("policy.safetensors"), state.policy_version)?;
-    Ok(policy)
 }

@@ -60,17 +60,8 @@ fn main() -> ExitCode {
 
 fn from_dump(a: &TrainArgs) -> ExitCode {
     let run = || -> anyhow::Result<pour_learner::offline::OfflineSummary> {
-        use anyhow::Context;
         let config = match &a.config {
-            Some(path) => {
-                let text = std::fs::read_to_string(path)
-                    .with_context(|| format!("reading the config {}", path.display()))?;
-                Some(
-                    pour_learner::offline::agent_of(&text)
-                        .map_err(anyhow::Error::msg)
-                        .with_context(|| format!("the [agent] table of {}", path.display()))?,
-                )
-            }
+            Some(path) => Some(pour_common::RunConfig::load(path)?),
             None => None,
         };
         let updates = a.updates.unwrap_or(10_000);

@@ -1,18 +1,25 @@
-//! The learner process of a distributed run (`learner --run-dir D --prefix P`): keeps batch
-//! requests in flight to the replay, updates the agent on each batch, sends priorities back
-//! (prioritized replay), publishes versioned weights every `weights_every` updates, writes
-//! checkpoints every `checkpoint_every_updates` and on shutdown, and publishes its counters.
+//! The learner process of a distributed run (`learner --run-dir D --prefix P`): the one learner
+//! loop ([`crate::trainer`]) on batches from the replay service. It keeps batch requests in
+//! flight, sends priorities back (prioritized replay), publishes versioned weights every
+//! `weights_every` updates, takes the episodes the actors finish (their `metrics.csv` rows,
+//! early stopping, `checkpoints/best`), checkpoints as every mode does and on shutdown, and
+//! publishes its counters. After early stopping it exits with [`EXIT_EARLY_STOPPING`], and the
+//! supervisor ends the run.
+use std::collections::VecDeque;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use pour_common::iox::run::{self, BatchRequest, LEARNER_WAKE, PriorityHeader};
-use pour_common::iox::{self, IoxError, Role, RunPrefix, StatsRecord, Waiter};
-use pour_common::{Batch, Weights};
-use serde::Deserialize;
-use tch::Device;
+use pour_common::config::ConfigError;
+use pour_common::iox::run::{self, BatchHeader, BatchRequest, LEARNER_WAKE, PriorityHeader};
+use pour_common::iox::slices::{SliceReceiver, SliceSender};
+use pour_common::iox::weights::WeightsPublisher;
+use pour_common::iox::{self, IoxError, Role, RunPrefix, StatsRecord, StreamSender, Waiter};
+use pour_common::{Batch, RunConfig, WeightSink, Weights};
 
-use crate::checkpoint::{self, TrainState};
-use crate::{AgentConfig, LearnerError, algo, params};
+use crate::trainer::{BatchSource, BoxError, StopReason, Trainer, TrainerError};
+
+/// The learner's exit status after early stopping (the run is over, not crashed).
+pub const EXIT_EARLY_STOPPING: u8 = 3;
 
 /// Errors of the learner process.
 #[derive(Debug, thiserror::Error)]
@@ -20,43 +27,82 @@ pub enum ServiceError {
     /// Shared memory.
     #[error(transparent)]
     Iox(#[from] IoxError),
-    /// Learning.
+    /// The learner loop.
     #[error(transparent)]
-    Learner(#[from] LearnerError),
-    /// The run's config or checkpoint.
-    #[error("{0}")]
-    Config(String),
+    Trainer(#[from] TrainerError),
+    /// The run's config.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
 }
 
-/// The parts of the run config the learner reads.
-#[derive(Debug, Clone, Deserialize)]
-pub struct LearnerSide {
-    /// The agent.
-    pub agent: AgentConfig,
-    /// Loop settings.
-    pub train: TrainView,
-    /// Replay settings.
-    pub replay: ReplayView,
+/// The replay service as a batch source: keeps `in_flight` requests open, decodes the batches
+/// that arrive, sends priorities back.
+struct ReplayClient {
+    batches: SliceReceiver<BatchHeader>,
+    requests: StreamSender<BatchRequest>,
+    priorities: SliceSender<PriorityHeader>,
+    arrived: VecDeque<(BatchHeader, Vec<f32>)>,
+    seq: u64,
+    size: u32,
+    /// Batches refused (wrong layout).
+    refused: u64,
+    payload: Vec<f32>,
 }
 
-/// Loop keys.
-#[derive(Debug, Clone, Deserialize)]
-pub struct TrainView {
-    /// Updates between weight publications.
-    pub weights_every: u64,
-    /// Updates between checkpoints.
-    pub checkpoint_every_updates: u64,
-    /// Batch requests kept in flight.
-    pub requests_in_flight: u64,
-    /// libtorch threads.
-    pub torch_threads: i32,
+impl ReplayClient {
+    fn request(&mut self) -> Result<(), IoxError> {
+        self.requests.send(BatchRequest {
+            seq: self.seq,
+            size: self.size,
+            _pad: 0,
+        })?;
+        self.seq += 1;
+        Ok(())
+    }
 }
 
-/// Replay keys.
-#[derive(Debug, Clone, Deserialize)]
-pub struct ReplayView {
-    /// Whether priorities are sent back.
-    pub prioritized: bool,
+impl BatchSource for ReplayClient {
+    fn next_batch(&mut self, batch: &mut Batch, _size: usize) -> Result<bool, BoxError> {
+        if self.arrived.is_empty() {
+            let arrived = &mut self.arrived;
+            self.batches
+                .drain(|h, data| arrived.push_back((*h, data.to_vec())))?;
+        }
+        while let Some((h, data)) = self.arrived.pop_front() {
+            // Every batch taken (good or refused) frees a request slot: ask for the next one.
+            self.request()?;
+            if run::decode_batch(&h, &data, batch).is_ok() {
+                return Ok(true);
+            }
+            self.refused += 1;
+        }
+        Ok(false)
+    }
+
+    fn update_priorities(&mut self, batch: &Batch, td_errors: &[f32]) -> Result<(), BoxError> {
+        self.payload.clear();
+        self.payload
+            .extend(batch.indices.iter().map(|i| f32::from_bits(*i as u32)));
+        self.payload.extend_from_slice(td_errors);
+        self.priorities.send(
+            PriorityHeader {
+                count: batch.size as u32,
+                _pad: 0,
+            },
+            &self.payload,
+        )?;
+        Ok(())
+    }
+}
+
+/// The actors' weights service as the loop's weight sink.
+struct IoxWeights(WeightsPublisher);
+
+impl WeightSink for IoxWeights {
+    type Error = IoxError;
+    fn publish(&mut self, w: Weights) -> Result<(), IoxError> {
+        self.0.publish(&w)
+    }
 }
 
 /// What the learner did.
@@ -68,148 +114,89 @@ pub struct Counters {
     pub policy_version: u64,
     /// Batches refused (wrong layout).
     pub refused: u64,
+    /// Whether it stopped early (no improvement for `train.patience` episodes).
+    pub early_stopped: bool,
 }
 
-/// Runs the learner of `prefix` until a termination signal.
+/// Runs the learner of `prefix` until a termination signal or early stopping.
 pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceError> {
-    let path = run_dir.join("config.toml");
-    let text = std::fs::read_to_string(&path)
-        .map_err(|e| ServiceError::Config(format!("{}: {e}", path.display())))?;
-    let side: LearnerSide = toml::from_str(&text)
-        .map_err(|e| ServiceError::Config(format!("{}: {e}", path.display())))?;
-    side.agent.validate().map_err(LearnerError::from)?;
-    tch::set_num_threads(side.train.torch_threads.max(1));
-    let latest = run_dir.join("checkpoints/latest");
-    let (mut agent, mut state) = if latest.exists() {
-        let (a, s) = checkpoint::load_agent(&latest, Device::Cpu)?;
-        if a.config() != &side.agent {
-            return Err(ServiceError::Config(format!(
-                "{} holds an agent of another config ({} {}) than config.toml asks for ({} {})",
-                latest.display(),
-                a.config().algo,
-                a.config().obs,
-                side.agent.algo,
-                side.agent.obs
-            )));
-        }
-        (a, s)
-    } else {
-        (
-            algo::build(&side.agent, Device::Cpu)?,
-            TrainState::default(),
-        )
-    };
+    let config = RunConfig::load_run(run_dir)?;
+    tch::set_num_threads(config.train.torch_threads);
+    let mut trainer = Trainer::open(&config, run_dir)?;
 
     let node = iox::node(prefix, "learner")?;
     let _ = node.wait(Duration::ZERO);
     let waiter = Waiter::new(&node, LEARNER_WAKE)?;
-    let batches = run::batches(&node)?.receiver()?;
-    let requests = run::batch_requests(&node)?.sender()?;
-    let priorities = run::priorities(&node)?.sender()?;
-    let policy_len = params::count(agent.policy());
-    let weights = iox::weights_service(&node, policy_len)?.publisher()?;
-    let mut stats = iox::stats_service(&node)?.publisher()?;
-    let config_text = text.clone();
-
-    let publish = |agent: &dyn crate::Agent, version: u64| -> Result<(), IoxError> {
-        weights.publish(&Weights {
-            version,
-            algo: side.agent.algo,
-            obs: side.agent.obs,
-            data: params::flatten(agent.policy()),
-        })
+    let mut replay = ReplayClient {
+        batches: run::batches(&node)?.receiver()?,
+        requests: run::batch_requests(&node)?.sender()?,
+        priorities: run::priorities(&node)?.sender()?,
+        arrived: VecDeque::new(),
+        seq: 0,
+        size: config.agent.batch_size as u32,
+        refused: 0,
+        payload: Vec::new(),
     };
-    state.policy_version += 1;
-    publish(agent.as_ref(), state.policy_version)?;
+    let episodes = run::episodes(&node)?.receiver()?;
+    let policy_len = pour_agent::params::count(trainer.agent().policy());
+    let mut weights = IoxWeights(iox::weights_service(&node, policy_len)?.publisher()?);
+    let mut stats = iox::stats_service(&node)?.publisher()?;
 
-    let mut request_seq = 0u64;
-    for _ in 0..side.train.requests_in_flight.max(1) {
-        requests.send(BatchRequest {
-            seq: request_seq,
-            size: side.agent.batch_size as u32,
-            _pad: 0,
-        })?;
-        request_seq += 1;
+    trainer.publish_next(&mut weights)?;
+    for _ in 0..config.train.requests_in_flight {
+        replay.request()?;
     }
-    let mut counters = Counters::default();
-    let mut batch = Batch::default();
     let mut last_stats = Instant::now() - Duration::from_secs(10);
-    let mut window = (Instant::now(), agent.updates());
-    let mut last_loss = f64::NAN;
+    let mut window = (Instant::now(), trainer.agent().updates());
     let mut rate = 0.0;
-    let mut last_checkpoint = agent.updates();
+    let mut early_stopped = false;
     loop {
-        let stopping = node.wait(Duration::ZERO).is_err();
+        let stopping = early_stopped || node.wait(Duration::ZERO).is_err();
         if !stopping {
-            let mut got: Vec<(run::BatchHeader, Vec<f32>)> = Vec::new();
-            batches.drain(|h, data| got.push((*h, data.to_vec())))?;
-            for (h, data) in got {
-                if run::decode_batch(&h, &data, &mut batch).is_err() {
-                    counters.refused += 1;
-                    continue;
+            // At most a few rounds of requests per wake-up, so stats and signals are seen.
+            for _ in 0..4 * config.train.requests_in_flight {
+                if !trainer.learn(&mut replay, &mut weights)? {
+                    break;
                 }
-                let losses = agent.update(&batch)?;
-                last_loss = losses.critic as f64;
-                if side.replay.prioritized {
-                    let mut payload: Vec<f32> = batch
-                        .indices
-                        .iter()
-                        .map(|i| f32::from_bits(*i as u32))
-                        .collect();
-                    payload.extend_from_slice(&losses.td_errors);
-                    priorities.send(
-                        PriorityHeader {
-                            count: batch.size as u32,
-                            _pad: 0,
-                        },
-                        &payload,
-                    )?;
-                }
-                requests.send(BatchRequest {
-                    seq: request_seq,
-                    size: side.agent.batch_size as u32,
-                    _pad: 0,
-                })?;
-                request_seq += 1;
-                if agent
-                    .updates()
-                    .is_multiple_of(side.train.weights_every.max(1))
-                {
-                    state.policy_version += 1;
-                    publish(agent.as_ref(), state.policy_version)?;
-                }
-                if agent.updates() - last_checkpoint >= side.train.checkpoint_every_updates.max(1) {
-                    last_checkpoint = agent.updates();
-                    checkpoint::save(&latest, agent.as_ref(), &state, Some(&config_text))?;
+            }
+            let mut finished = Vec::new();
+            episodes.drain(|e| finished.push(e.report()))?;
+            for e in &finished {
+                trainer.add_env_steps(e.steps as u64);
+                if trainer.end_episode(e)? == Some(StopReason::EarlyStopping) {
+                    early_stopped = true;
                 }
             }
         }
+        let updates = trainer.agent().updates();
         if stopping || last_stats.elapsed() >= Duration::from_millis(500) {
             if window.0.elapsed() >= Duration::from_secs(1) {
-                rate = (agent.updates() - window.1) as f64 / window.0.elapsed().as_secs_f64();
-                window = (Instant::now(), agent.updates());
+                rate = (updates - window.1) as f64 / window.0.elapsed().as_secs_f64();
+                window = (Instant::now(), updates);
             }
             last_stats = Instant::now();
-            weights.update_connections()?;
+            weights.0.update_connections()?;
             if stopping {
-                state.updates = agent.updates();
-                checkpoint::save(&latest, agent.as_ref(), &state, Some(&config_text))?;
+                trainer.finish()?;
             }
             stats.publish(StatsRecord {
                 role: Role::Learner as u32,
                 state: if stopping { 2 } else { 1 },
-                updates: agent.updates(),
-                policy_version: state.policy_version,
-                dropped: counters.refused,
+                updates,
+                policy_version: trainer.state().policy_version,
+                dropped: replay.refused,
                 rate,
-                value: last_loss,
+                value: trainer.last_losses().map_or(f64::NAN, |l| l.critic as f64),
                 ..Default::default()
             })?;
         }
         if stopping {
-            counters.updates = agent.updates();
-            counters.policy_version = state.policy_version;
-            return Ok(counters);
+            return Ok(Counters {
+                updates,
+                policy_version: trainer.state().policy_version,
+                refused: replay.refused,
+                early_stopped,
+            });
         }
         waiter.wait(Duration::from_millis(50))?;
     }

@@ -187,9 +187,9 @@ fn a_checkpoint_loads_back_with_identical_outputs_and_counters() {
             policy_version: 5,
             ..Default::default()
         };
-        checkpoint::save(&path, agent.as_ref(), &state, Some("seed = 1\n")).unwrap();
+        checkpoint::save(&path, agent.as_ref(), &state, "[train]\nseed = 1\n").unwrap();
         // Saving again over it replaces it whole.
-        checkpoint::save(&path, agent.as_ref(), &state, None).unwrap();
+        checkpoint::save(&path, agent.as_ref(), &state, "[train]\nseed = 2\n").unwrap();
 
         let (mut loaded, st) = checkpoint::load_agent(&path, Device::Cpu).unwrap();
         assert_eq!((st.updates, st.episodes, st.policy_version), (5, 3, 5));

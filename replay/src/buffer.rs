@@ -10,79 +10,10 @@
 //! has since been overwritten applies to the new occupant; with a capacity far larger than the
 //! learner's lag (10⁶ against a few batches) this is rare and harmless, and it is what the
 //! reference implementations do.
+pub use pour_common::config::ReplayConfig;
 use pour_common::transition::{Batch, Transition, TransitionError, check_dims};
-use serde::{Deserialize, Serialize};
 
 use crate::sumtree::SumTree;
-
-/// How the replay buffer stores and samples (TOML table `[replay]` of a run config).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct ReplayConfig {
-    /// Transitions held (count); default 1 000 000, the thesis's replay size (Table 3.1). Once
-    /// full, the oldest transition is overwritten. All memory is allocated for this many at
-    /// start-up.
-    pub capacity: usize,
-    /// Sample by proportional prioritized replay instead of uniformly; default false (the
-    /// thesis samples uniformly). Priorities come from the learner's TD errors.
-    pub prioritized: bool,
-    /// Priority exponent α in `P(i) = p_i^α / Σ_k p_k^α` (dimensionless, 0 ≤ α ≤ 1); default
-    /// 0.6, the value Schaul et al. found best for proportional replay. 0 is uniform, 1 fully
-    /// proportional. Only read when `prioritized`.
-    pub alpha: f64,
-    /// Importance-sampling exponent β at the start of training (dimensionless, 0 ≤ β₀ ≤ 1);
-    /// default 0.4 (Schaul et al., proportional variant). β anneals linearly to 1 so the bias
-    /// of prioritized sampling is fully corrected by the end. Only read when `prioritized`.
-    pub beta0: f64,
-    /// Sampled batches (learner updates) over which β anneals from `beta0` to 1 (count);
-    /// default 100 000. 0 means β = 1 from the first batch. Only read when `prioritized`.
-    pub beta_updates: u64,
-    /// Added to `|δ|` to make a priority, `p = |δ| + ε` (same unit as the TD error, > 0);
-    /// default 1e-6, so a transition with zero TD error can still be drawn.
-    pub epsilon: f64,
-}
-
-impl Default for ReplayConfig {
-    fn default() -> Self {
-        ReplayConfig {
-            capacity: 1_000_000,
-            prioritized: false,
-            alpha: 0.6,
-            beta0: 0.4,
-            beta_updates: 100_000,
-            epsilon: 1e-6,
-        }
-    }
-}
-
-impl ReplayConfig {
-    /// Checks the ranges documented on each field.
-    pub fn validate(&self) -> Result<(), ReplayError> {
-        let bad = |msg: String| Err(ReplayError::Config(msg));
-        if self.capacity == 0 {
-            return bad("replay capacity must be at least 1".into());
-        }
-        if !(0.0..=1.0).contains(&self.alpha) {
-            return bad(format!(
-                "replay alpha must be in [0, 1], got {}",
-                self.alpha
-            ));
-        }
-        if !(0.0..=1.0).contains(&self.beta0) {
-            return bad(format!(
-                "replay beta0 must be in [0, 1], got {}",
-                self.beta0
-            ));
-        }
-        if !(self.epsilon.is_finite() && self.epsilon > 0.0) {
-            return bad(format!(
-                "replay epsilon must be finite and > 0, got {}",
-                self.epsilon
-            ));
-        }
-        Ok(())
-    }
-}
 
 /// Why the replay buffer refused a call.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -164,7 +95,9 @@ impl ReplayBuffer {
         obs_dim: usize,
         action_dim: usize,
     ) -> Result<Self, ReplayError> {
-        config.validate()?;
+        config
+            .validate()
+            .map_err(|e| ReplayError::Config(e.to_string()))?;
         if obs_dim == 0 || action_dim == 0 {
             return Err(ReplayError::Config(format!(
                 "observation and action widths must be at least 1, got {obs_dim} and {action_dim}"

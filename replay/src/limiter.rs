@@ -9,33 +9,7 @@
 //! `tolerance` batches behind (the replay then stops draining its inbox, so actors feel
 //! backpressure instead of outrunning the learner). Turned off, sampling only waits for
 //! `min_size` and inserts never pause.
-use serde::{Deserialize, Serialize};
-
-/// Rate limiter settings.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct LimiterConfig {
-    /// Whether the ratio is enforced (default true; off measures actor-side scaling).
-    pub enabled: bool,
-    /// Transitions sampled per transition inserted (default 64: one batch of 64 per step).
-    pub samples_per_insert: f64,
-    /// Slack, in batches, either way before sampling or inserting waits (default 8).
-    pub tolerance_batches: f64,
-    /// Transitions an actor may have sent that the limiter has not admitted yet; beyond this it
-    /// waits (default 64: the lag of a throttled actor's data stays small).
-    pub actor_window: u64,
-}
-
-impl Default for LimiterConfig {
-    fn default() -> Self {
-        Self {
-            enabled: true,
-            samples_per_insert: 64.0,
-            tolerance_batches: 8.0,
-            actor_window: 64,
-        }
-    }
-}
+pub use pour_common::config::LimiterConfig;
 
 /// The limiter's state: what was inserted and sampled.
 #[derive(Debug, Clone, PartialEq)]

@@ -7,42 +7,9 @@ use std::thread::JoinHandle;
 
 use crossbeam::channel::{Sender, TrySendError, bounded};
 use pour_common::Transition;
-use serde::{Deserialize, Serialize};
+pub use pour_common::config::LogConfig;
 
 use crate::log::{EpisodeMsg, LogError, LogMeta, LogWriter};
-
-/// Log, dump and prefill settings (`[log]` of a run config).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct LogConfig {
-    /// Write the transition log (default true).
-    pub enabled: bool,
-    /// Start a new file once one holds this many bytes (default 256 MiB).
-    pub rotate_bytes: u64,
-    /// Uncompressed bytes per zstd chunk (default 1 MiB): a crash loses at most the chunk
-    /// being filled.
-    pub chunk_bytes: u64,
-    /// Messages queued for the writer thread before new ones are dropped and counted
-    /// (default 65 536).
-    pub queue: usize,
-    /// Write the buffer's contents to `<run-dir>/dumps/` when the replay stops (default true).
-    pub dump_on_exit: bool,
-    /// Logs or dumps whose transitions the replay loads before serving (default none).
-    pub prefill: Vec<PathBuf>,
-}
-
-impl Default for LogConfig {
-    fn default() -> Self {
-        Self {
-            enabled: true,
-            rotate_bytes: 256 << 20,
-            chunk_bytes: 1 << 20,
-            queue: 65_536,
-            dump_on_exit: true,
-            prefill: Vec::new(),
-        }
-    }
-}
 
 enum Item {
     Transition(Transition),
@@ -208,5 +175,97 @@ mod tests {
             .map(|f| crate::log::read(f, false).unwrap().transitions.len())
             .sum();
         assert_eq!(total, 5000);
+    }
+}
+
+/// An episode's summary as the log's `/pour/episodes` topic holds it.
+pub fn episode_msg(
+    e: &pour_common::EpisodeReport,
+    setting: pour_common::config::Setting,
+) -> EpisodeMsg {
+    EpisodeMsg {
+        actor: e.actor,
+        episode: e.episode,
+        seed: e.seed,
+        setting: setting.name().into(),
+        objects: e.objects,
+        side: e.side,
+        in_box: e.in_box,
+        in_cup: e.in_cup,
+        outliers: e.outliers,
+        return_: e.reward,
+        steps: e.steps,
+        policy_version: e.policy_version,
+    }
+}
+
+/// The transition log of a run that writes one (serial training; the replay service has its
+/// own [`Logger`] beside its buffer): `<run-dir>/log/<stem>-NNNN.mcap` when `log.enabled`,
+/// nothing otherwise.
+pub struct TransitionLog {
+    logger: Option<Logger>,
+}
+
+impl TransitionLog {
+    /// Starts the log of `config`'s run in `run_dir` (files `serial-<unix time>-NNNN.mcap`).
+    pub fn start(
+        config: &pour_common::RunConfig,
+        run_dir: &Path,
+    ) -> Result<TransitionLog, LogError> {
+        if !config.log.enabled {
+            return Ok(TransitionLog { logger: None });
+        }
+        let agent = &config.agent;
+        let meta = LogMeta {
+            kind: "log".into(),
+            obs_mode: agent.obs.name().into(),
+            algo: agent.algo.name().into(),
+            obs_dim: agent.obs.layout().dim(),
+            action_dim: agent.algo.stored_action_dim(agent.obs),
+            config: config.to_toml(),
+        };
+        let started = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_secs());
+        let logger = Logger::start(
+            &run_dir.join("log"),
+            &format!("serial-{started}"),
+            meta,
+            &config.log,
+        )?;
+        Ok(TransitionLog {
+            logger: Some(logger),
+        })
+    }
+
+    /// Queues an accepted transition.
+    pub fn transition(&mut self, t: &Transition) {
+        if let Some(l) = self.logger.as_mut() {
+            l.transition(t);
+        }
+    }
+
+    /// Queues a finished episode.
+    pub fn episode(
+        &mut self,
+        e: &pour_common::EpisodeReport,
+        setting: pour_common::config::Setting,
+    ) {
+        if let Some(l) = self.logger.as_mut() {
+            l.episode(episode_msg(e, setting));
+        }
+    }
+
+    /// Finishes the files; returns the messages the writer could not keep up with (counted,
+    /// never silently lost).
+    pub fn finish(self) -> Result<u64, LogError> {
+        match self.logger {
+            Some(l) => {
+                let dropped = l.dropped;
+                l.finish()?;
+                Ok(dropped)
+            }
+            None => Ok(0),
+        }
     }
 }

@@ -7,16 +7,16 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
+use pour_common::config::ConfigError;
 use pour_common::iox::run::{self, Ack, BatchHeader};
 use pour_common::iox::{self, IoxError, Role, RunPrefix, StatsRecord};
-use pour_common::{Algo, Batch, ObsMode};
+use pour_common::{Batch, RunConfig};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
-use serde::Deserialize;
 
-use crate::buffer::{ReplayBuffer, ReplayConfig, ReplayError};
-use crate::limiter::{LimiterConfig, RateLimiter};
-use crate::log::{self, EpisodeMsg, LogError, LogMeta};
+use crate::buffer::{ReplayBuffer, ReplayError};
+use crate::limiter::RateLimiter;
+use crate::log::{self, LogError, LogMeta};
 use crate::logger::Logger;
 
 /// Errors of the replay process.
@@ -32,83 +32,16 @@ pub enum ServiceError {
     #[error(transparent)]
     Log(#[from] LogError),
     /// The run's config.
-    #[error("config {path}: {message}")]
-    Config {
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// A prefill file holds transitions of another layout than the run's.
+    #[error("prefill {path}: {message}")]
+    PrefillMismatch {
         /// The file.
-        path: String,
-        /// What is wrong.
+        path: std::path::PathBuf,
+        /// What differs.
         message: String,
     },
-}
-
-/// The parts of the run config (`config.toml`) the replay reads; the supervisor has checked
-/// the whole file.
-#[derive(Debug, Clone, Deserialize)]
-pub struct ReplaySide {
-    /// Buffer settings.
-    #[serde(default)]
-    pub replay: ReplayConfig,
-    /// Rate limiter settings.
-    #[serde(default)]
-    pub limiter: LimiterConfig,
-    /// Which agent the transitions are for.
-    pub agent: AgentView,
-    /// Loop settings.
-    pub train: TrainView,
-    /// Log, dump and prefill settings.
-    #[serde(default)]
-    pub log: crate::logger::LogConfig,
-}
-
-/// The agent keys the replay needs.
-#[derive(Debug, Clone, Deserialize)]
-pub struct AgentView {
-    /// Algorithm name.
-    pub algo: String,
-    /// Observation mode name.
-    pub obs: String,
-    /// Batch size.
-    pub batch_size: usize,
-}
-
-/// The loop keys the replay needs.
-#[derive(Debug, Clone, Deserialize)]
-pub struct TrainView {
-    /// Transitions before the first batch.
-    pub learning_starts: usize,
-    /// Run seed (sampling).
-    pub seed: u64,
-}
-
-impl ReplaySide {
-    /// Reads the run directory's `config.toml`.
-    pub fn load(run_dir: &Path) -> Result<ReplaySide, ServiceError> {
-        let path = run_dir.join("config.toml");
-        let err = |message: String| ServiceError::Config {
-            path: path.display().to_string(),
-            message,
-        };
-        let text = std::fs::read_to_string(&path).map_err(|e| err(e.to_string()))?;
-        let side: ReplaySide = toml::from_str(&text).map_err(|e| err(e.to_string()))?;
-        side.dims().map_err(err)?;
-        side.replay.validate().map_err(|e| err(e.to_string()))?;
-        Ok(side)
-    }
-
-    /// Observation and stored action widths.
-    pub fn dims(&self) -> Result<(usize, usize), String> {
-        let algo: Algo = self
-            .agent
-            .algo
-            .parse()
-            .map_err(|e: pour_common::spec::UnknownName| e.to_string())?;
-        let obs: ObsMode = self
-            .agent
-            .obs
-            .parse()
-            .map_err(|e: pour_common::spec::UnknownName| e.to_string())?;
-        Ok((obs.layout().dim(), algo.stored_action_dim(obs)))
-    }
 }
 
 /// What the replay counted.
@@ -137,8 +70,11 @@ pub struct Counters {
 /// Runs the replay service of `prefix` with the run directory's config until a termination
 /// signal; returns its counters.
 pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceError> {
-    let side = ReplaySide::load(run_dir)?;
-    let (obs_dim, action_dim) = side.dims().expect("checked by load");
+    let side = RunConfig::load_run(run_dir)?;
+    let (obs_dim, action_dim) = (
+        side.agent.obs.layout().dim(),
+        side.agent.algo.stored_action_dim(side.agent.obs),
+    );
     let node = iox::node(prefix, "replay")?;
     // Installs iceoryx2's signal handler now, so SIGTERM is seen by the loop below.
     let _ = node.wait(Duration::ZERO);
@@ -162,17 +98,17 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
     let config_text = std::fs::read_to_string(run_dir.join("config.toml")).unwrap_or_default();
     let meta = |kind: &str| LogMeta {
         kind: kind.into(),
-        obs_mode: side.agent.obs.clone(),
-        algo: side.agent.algo.clone(),
+        obs_mode: side.agent.obs.name().to_owned(),
+        algo: side.agent.algo.name().to_owned(),
         obs_dim,
         action_dim,
         config: config_text.clone(),
     };
     for file in &side.log.prefill {
         let c = log::read(file, false)?;
-        if c.meta.obs_mode != side.agent.obs || c.meta.action_dim != action_dim {
-            return Err(ServiceError::Config {
-                path: file.display().to_string(),
+        if c.meta.obs_mode != side.agent.obs.name() || c.meta.action_dim != action_dim {
+            return Err(ServiceError::PrefillMismatch {
+                path: file.clone(),
                 message: format!(
                     "holds {} transitions ({} actions of {}), this run is {} ({} actions of {})",
                     c.meta.obs_mode,
@@ -289,25 +225,7 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
         // Episode summaries go to the log.
         episodes.drain(|e| {
             if let Some(l) = logger.as_mut() {
-                l.episode(EpisodeMsg {
-                    actor: e.actor,
-                    episode: e.episode,
-                    seed: e.seed,
-                    setting: if e.setting == 1 {
-                        "testing"
-                    } else {
-                        "training"
-                    }
-                    .into(),
-                    objects: e.objects,
-                    side: e.side,
-                    in_box: e.in_box,
-                    in_cup: e.in_cup,
-                    outliers: e.outliers,
-                    return_: e.reward,
-                    steps: e.steps,
-                    policy_version: e.policy_version,
-                });
+                l.episode(crate::logger::episode_msg(&e.report(), e.setting()));
             }
         })?;
         // Requests and batches.

@@ -9,8 +9,8 @@
 //! learn at all within a few thousand updates, not the thesis's tuning.
 use pour_actor::explore::Exploration;
 use pour_actor::worker::Chooser;
+use pour_common::config::{AgentConfig, ExploreConfig, NoiseConfig};
 use pour_common::{Algo, Batch, ObsMode, Transition, Weights};
-use pour_learner::config::{AgentConfig, NoiseConfig};
 use pour_learner::{Decision, Policy, algo, params};
 use pour_replay::buffer::{ReplayBuffer, ReplayConfig};
 use rand::rngs::StdRng;
@@ -64,12 +64,19 @@ fn config(algo: Algo) -> AgentConfig {
     c.ddpg.tau = 0.05;
     c.ddqn.lr = 1e-3;
     c.ddqn.target_update_every = 50;
-    c.noise = NoiseConfig::Gaussian {
-        sigma: 0.05,
-        clip: 0.1,
-    };
     c.seed = 7;
     c
+}
+
+/// Gaussian exploration on the toy's scale.
+fn explore() -> ExploreConfig {
+    ExploreConfig {
+        noise: NoiseConfig::Gaussian {
+            sigma: 0.05,
+            clip: 0.1,
+        },
+        ..ExploreConfig::default()
+    }
 }
 
 /// Mean final distance of the greedy policy from fixed starts.
@@ -101,9 +108,9 @@ fn learns(algo: Algo, updates: usize) -> (f32, f32) {
     let c = config(algo);
     let discrete = algo.discrete();
     let mut agent = algo::build(&c, Device::Cpu).unwrap();
-    let mut chooser = Chooser::training(&c, 11).unwrap();
+    let mut chooser = Chooser::training(&c, &explore(), 11).unwrap();
     if discrete {
-        let mut d = c.ddqn.clone();
+        let mut d = explore();
         d.epsilon_decay = 1.0 / (updates as f32 * 0.5);
         chooser.exploration = Exploration::EpsilonGreedy(d);
     }

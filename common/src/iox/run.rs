@@ -11,8 +11,9 @@ use iceoryx2::prelude::*;
 use super::slices::{SliceService, slice_service};
 use super::weights::MAX_ACTORS;
 use super::{IoxError, Ipc, StreamService, StreamSettings, stream_service_waking};
-use crate::Batch;
+use crate::config::Setting;
 use crate::wire::{MAX_ACTION, MAX_OBS, TransitionRecord, WireError};
+use crate::{Batch, EpisodeReport};
 
 /// The event the replay sleeps on.
 pub const REPLAY_WAKE: &str = "pour/replay/wake";
@@ -261,7 +262,7 @@ pub fn acks(
 
 /// An episode an actor finished (actor → replay, for the log's `/pour/episodes` topic).
 #[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("pour::EpisodeRecord.v1")]
+#[type_name("pour::EpisodeRecord.v2")]
 #[repr(C)]
 pub struct EpisodeRecord {
     /// The actor.
@@ -288,8 +289,56 @@ pub struct EpisodeRecord {
     pub reward: f32,
     /// 0 training, 1 testing.
     pub setting: u32,
-    /// Explicit padding.
-    pub _pad: u32,
+    /// 1 when it ended by timeout.
+    pub truncated: u32,
+}
+
+impl EpisodeRecord {
+    /// The record of actor `actor`'s finished episode `e` in `setting`.
+    pub fn new(e: &EpisodeReport, setting: Setting) -> EpisodeRecord {
+        EpisodeRecord {
+            actor: e.actor,
+            objects: e.objects,
+            episode: e.episode,
+            seed: e.seed,
+            policy_version: e.policy_version,
+            in_box: e.in_box,
+            in_cup: e.in_cup,
+            outliers: e.outliers,
+            steps: e.steps,
+            side: e.side,
+            reward: e.reward,
+            setting: u32::from(setting == Setting::Testing),
+            truncated: u32::from(e.truncated),
+        }
+    }
+
+    /// The setting it ran in.
+    pub fn setting(&self) -> Setting {
+        if self.setting == 1 {
+            Setting::Testing
+        } else {
+            Setting::Training
+        }
+    }
+
+    /// As the learner loop's report.
+    pub fn report(&self) -> EpisodeReport {
+        EpisodeReport {
+            actor: self.actor,
+            episode: self.episode,
+            seed: self.seed,
+            objects: self.objects,
+            side: self.side,
+            in_box: self.in_box,
+            in_cup: self.in_cup,
+            outliers: self.outliers,
+            reward: self.reward,
+            steps: self.steps,
+            truncated: self.truncated != 0,
+            policy_version: self.policy_version,
+        }
+    }
 }
 
 /// Episode summaries, actors → replay: lossless.

@@ -10,10 +10,10 @@ use tch::nn::{self, OptimizerConfig, VarStore};
 use tch::{Device, Kind};
 
 use super::{Agent, BatchTensors, Losses, finite, td_target, to_vec, weighted_mse};
+use crate::AgentConfig;
 use crate::LearnerError;
-use crate::config::AgentConfig;
 use crate::nets::{ActorNet, CriticNet};
-use crate::params::{hard_copy, soft_update};
+use crate::target::{hard_copy, soft_update};
 
 /// A DDPG agent.
 pub struct Ddpg {

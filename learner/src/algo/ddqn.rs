@@ -12,10 +12,10 @@ use tch::nn::{self, OptimizerConfig, VarStore};
 use tch::{Device, Kind, Tensor};
 
 use super::{Agent, BatchTensors, Losses, ddqn_target, finite, to_vec, weighted_mse};
+use crate::AgentConfig;
 use crate::LearnerError;
-use crate::config::AgentConfig;
 use crate::nets::QNet;
-use crate::params::hard_copy;
+use crate::target::hard_copy;
 
 /// A Double-DQN agent.
 pub struct Ddqn {

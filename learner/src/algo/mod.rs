@@ -5,8 +5,8 @@ use pour_common::{Algo, Batch};
 use tch::nn::VarStore;
 use tch::{Device, Tensor};
 
+use crate::AgentConfig;
 use crate::LearnerError;
-use crate::config::AgentConfig;
 
 pub mod ddpg;
 pub mod ddqn;
@@ -141,14 +141,7 @@ pub(crate) fn weighted_mse(q: &Tensor, target: &Tensor, weights: &Tensor) -> (Te
     (loss, err.detach())
 }
 
-/// A tensor's values as a Vec.
-pub(crate) fn to_vec(t: &Tensor) -> Vec<f32> {
-    let t = t.detach().to_device(Device::Cpu).flatten(0, -1);
-    let n = t.numel();
-    let mut v = vec![0.0f32; n];
-    t.copy_data(&mut v, n);
-    v
-}
+pub(crate) use pour_agent::params::to_vec;
 
 /// A scalar tensor's value; NaN or infinity is an error (a diverged update must not go on
 /// silently).

@@ -13,10 +13,10 @@ use tch::nn::{self, OptimizerConfig, VarStore};
 use tch::{Device, Kind, Tensor};
 
 use super::{Agent, BatchTensors, Losses, finite, td3_target, to_vec, weighted_mse};
+use crate::AgentConfig;
 use crate::LearnerError;
-use crate::config::AgentConfig;
 use crate::nets::{ActorNet, CriticNet};
-use crate::params::{hard_copy, normals, soft_update};
+use crate::target::{hard_copy, normals, soft_update};
 
 /// A TD3 agent: actor, twin critics, their targets and optimisers.
 pub struct Td3 {

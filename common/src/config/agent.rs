@@ -1,10 +1,11 @@
-//! Every hyperparameter of the agents, in documented config structs.
-//!
-//! The defaults are the thesis's tables (§3.5, Tables 3.1–3.4); [`AgentConfig::thesis_code`]
-//! holds the values of the thesis's public code where they differ (REFERENCE.md §2). A config
-//! is written next to each checkpoint (TOML), so an agent can always be rebuilt exactly.
-use pour_common::{Algo, ObsMode};
+//! The agent: which algorithm on which observations, and its learning numbers (thesis §3.5,
+//! Tables 3.1–3.4). The defaults are the thesis's tables; [`AgentConfig::thesis_code`] holds
+//! the values of the thesis's public code where they differ (REFERENCE.md §2). How actors
+//! explore is not the agent's: it is [`super::ExploreConfig`].
 use serde::{Deserialize, Serialize};
+
+use super::ConfigError;
+use crate::{Algo, ObsMode};
 
 /// Layer sizes (thesis figs 3.2, 3.4, 3.5).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -27,31 +28,6 @@ impl Default for NetConfig {
             layer_norm: true,
         }
     }
-}
-
-/// Exploration noise of the continuous agents, added to the policy's action (physical units).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
-pub enum NoiseConfig {
-    /// Ornstein–Uhlenbeck noise (thesis §3.5.1), clipped: x ← x + θ(μ − x)dt + σ√dt·N(0,1).
-    Ou {
-        /// Mean reversion rate θ (1/s); 0.15 as in the original DDPG.
-        theta: f32,
-        /// Scale σ, m (per √s); 0.2 of the action bound (0.1 m), as the original DDPG's 0.2 on
-        /// a unit action range.
-        sigma: f32,
-        /// Time step of the process, s (0.01, as in OpenAI baselines' OU noise).
-        dt: f32,
-        /// Largest |noise|, m (thesis §3.5.1: 0.05).
-        clip: f32,
-    },
-    /// Independent Gaussian noise (the thesis's code): N(0, σ²), clipped.
-    Gaussian {
-        /// Standard deviation, m.
-        sigma: f32,
-        /// Largest |noise|, m.
-        clip: f32,
-    },
 }
 
 /// TD3 (thesis §3.5.1, Table 3.2).
@@ -108,16 +84,6 @@ impl Default for DdpgConfig {
     }
 }
 
-/// How ε falls with the actor's steps.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum EpsilonDecay {
-    /// ε = max(end, start − decay·step) (the thesis's text: "decay 0.001" over [0.01, 1]).
-    Linear,
-    /// ε = max(end, start·e^(−decay·step)) (the thesis's code).
-    Exponential,
-}
-
 /// Double-DQN (thesis §3.5.3, Table 3.4).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -126,14 +92,6 @@ pub struct DdqnConfig {
     pub lr: f64,
     /// Updates between copies of the online network into the target network (2).
     pub target_update_every: u64,
-    /// ε at the first step (1.0).
-    pub epsilon_start: f32,
-    /// Smallest ε (0.01).
-    pub epsilon_end: f32,
-    /// Decay per step (0.001).
-    pub epsilon_decay: f32,
-    /// Shape of the decay.
-    pub epsilon_schedule: EpsilonDecay,
 }
 
 impl Default for DdqnConfig {
@@ -141,23 +99,7 @@ impl Default for DdqnConfig {
         Self {
             lr: 2.5e-4,
             target_update_every: 2,
-            epsilon_start: 1.0,
-            epsilon_end: 0.01,
-            epsilon_decay: 0.001,
-            epsilon_schedule: EpsilonDecay::Linear,
         }
-    }
-}
-
-impl DdqnConfig {
-    /// ε after `step` actor steps.
-    pub fn epsilon(&self, step: u64) -> f32 {
-        let s = step as f32;
-        let e = match self.epsilon_schedule {
-            EpsilonDecay::Linear => self.epsilon_start - self.epsilon_decay * s,
-            EpsilonDecay::Exponential => self.epsilon_start * (-self.epsilon_decay * s).exp(),
-        };
-        e.max(self.epsilon_end)
     }
 }
 
@@ -188,10 +130,6 @@ pub struct AgentConfig {
     pub action_bound: f32,
     /// Bound of the continuous Δω action, rad/s (thesis §3.1: 0.1).
     pub omega_bound: f32,
-    /// Exploration noise of TD3 and DDPG (thesis: OU clipped at 0.05).
-    pub noise: NoiseConfig,
-    /// Actor steps with uniformly random actions before the policy acts (thesis: 0; code 1000).
-    pub warmup_steps: u64,
     /// Layer sizes.
     pub net: NetConfig,
     /// TD3's numbers.
@@ -214,13 +152,6 @@ impl Default for AgentConfig {
             reward_scale: 0.01,
             action_bound: 0.1,
             omega_bound: 0.1,
-            noise: NoiseConfig::Ou {
-                theta: 0.15,
-                sigma: 0.02,
-                dt: 0.01,
-                clip: 0.05,
-            },
-            warmup_steps: 0,
             net: NetConfig::default(),
             td3: Td3Config::default(),
             ddpg: DdpgConfig::default(),
@@ -229,11 +160,6 @@ impl Default for AgentConfig {
         }
     }
 }
-
-/// An invalid agent config.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("invalid agent config: {0}")]
-pub struct ConfigError(pub String);
 
 impl AgentConfig {
     /// The thesis's tables for `algo` on `obs`.
@@ -245,20 +171,14 @@ impl AgentConfig {
         }
     }
 
-    /// The values of the thesis's public code where they differ from its text (REFERENCE.md
-    /// §2): τ 0.001, Gaussian exploration 0.1 of the bound with 1000 warm-up steps, target-noise
-    /// clip 0.004 (its actions are scaled by 1/100), exponential ε decay.
+    /// The agent part of the values of the thesis's public code where they differ from its text
+    /// (REFERENCE.md §2): τ 0.001 and target-noise clip 0.004 (its actions are scaled by
+    /// 1/100). Its exploration is [`super::ExploreConfig::thesis_code`].
     pub fn thesis_code(algo: Algo, obs: ObsMode) -> AgentConfig {
         let mut c = AgentConfig::thesis(algo, obs);
         c.td3.tau = 0.001;
         c.ddpg.tau = 0.001;
         c.td3.target_noise_clip = 0.004;
-        c.noise = NoiseConfig::Gaussian {
-            sigma: 0.1 * c.action_bound,
-            clip: 0.05,
-        };
-        c.warmup_steps = 1000;
-        c.ddqn.epsilon_schedule = EpsilonDecay::Exponential;
         c
     }
 
@@ -282,7 +202,7 @@ impl AgentConfig {
 
     /// Checks ranges; run before building networks from a file's config.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        let bad = |m: &str| Err(ConfigError(m.to_owned()));
+        let bad = |m: &str| Err(ConfigError::invalid("agent", m));
         if !(0.0..=1.0).contains(&self.gamma) {
             return bad("gamma must lie in [0, 1]");
         }
@@ -300,7 +220,10 @@ impl AgentConfig {
         }
         for (name, tau) in [("td3.tau", self.td3.tau), ("ddpg.tau", self.ddpg.tau)] {
             if !(tau > 0.0 && tau <= 1.0) {
-                return Err(ConfigError(format!("{name} must lie in (0, 1]")));
+                return Err(ConfigError::invalid(
+                    "agent",
+                    format!("{name} must lie in (0, 1]"),
+                ));
             }
         }
         if self.td3.policy_delay == 0 || self.ddqn.target_update_every == 0 {
@@ -357,26 +280,8 @@ mod tests {
         assert_eq!(c.ddqn.target_update_every, 2);
         assert_eq!(c.net.hidden, [400, 300]);
         let code = AgentConfig::thesis_code(Algo::Td3, ObsMode::NonvisualKappa);
-        assert_eq!((code.td3.tau, code.warmup_steps), (0.001, 1000));
+        assert_eq!((code.td3.tau, code.td3.target_noise_clip), (0.001, 0.004));
         c.validate().unwrap();
-    }
-
-    #[test]
-    fn epsilon_schedules_fall_from_one_to_the_floor() {
-        let mut d = DdqnConfig::default();
-        assert_eq!(d.epsilon(0), 1.0);
-        assert!((d.epsilon(500) - 0.5).abs() < 1e-6);
-        assert_eq!(d.epsilon(990), 0.01);
-        assert_eq!(d.epsilon(1_000_000), 0.01);
-        d.epsilon_schedule = EpsilonDecay::Exponential;
-        assert!((d.epsilon(1000) - (-1.0f32).exp()).abs() < 1e-6);
-        assert_eq!(d.epsilon(10_000), 0.01);
-        let mut prev = 2.0;
-        for s in (0..6000).step_by(100) {
-            let e = d.epsilon(s);
-            assert!(e <= prev, "ε never rises");
-            prev = e;
-        }
     }
 
     #[test]

@@ -24,7 +24,7 @@ use rand::Rng;
 use rand::rngs::StdRng;
 use tch::{Tensor, nn, nn::Module};
 
-use crate::config::NetConfig;
+use crate::NetConfig;
 
 /// A linear layer initialised U(±1/√fan_in) from `rng`.
 pub fn uniform_linear(p: nn::Path, input: usize, output: usize, rng: &mut StdRng) -> nn::Linear {

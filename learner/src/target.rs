@@ -1,66 +1,8 @@
-//! Parameter plumbing shared by the algorithms: flattening for the weights channel, soft and
-//! hard target updates (thesis eq. 3.4), and a seeded normal generator.
+//! Target networks (thesis eq. 3.4): soft and hard updates; and a seeded normal generator for
+//! TD3's target policy smoothing. Flattening a store lives in `pour_agent::params`.
 use rand::Rng;
 use rand::rngs::StdRng;
 use tch::nn::VarStore;
-use tch::{Kind, Tensor};
-
-use crate::LearnerError;
-
-/// The store's variables sorted by name (a `HashMap` underneath: never zip it unsorted).
-pub fn sorted(vs: &VarStore) -> Vec<(String, Tensor)> {
-    let mut v: Vec<(String, Tensor)> = vs.variables().into_iter().collect();
-    v.sort_by(|a, b| a.0.cmp(&b.0));
-    v
-}
-
-/// Number of scalar parameters.
-pub fn count(vs: &VarStore) -> usize {
-    sorted(vs).iter().map(|(_, t)| t.numel()).sum()
-}
-
-/// Every parameter, in name order, as one f32 vector (the weights message's payload).
-pub fn flatten(vs: &VarStore) -> Vec<f32> {
-    let mut out = Vec::with_capacity(count(vs));
-    for (_, t) in sorted(vs) {
-        let flat = t
-            .detach()
-            .to_kind(Kind::Float)
-            .to_device(tch::Device::Cpu)
-            .flatten(0, -1);
-        let n = flat.numel();
-        let start = out.len();
-        out.resize(start + n, 0.0);
-        flat.copy_data(&mut out[start..], n);
-    }
-    out
-}
-
-/// Loads a vector made by [`flatten`] on a store of the same architecture.
-pub fn load_flat(vs: &VarStore, data: &[f32]) -> Result<(), LearnerError> {
-    let expected = count(vs);
-    if data.len() != expected {
-        return Err(LearnerError::WeightsShape {
-            got: data.len(),
-            expected,
-        });
-    }
-    if data.iter().any(|x| !x.is_finite()) {
-        return Err(LearnerError::NonFinite("weights"));
-    }
-    let mut offset = 0;
-    tch::no_grad(|| {
-        for (_, mut t) in sorted(vs) {
-            let n = t.numel();
-            let src = Tensor::from_slice(&data[offset..offset + n])
-                .view(t.size().as_slice())
-                .to_device(t.device());
-            t.copy_(&src);
-            offset += n;
-        }
-    });
-    Ok(())
-}
 
 /// θᵗ ← τθ + (1 − τ)θᵗ for every variable (thesis eq. 3.4). Both stores must have the same
 /// architecture (same names).
@@ -93,6 +35,7 @@ pub fn normals(rng: &mut StdRng, n: usize) -> Vec<f32> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use pour_agent::params::flatten;
     use rand::SeedableRng;
     use tch::Device;
 
@@ -118,17 +61,6 @@ mod tests {
         }
         hard_copy(&target, &source);
         assert_eq!(flatten(&target), flatten(&source));
-    }
-
-    #[test]
-    fn flatten_and_load_round_trip_and_check_the_shape() {
-        let a = store(0.5);
-        let b = store(0.0);
-        load_flat(&b, &flatten(&a)).unwrap();
-        assert_eq!(flatten(&b), flatten(&a));
-        let err = load_flat(&b, &[0.0; 6]).unwrap_err();
-        assert!(err.to_string().contains("6"), "{err}");
-        assert!(load_flat(&b, &[f32::NAN; 7]).is_err());
     }
 
     #[test]

@@ -7,8 +7,8 @@ use rand::rngs::StdRng;
 use tch::nn::VarStore;
 use tch::{Device, Tensor};
 
-use crate::LearnerError;
-use crate::config::AgentConfig;
+use crate::AgentConfig;
+use crate::AgentError;
 use crate::nets::{ActorNet, QNet};
 use crate::params;
 
@@ -41,7 +41,7 @@ pub struct Policy {
 
 impl Policy {
     /// A policy with the initial weights an agent of `config` starts from (version 0).
-    pub fn new(config: &AgentConfig) -> Result<Policy, LearnerError> {
+    pub fn new(config: &AgentConfig) -> Result<Policy, AgentError> {
         config.validate()?;
         let mut rng = StdRng::seed_from_u64(config.seed);
         let vs = VarStore::new(Device::Cpu);
@@ -92,9 +92,9 @@ impl Policy {
     }
 
     /// Takes weights from the learner; refuses another algorithm's, mode's or shape's.
-    pub fn load_weights(&mut self, w: &Weights) -> Result<(), LearnerError> {
+    pub fn load_weights(&mut self, w: &Weights) -> Result<(), AgentError> {
         if w.algo != self.config.algo || w.obs != self.config.obs {
-            return Err(LearnerError::WeightsKind {
+            return Err(AgentError::WeightsKind {
                 got: format!("{} {}", w.algo, w.obs),
                 expected: format!("{} {}", self.config.algo, self.config.obs),
             });
@@ -105,8 +105,8 @@ impl Policy {
     }
 
     /// Loads the policy file of a checkpoint (`policy.safetensors`).
-    pub fn load_file(&mut self, path: &std::path::Path, version: u64) -> Result<(), LearnerError> {
-        self.vs.load(path).map_err(|e| LearnerError::Checkpoint {
+    pub fn load_file(&mut self, path: &std::path::Path, version: u64) -> Result<(), AgentError> {
+        self.vs.load(path).map_err(|e| AgentError::Checkpoint {
             path: path.to_owned(),
             message: e.to_string(),
         })?;
@@ -115,24 +115,24 @@ impl Policy {
     }
 
     /// The greedy decision for one observation (no exploration: that is the actor's).
-    pub fn act(&self, obs: &[f32]) -> Result<Decision, LearnerError> {
+    pub fn act(&self, obs: &[f32]) -> Result<Decision, AgentError> {
         let layout = self.config.obs.layout();
         if obs.len() != layout.dim() {
-            return Err(LearnerError::ObsShape {
+            return Err(AgentError::ObsShape {
                 got: obs.len(),
                 expected: layout.dim(),
                 mode: self.config.obs,
             });
         }
         if obs.iter().any(|x| !x.is_finite()) {
-            return Err(LearnerError::NonFinite("observation"));
+            return Err(AgentError::NonFinite("observation"));
         }
         let x = Tensor::from_slice(obs).view([1, obs.len() as i64]);
         let out = tch::no_grad(|| match &self.net {
             Net::Actor(a) => a.forward(&x),
             Net::Q(q) => q.forward(&x),
         });
-        let v = crate::algo::to_vec(&out);
+        let v = params::to_vec(&out);
         Ok(match self.net {
             Net::Actor(_) => Decision::Continuous(v),
             Net::Q(_) => {

@@ -1,0 +1,105 @@
+//! The checkpoint format: one directory holding every network (safetensors, one file per store:
+//! `policy.safetensors` is what actors and `actor eval` load), the agent's resolved config
+//! (`agent.toml`), the training counters (`state.json`) and the run's resolved config
+//! (`run.toml`, the whole [`pour_common::RunConfig`]).
+//!
+//! A checkpoint is written into `<dir>.tmp` and renamed over `<dir>`, so a crash mid-write never
+//! leaves a half checkpoint where a good one was. Adam's moment estimates are not saved: a
+//! resumed run restarts them (documented; the networks and counters resume exactly).
+//!
+//! This crate reads and writes the format; the learner decides which stores an agent has.
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+use tch::nn::VarStore;
+
+use crate::{AgentConfig, AgentError, Policy};
+
+/// Training progress saved with the networks.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default)]
+pub struct TrainState {
+    /// Updates done.
+    pub updates: u64,
+    /// Episodes finished.
+    pub episodes: u64,
+    /// Environment steps taken.
+    pub env_steps: u64,
+    /// Policy version published last.
+    pub policy_version: u64,
+    /// Best early-stopping score so far (mean training reward over the recent window).
+    pub best_score: Option<f64>,
+    /// Episodes since the best score improved (early stopping counts these).
+    pub episodes_since_best: u64,
+}
+
+fn err(path: &Path, e: impl std::fmt::Display) -> AgentError {
+    AgentError::Checkpoint {
+        path: path.to_owned(),
+        message: e.to_string(),
+    }
+}
+
+/// Writes the stores (by file stem, policy first), the agent config, `state` and the run's
+/// config text to the checkpoint directory `dir`, replacing it atomically.
+pub fn save(
+    dir: &Path,
+    stores: &[(&str, &VarStore)],
+    agent: &AgentConfig,
+    state: &TrainState,
+    run_config: &str,
+) -> Result<(), AgentError> {
+    let tmp = PathBuf::from(format!("{}.tmp", dir.display()));
+    if tmp.exists() {
+        fs::remove_dir_all(&tmp).map_err(|e| err(&tmp, e))?;
+    }
+    fs::create_dir_all(&tmp).map_err(|e| err(&tmp, e))?;
+    for (stem, vs) in stores {
+        let file = tmp.join(format!("{stem}.safetensors"));
+        vs.save(&file).map_err(|e| err(&file, e))?;
+    }
+    let config = toml::to_string(agent).map_err(|e| err(&tmp, e))?;
+    fs::write(tmp.join("agent.toml"), config).map_err(|e| err(&tmp, e))?;
+    let json = serde_json::to_string_pretty(state).map_err(|e| err(&tmp, e))?;
+    fs::write(tmp.join("state.json"), json).map_err(|e| err(&tmp, e))?;
+    fs::write(tmp.join("run.toml"), run_config).map_err(|e| err(&tmp, e))?;
+    if dir.exists() {
+        fs::remove_dir_all(dir).map_err(|e| err(dir, e))?;
+    }
+    fs::rename(&tmp, dir).map_err(|e| err(dir, e))
+}
+
+/// Loads each store from `<dir>/<stem>.safetensors`.
+pub fn load_stores(dir: &Path, stores: Vec<(&str, &mut VarStore)>) -> Result<(), AgentError> {
+    for (stem, vs) in stores {
+        let file = dir.join(format!("{stem}.safetensors"));
+        vs.load(&file).map_err(|e| err(&file, e))?;
+    }
+    Ok(())
+}
+
+/// The agent config of a checkpoint.
+pub fn load_config(dir: &Path) -> Result<AgentConfig, AgentError> {
+    let file = dir.join("agent.toml");
+    let text = fs::read_to_string(&file).map_err(|e| err(&file, e))?;
+    let config: AgentConfig = toml::from_str(&text).map_err(|e| err(&file, e))?;
+    config.validate()?;
+    Ok(config)
+}
+
+/// The training counters of a checkpoint.
+pub fn load_state(dir: &Path) -> Result<TrainState, AgentError> {
+    let file = dir.join("state.json");
+    let text = fs::read_to_string(&file).map_err(|e| err(&file, e))?;
+    serde_json::from_str(&text).map_err(|e| err(&file, e))
+}
+
+/// The policy of a checkpoint, for acting (`actor eval`).
+pub fn load_policy(dir: &Path) -> Result<Policy, AgentError> {
+    let config = load_config(dir)?;
+    let state = load_state(dir)?;
+    let mut policy = Policy::new(&config)?;
+    policy.load_file(&dir.join("policy.safetensors"), state.policy_version)?;
+    Ok(policy)
+}

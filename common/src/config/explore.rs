@@ -1,0 +1,171 @@
+//! How actors explore (an acting concern, not the learner's): noise on the continuous actions
+//! of TD3 and DDPG, ε-greedy over Double-DQN's discrete actions, and uniformly random warm-up
+//! steps. The actor's `explore` module implements it; the learner never reads it.
+use serde::{Deserialize, Serialize};
+
+use super::ConfigError;
+
+/// Exploration noise of the continuous agents, added to the policy's action (physical units).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum NoiseConfig {
+    /// Ornstein–Uhlenbeck noise (thesis §3.5.1), clipped: x ← x + θ(μ − x)dt + σ√dt·N(0,1).
+    Ou {
+        /// Mean reversion rate θ (1/s); 0.15 as in the original DDPG.
+        theta: f32,
+        /// Scale σ, m (per √s); default 0.02, 0.2 of the action bound (0.1 m), as the original
+        /// DDPG's 0.2 on a unit action range.
+        sigma: f32,
+        /// Time step of the process, s (0.01, as in OpenAI baselines' OU noise).
+        dt: f32,
+        /// Largest |noise|, m (thesis §3.5.1: 0.05).
+        clip: f32,
+    },
+    /// Independent Gaussian noise (the thesis's code): N(0, σ²), clipped.
+    Gaussian {
+        /// Standard deviation, m.
+        sigma: f32,
+        /// Largest |noise|, m.
+        clip: f32,
+    },
+}
+
+/// How ε falls with the actor's steps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EpsilonDecay {
+    /// ε = max(end, start − decay·step) (the thesis's text: "decay 0.001" over [0.01, 1]).
+    Linear,
+    /// ε = max(end, start·e^(−decay·step)) (the thesis's code).
+    Exponential,
+}
+
+/// Every number of exploration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ExploreConfig {
+    /// Noise of TD3 and DDPG (thesis §3.5.1: OU clipped at 0.05; default θ 0.15, σ 0.02 m,
+    /// dt 0.01 s, clip 0.05 m).
+    pub noise: NoiseConfig,
+    /// Actor steps with uniformly random actions before the policy acts (count; thesis: 0;
+    /// its code: 1000).
+    pub warmup_steps: u64,
+    /// Double-DQN: ε at the first step (thesis Table 3.4: 1.0).
+    pub epsilon_start: f32,
+    /// Double-DQN: smallest ε (thesis Table 3.4: 0.01).
+    pub epsilon_end: f32,
+    /// Double-DQN: decay per actor step (thesis Table 3.4: 0.001).
+    pub epsilon_decay: f32,
+    /// Double-DQN: shape of the decay (thesis text: linear; its code: exponential).
+    pub epsilon_schedule: EpsilonDecay,
+}
+
+impl Default for ExploreConfig {
+    fn default() -> Self {
+        Self {
+            noise: NoiseConfig::Ou {
+                theta: 0.15,
+                sigma: 0.02,
+                dt: 0.01,
+                clip: 0.05,
+            },
+            warmup_steps: 0,
+            epsilon_start: 1.0,
+            epsilon_end: 0.01,
+            epsilon_decay: 0.001,
+            epsilon_schedule: EpsilonDecay::Linear,
+        }
+    }
+}
+
+impl ExploreConfig {
+    /// The thesis's public code (REFERENCE.md §2): Gaussian noise of 0.1 of the action bound
+    /// `action_bound` clipped at 0.05, 1000 warm-up steps, exponential ε decay.
+    pub fn thesis_code(action_bound: f32) -> ExploreConfig {
+        ExploreConfig {
+            noise: NoiseConfig::Gaussian {
+                sigma: 0.1 * action_bound,
+                clip: 0.05,
+            },
+            warmup_steps: 1000,
+            epsilon_schedule: EpsilonDecay::Exponential,
+            ..ExploreConfig::default()
+        }
+    }
+
+    /// ε after `step` actor steps.
+    pub fn epsilon(&self, step: u64) -> f32 {
+        let s = step as f32;
+        let e = match self.epsilon_schedule {
+            EpsilonDecay::Linear => self.epsilon_start - self.epsilon_decay * s,
+            EpsilonDecay::Exponential => self.epsilon_start * (-self.epsilon_decay * s).exp(),
+        };
+        e.max(self.epsilon_end)
+    }
+
+    /// Checks ranges.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let bad = |m: &str| Err(ConfigError::invalid("explore", m));
+        let (sigma, clip) = match self.noise {
+            NoiseConfig::Ou {
+                theta,
+                sigma,
+                dt,
+                clip,
+            } => {
+                if !(theta >= 0.0 && theta.is_finite() && dt > 0.0 && dt.is_finite()) {
+                    return bad("noise.theta must be ≥ 0 and noise.dt > 0");
+                }
+                (sigma, clip)
+            }
+            NoiseConfig::Gaussian { sigma, clip } => (sigma, clip),
+        };
+        if !(sigma >= 0.0 && sigma.is_finite() && clip >= 0.0 && clip.is_finite()) {
+            return bad("noise.sigma and noise.clip must be finite and ≥ 0");
+        }
+        let eps = [self.epsilon_start, self.epsilon_end];
+        if eps.iter().any(|e| !(0.0..=1.0).contains(e)) || self.epsilon_end > self.epsilon_start {
+            return bad("epsilon_end ≤ epsilon_start must both lie in [0, 1]");
+        }
+        if !(self.epsilon_decay >= 0.0 && self.epsilon_decay.is_finite()) {
+            return bad("epsilon_decay must be finite and ≥ 0");
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn epsilon_schedules_fall_from_one_to_the_floor() {
+        let mut d = ExploreConfig::default();
+        assert_eq!(d.epsilon(0), 1.0);
+        assert!((d.epsilon(500) - 0.5).abs() < 1e-6);
+        assert_eq!(d.epsilon(990), 0.01);
+        assert_eq!(d.epsilon(1_000_000), 0.01);
+        d.epsilon_schedule = EpsilonDecay::Exponential;
+        assert!((d.epsilon(1000) - (-1.0f32).exp()).abs() < 1e-6);
+        assert_eq!(d.epsilon(10_000), 0.01);
+        let mut prev = 2.0;
+        for s in (0..6000).step_by(100) {
+            let e = d.epsilon(s);
+            assert!(e <= prev, "ε never rises");
+            prev = e;
+        }
+    }
+
+    #[test]
+    fn the_thesis_code_explores_with_gaussian_noise_after_a_warm_up() {
+        let c = ExploreConfig::thesis_code(0.1);
+        assert_eq!(c.warmup_steps, 1000);
+        assert!(
+            matches!(c.noise, NoiseConfig::Gaussian { sigma, .. } if (sigma - 0.01).abs() < 1e-9)
+        );
+        c.validate().unwrap();
+        let mut bad = ExploreConfig::default();
+        bad.epsilon_end = 2.0;
+        assert!(bad.validate().is_err());
+    }
+}

@@ -1,0 +1,181 @@
+//! The one run config: a TOML file (`deploy/pour.toml` by default), resolved with the command
+//! line, written to `<run-dir>/config.toml` and read whole by every process of the run (actors,
+//! replay, learner, supervisor) and recorded in every checkpoint. Every section refuses unknown
+//! keys; every field's doc gives its unit, default and source (the thesis, its code, or "ours").
+//!
+//! | section | what | read by |
+//! |---|---|---|
+//! | `[agent]` | algorithm, observations, networks, learning numbers | actors (policy), learner, replay (layout) |
+//! | `[explore]` | exploration noise, ε, warm-up | actors |
+//! | `[replay]` | buffer capacity, prioritized replay | replay, serial and offline training |
+//! | `[limiter]` | the replay's rate limiter | replay, actors (their window) |
+//! | `[train]` | episodes, early stopping, checkpoints, seeds | everyone |
+//! | `[log]` | the MCAP transition log, dumps, prefill | replay, serial training |
+//! | `[env]` | the objects episodes draw from | actors |
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+mod agent;
+mod env;
+mod explore;
+mod replay;
+mod train;
+
+pub use agent::{AgentConfig, DdpgConfig, DdqnConfig, NetConfig, Td3Config};
+pub use env::{
+    EnvSection, Setting, Shape, TESTING_AMOUNTS, TESTING_SIDES, TRAINING_AMOUNTS, TRAINING_SIDES,
+};
+pub use explore::{EpsilonDecay, ExploreConfig, NoiseConfig};
+pub use replay::{LimiterConfig, LogConfig, ReplayConfig};
+pub use train::TrainConfig;
+
+/// Why a config could not be used.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("reading the config {path}")]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The text is not a valid run config (syntax, an unknown key, a wrong type).
+    #[error("parsing the config {path}")]
+    Parse {
+        /// The file (or `<text>`).
+        path: PathBuf,
+        /// The cause.
+        #[source]
+        source: toml::de::Error,
+    },
+    /// A value is out of its documented range.
+    #[error("invalid config [{section}]: {reason}")]
+    Invalid {
+        /// The section (`agent`, `train`, …).
+        section: &'static str,
+        /// What is wrong.
+        reason: String,
+    },
+}
+
+impl ConfigError {
+    /// An out-of-range value in `section`.
+    pub fn invalid(section: &'static str, reason: impl Into<String>) -> ConfigError {
+        ConfigError::Invalid {
+            section,
+            reason: reason.into(),
+        }
+    }
+}
+
+/// The whole run config.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RunConfig {
+    /// The agent: algorithm, observations, hyperparameters.
+    pub agent: AgentConfig,
+    /// How actors explore.
+    pub explore: ExploreConfig,
+    /// The replay buffer.
+    pub replay: ReplayConfig,
+    /// The training loop.
+    pub train: TrainConfig,
+    /// The replay's rate limiter (distributed runs).
+    pub limiter: LimiterConfig,
+    /// The transition log, dumps and prefill.
+    pub log: LogConfig,
+    /// The environment.
+    pub env: EnvSection,
+}
+
+impl RunConfig {
+    /// Reads and checks a config file.
+    pub fn load(path: &Path) -> Result<RunConfig, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            path: path.to_owned(),
+            source,
+        })?;
+        RunConfig::parse(&text, path)
+    }
+
+    /// Parses and checks a config's text (`origin` names it in errors).
+    pub fn parse(text: &str, origin: &Path) -> Result<RunConfig, ConfigError> {
+        let c: RunConfig = toml::from_str(text).map_err(|source| ConfigError::Parse {
+            path: origin.to_owned(),
+            source,
+        })?;
+        c.validate()?;
+        Ok(c)
+    }
+
+    /// The run directory's resolved config (`<run_dir>/config.toml`).
+    pub fn load_run(run_dir: &Path) -> Result<RunConfig, ConfigError> {
+        RunConfig::load(&run_dir.join("config.toml"))
+    }
+
+    /// The thesis's public code's values where they differ from its text (REFERENCE.md §2).
+    pub fn thesis_code(algo: crate::Algo, obs: crate::ObsMode) -> RunConfig {
+        let agent = AgentConfig::thesis_code(algo, obs);
+        RunConfig {
+            explore: ExploreConfig::thesis_code(agent.action_bound),
+            agent,
+            ..RunConfig::default()
+        }
+    }
+
+    /// Checks every range.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        self.agent.validate()?;
+        self.explore.validate()?;
+        self.replay.validate()?;
+        self.train.validate(self.agent.batch_size)?;
+        self.env.validate()?;
+        Ok(())
+    }
+
+    /// As TOML (what `config.toml` and checkpoints hold).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a RunConfig always serialises")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_shipped_default_config_is_the_default_and_round_trips() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/pour.toml");
+        let shipped = RunConfig::load(&path).unwrap();
+        assert_eq!(shipped, RunConfig::default());
+        let back: RunConfig = toml::from_str(&shipped.to_toml()).unwrap();
+        assert_eq!(back, shipped);
+    }
+
+    #[test]
+    fn bad_configs_get_clear_errors() {
+        let origin = Path::new("<test>");
+        let err = RunConfig::parse("[train]\npatients = 3", origin).unwrap_err();
+        let chain = format!("{err}: {}", std::error::Error::source(&err).unwrap());
+        assert!(chain.contains("patients"), "{chain}");
+        let mut c = RunConfig::default();
+        c.train.learning_starts = 10;
+        let err = c.validate().unwrap_err().to_string();
+        assert!(err.contains("learning_starts"), "{err}");
+        let err = RunConfig::parse("[env]\nshapes = [\"cone\"]", origin).unwrap_err();
+        let chain = format!("{err}: {}", std::error::Error::source(&err).unwrap());
+        assert!(chain.contains("cone"), "{chain}");
+        let err = RunConfig::parse("[env]\nshapes = []", origin).unwrap_err();
+        assert!(err.to_string().contains("shapes"), "{err}");
+    }
+
+    #[test]
+    fn the_thesis_code_preset_differs_where_reference_says() {
+        let c = RunConfig::thesis_code(crate::Algo::Td3, crate::ObsMode::NonvisualKappa);
+        assert_eq!((c.agent.td3.tau, c.explore.warmup_steps), (0.001, 1000));
+        c.validate().unwrap();
+    }
+}

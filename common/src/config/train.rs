@@ -1,0 +1,91 @@
+//! The training loop's section of the run config (`[train]`; thesis Algorithm 3.1, Table 3.1):
+//! how long, when to stop early, when to learn, checkpoint and publish weights. Serial,
+//! distributed and offline training read the same section.
+use serde::{Deserialize, Serialize};
+
+use super::ConfigError;
+
+/// Training loop settings (thesis Algorithm 3.1, Table 3.1).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrainConfig {
+    /// Most episodes in all ("epoch" 1000, Table 3.1).
+    pub max_episodes: u64,
+    /// Early stopping: stop when the score has not improved for this many episodes (200).
+    pub patience: u64,
+    /// Episodes averaged into the early-stopping score (mean training reward); ours: 100. (With
+    /// 20 the score is so noisy that a lucky early window stops runs after 350–400 episodes.)
+    pub score_window: usize,
+    /// Transitions in the replay before the first update ("enough samples", Algorithm 3.1,
+    /// line 11); ours: one batch, 64.
+    pub learning_starts: usize,
+    /// Updates per environment step once learning started (Algorithm 3.1: 1).
+    pub updates_per_step: u32,
+    /// Updates between weight publications to the actor(s); serial mode: 1 (the thesis's loop
+    /// acts with the network it trains).
+    pub weights_every: u64,
+    /// Episodes between `checkpoints/latest` writes (ours: 50; also written at the end).
+    pub checkpoint_every: u64,
+    /// Distributed runs: updates between the learner's checkpoints (ours: 5000; also on
+    /// shutdown).
+    pub checkpoint_every_updates: u64,
+    /// Distributed runs: batch requests the learner keeps in flight, so it never waits on one
+    /// batch at a time (ours: 4).
+    pub requests_in_flight: u64,
+    /// Seed of the run: actors' episodes (with their id), replay sampling (Table 3.1: 0).
+    pub seed: u64,
+    /// libtorch intra-op threads (1: deterministic and lets runs go side by side).
+    pub torch_threads: i32,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        Self {
+            max_episodes: 1000,
+            patience: 200,
+            score_window: 100,
+            learning_starts: 64,
+            updates_per_step: 1,
+            weights_every: 1,
+            checkpoint_every: 50,
+            checkpoint_every_updates: 5000,
+            requests_in_flight: 4,
+            seed: 0,
+            torch_threads: 1,
+        }
+    }
+}
+
+impl TrainConfig {
+    /// Checks ranges (`batch_size` is the agent's).
+    pub fn validate(&self, batch_size: usize) -> Result<(), ConfigError> {
+        if self.score_window == 0 || self.weights_every == 0 || self.checkpoint_every == 0 {
+            return Err(ConfigError::invalid(
+                "train",
+                "score_window, weights_every and checkpoint_every must be at least 1",
+            ));
+        }
+        if self.checkpoint_every_updates == 0 || self.requests_in_flight == 0 {
+            return Err(ConfigError::invalid(
+                "train",
+                "checkpoint_every_updates and requests_in_flight must be at least 1",
+            ));
+        }
+        if self.learning_starts < batch_size {
+            return Err(ConfigError::invalid(
+                "train",
+                format!(
+                    "learning_starts ({}) must be at least the batch size ({batch_size})",
+                    self.learning_starts
+                ),
+            ));
+        }
+        if self.torch_threads < 1 {
+            return Err(ConfigError::invalid(
+                "train",
+                "torch_threads must be at least 1",
+            ));
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,400 @@
+//! The one learner loop, behind an Acme-style contract: a [`Trainer`] steps its agent on
+//! batches from a [`BatchSource`] (sending priorities back), publishes versioned weights to a
+//! [`WeightSink`], takes the episodes its actors finished, and saves and restores itself.
+//! Serial training (`supervisor start --serial`), the distributed learner process and offline
+//! training (`learner --from-dump`) drive this same loop, so every mode has the same features:
+//!
+//! - `metrics.csv`, one row per finished episode (the columns of [`METRICS_HEADER`]);
+//! - early stopping on the mean training reward of the last `train.score_window` episodes, with
+//!   `checkpoints/best` written whenever that score improves (thesis Table 3.1: patience 200);
+//! - `checkpoints/latest` every `train.checkpoint_every` episodes, every
+//!   `train.checkpoint_every_updates` updates and at the end;
+//! - weights published every `train.weights_every` updates, each with the next version.
+//!
+//! What differs between modes is only where batches come from (the in-process buffer, the
+//! replay service, dump files), where weights go and where episodes come from; the runners
+//! supply those.
+use std::collections::VecDeque;
+use std::fs;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use pour_common::{Batch, EpisodeReport, RunConfig, WeightSink, Weights};
+use tch::Device;
+
+use crate::checkpoint::{self, TrainState};
+use crate::{Agent, LearnerError, Losses, algo, params};
+
+/// The header of `metrics.csv`.
+pub const METRICS_HEADER: &str = "episode,env_steps,updates,policy_version,seed,objects,side,in_box,in_cup,outliers,reward,steps,truncated,critic_loss,actor_loss,q_mean,wall_s";
+
+/// A boxed error of a batch source or weight sink.
+pub type BoxError = Box<dyn std::error::Error + Send + Sync + 'static>;
+
+/// Where batches come from: the in-process buffer, the replay service, dump files.
+pub trait BatchSource {
+    /// Fills `batch` with the next batch of `size` rows if one is ready; `Ok(false)` when none is
+    /// (yet): the caller tries again later.
+    fn next_batch(&mut self, batch: &mut Batch, size: usize) -> Result<bool, BoxError>;
+    /// The TD errors of `batch`'s rows, for prioritized replay (called only when
+    /// `replay.prioritized`).
+    fn update_priorities(&mut self, batch: &Batch, td_errors: &[f32]) -> Result<(), BoxError>;
+}
+
+/// Errors of the learner loop.
+#[derive(Debug, thiserror::Error)]
+pub enum TrainerError {
+    /// The agent, a checkpoint or the config.
+    #[error(transparent)]
+    Learner(#[from] LearnerError),
+    /// The batch source failed.
+    #[error("batch source")]
+    Source(#[source] BoxError),
+    /// Weights could not be published.
+    #[error("publishing weights")]
+    Publish(#[source] BoxError),
+    /// The run directory could not be written.
+    #[error("writing {path}")]
+    Io {
+        /// The file or folder.
+        path: PathBuf,
+        /// The cause.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The newest checkpoint holds another agent than the run's config asks for.
+    #[error(
+        "{checkpoint} was trained with another agent config ({found}) than this run asks for ({wanted}); use a new run directory"
+    )]
+    CheckpointMismatch {
+        /// The checkpoint.
+        checkpoint: PathBuf,
+        /// What it holds.
+        found: String,
+        /// What the config asks for.
+        wanted: String,
+    },
+}
+
+/// Why a run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StopReason {
+    /// `--episodes` or `train.max_episodes` reached.
+    Episodes,
+    /// `--duration` elapsed.
+    Duration,
+    /// No improvement for `train.patience` episodes.
+    EarlyStopping,
+    /// Interrupted.
+    Interrupted,
+    /// The requested number of updates is done (offline training).
+    Updates,
+}
+
+impl StopReason {
+    /// Its name in summaries.
+    pub fn name(self) -> &'static str {
+        match self {
+            StopReason::Episodes => "episodes",
+            StopReason::Duration => "duration",
+            StopReason::EarlyStopping => "early_stopping",
+            StopReason::Interrupted => "interrupted",
+            StopReason::Updates => "updates",
+        }
+    }
+}
+
+/// What the loop knows after an episode, for progress lines.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Window {
+    /// Episodes in the window (at most `train.score_window`).
+    pub episodes: usize,
+    /// Mean outliers of the window.
+    pub mean_outliers: f64,
+    /// Mean reward of the window.
+    pub mean_reward: f64,
+}
+
+/// The learner loop of one run directory.
+pub struct Trainer {
+    agent: Box<dyn Agent>,
+    state: TrainState,
+    config: RunConfig,
+    config_text: String,
+    latest: PathBuf,
+    best: PathBuf,
+    metrics: fs::File,
+    metrics_path: PathBuf,
+    recent: VecDeque<(f64, f64)>,
+    batch: Batch,
+    last_losses: Option<Losses>,
+    critic_sum: (f64, u32),
+    last_checkpoint_updates: u64,
+    resumed_from: u64,
+    start: Instant,
+    session_updates: u64,
+}
+
+impl Trainer {
+    /// The loop of `run_dir` for `config`: resumes from `checkpoints/latest` when it exists (its
+    /// agent must be the config's), otherwise builds a fresh agent; opens `metrics.csv` for
+    /// appending (writing its header when new). The caller sets libtorch's thread count.
+    pub fn open(config: &RunConfig, run_dir: &Path) -> Result<Trainer, TrainerError> {
+        config.validate().map_err(LearnerError::from)?;
+        let io = |path: &Path| {
+            let path = path.to_owned();
+            move |source| TrainerError::Io { path, source }
+        };
+        let checkpoints = run_dir.join("checkpoints");
+        fs::create_dir_all(&checkpoints).map_err(io(&checkpoints))?;
+        let latest = checkpoints.join("latest");
+        let (agent, state) = if latest.exists() {
+            let (agent, state) = checkpoint::load_agent(&latest, Device::Cpu)?;
+            if agent.config() != &config.agent {
+                return Err(TrainerError::CheckpointMismatch {
+                    checkpoint: latest,
+                    found: format!("{} {}", agent.config().algo, agent.config().obs),
+                    wanted: format!("{} {}", config.agent.algo, config.agent.obs),
+                });
+            }
+            (agent, state)
+        } else {
+            (
+                algo::build(&config.agent, Device::Cpu)?,
+                TrainState::default(),
+            )
+        };
+        let metrics_path = run_dir.join("metrics.csv");
+        let new_metrics = !metrics_path.exists();
+        let mut metrics = fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&metrics_path)
+            .map_err(io(&metrics_path))?;
+        if new_metrics {
+            writeln!(metrics, "{METRICS_HEADER}").map_err(io(&metrics_path))?;
+        }
+        Ok(Trainer {
+            last_checkpoint_updates: agent.updates(),
+            resumed_from: state.episodes,
+            agent,
+            state,
+            config: config.clone(),
+            config_text: config.to_toml(),
+            best: checkpoints.join("best"),
+            latest,
+            metrics,
+            metrics_path,
+            recent: VecDeque::new(),
+            batch: Batch::default(),
+            last_losses: None,
+            critic_sum: (0.0, 0),
+            start: Instant::now(),
+            session_updates: 0,
+        })
+    }
+
+    /// The counters (episodes, steps, updates, version, early-stopping state).
+    pub fn state(&self) -> &TrainState {
+        &self.state
+    }
+
+    /// Episodes the run had when this session resumed it (0 for a fresh run).
+    pub fn resumed_from(&self) -> u64 {
+        self.resumed_from
+    }
+
+    /// The agent.
+    pub fn agent(&self) -> &dyn Agent {
+        self.agent.as_ref()
+    }
+
+    /// The losses of the last update.
+    pub fn last_losses(&self) -> Option<&Losses> {
+        self.last_losses.as_ref()
+    }
+
+    /// Updates in this session.
+    pub fn session_updates(&self) -> u64 {
+        self.session_updates
+    }
+
+    /// Counts environment steps the actors took (serial: each step; distributed: each finished
+    /// episode's steps).
+    pub fn add_env_steps(&mut self, steps: u64) {
+        self.state.env_steps += steps;
+    }
+
+    /// The mean outliers and reward of the recent window.
+    pub fn window(&self) -> Window {
+        let n = self.recent.len().max(1) as f64;
+        Window {
+            episodes: self.recent.len(),
+            mean_outliers: self.recent.iter().map(|r| r.0).sum::<f64>() / n,
+            mean_reward: self.recent.iter().map(|r| r.1).sum::<f64>() / n,
+        }
+    }
+
+    /// The policy's weights with the current version.
+    pub fn weights(&self) -> Weights {
+        Weights {
+            version: self.state.policy_version,
+            algo: self.config.agent.algo,
+            obs: self.config.agent.obs,
+            data: params::flatten(self.agent.policy()),
+        }
+    }
+
+    /// Publishes the current weights under the current version.
+    pub fn publish<W: WeightSink>(&self, sink: &mut W) -> Result<(), TrainerError> {
+        sink.publish(self.weights())
+            .map_err(|e| TrainerError::Publish(Box::new(e)))
+    }
+
+    /// Publishes the current weights under the next version.
+    pub fn publish_next<W: WeightSink>(&mut self, sink: &mut W) -> Result<(), TrainerError> {
+        self.state.policy_version += 1;
+        self.publish(sink)
+    }
+
+    /// One update if `source` has a batch ready: learns on it, sends its priorities back
+    /// (prioritized replay), publishes weights every `train.weights_every` updates and
+    /// checkpoints every `train.checkpoint_every_updates`. Returns whether it updated.
+    pub fn learn<W: WeightSink>(
+        &mut self,
+        source: &mut dyn BatchSource,
+        weights: &mut W,
+    ) -> Result<bool, TrainerError> {
+        let size = self.config.agent.batch_size;
+        if !source
+            .next_batch(&mut self.batch, size)
+            .map_err(TrainerError::Source)?
+        {
+            return Ok(false);
+        }
+        let losses = self.agent.update(&self.batch)?;
+        if self.config.replay.prioritized {
+            source
+                .update_priorities(&self.batch, &losses.td_errors)
+                .map_err(TrainerError::Source)?;
+        }
+        self.critic_sum.0 += losses.critic as f64;
+        self.critic_sum.1 += 1;
+        self.session_updates += 1;
+        self.last_losses = Some(losses);
+        let (weights_every, checkpoint_every) = (
+            self.config.train.weights_every,
+            self.config.train.checkpoint_every_updates,
+        );
+        if self.agent.updates().is_multiple_of(weights_every) {
+            self.publish_next(weights)?;
+        }
+        if self.agent.updates() - self.last_checkpoint_updates >= checkpoint_every {
+            self.save_latest()?;
+        }
+        Ok(true)
+    }
+
+    /// Takes a finished episode: its row of `metrics.csv`, the early-stopping score (and
+    /// `checkpoints/best` when it improves), `checkpoints/latest` every
+    /// `train.checkpoint_every` episodes. Returns `Some(EarlyStopping)` once the score has not
+    /// improved for `train.patience` episodes.
+    pub fn end_episode(&mut self, e: &EpisodeReport) -> Result<Option<StopReason>, TrainerError> {
+        self.state.episodes += 1;
+        self.state.updates = self.agent.updates();
+        let window = self.config.train.score_window;
+        self.recent.push_back((e.outliers as f64, e.reward as f64));
+        if self.recent.len() > window {
+            self.recent.pop_front();
+        }
+        let mean_reward = self.window().mean_reward;
+        let elapsed = self.start.elapsed().as_secs_f64().max(1e-9);
+        let critic_mean = if self.critic_sum.1 > 0 {
+            self.critic_sum.0 / self.critic_sum.1 as f64
+        } else {
+            f64::NAN
+        };
+        self.critic_sum = (0.0, 0);
+        let (actor_loss, q_mean) = self.last_losses.as_ref().map_or((f64::NAN, f64::NAN), |l| {
+            (l.actor.map_or(f64::NAN, |a| a as f64), l.q_mean as f64)
+        });
+        let s = &self.state;
+        writeln!(
+            self.metrics,
+            "{},{},{},{},{},{},{},{},{},{},{:.4},{},{},{:.6},{:.6},{:.4},{:.2}",
+            s.episodes,
+            s.env_steps,
+            s.updates,
+            s.policy_version,
+            e.seed,
+            e.objects,
+            e.side,
+            e.in_box,
+            e.in_cup,
+            e.outliers,
+            e.reward,
+            e.steps,
+            e.truncated,
+            critic_mean,
+            actor_loss,
+            q_mean,
+            elapsed
+        )
+        .map_err(|source| TrainerError::Io {
+            path: self.metrics_path.clone(),
+            source,
+        })?;
+
+        // Early stopping on the windowed training reward, once a full window exists.
+        if self.recent.len() == window && self.agent.updates() > 0 {
+            if self.state.best_score.is_none_or(|b| mean_reward > b) {
+                self.state.best_score = Some(mean_reward);
+                self.state.episodes_since_best = 0;
+                checkpoint::save(
+                    &self.best,
+                    self.agent.as_ref(),
+                    &self.state,
+                    &self.config_text,
+                )?;
+            } else {
+                self.state.episodes_since_best += 1;
+            }
+        }
+        if self
+            .state
+            .episodes
+            .is_multiple_of(self.config.train.checkpoint_every)
+        {
+            self.save_latest()?;
+        }
+        Ok(
+            (self.state.episodes_since_best >= self.config.train.patience)
+                .then_some(StopReason::EarlyStopping),
+        )
+    }
+
+    /// Writes `checkpoints/latest` now.
+    pub fn save_latest(&mut self) -> Result<(), TrainerError> {
+        self.state.updates = self.agent.updates();
+        self.last_checkpoint_updates = self.agent.updates();
+        checkpoint::save(
+            &self.latest,
+            self.agent.as_ref(),
+            &self.state,
+            &self.config_text,
+        )?;
+        Ok(())
+    }
+
+    /// Ends the session: the last `checkpoints/latest`, `metrics.csv` flushed. Returns the
+    /// checkpoint's path.
+    pub fn finish(&mut self) -> Result<PathBuf, TrainerError> {
+        self.save_latest()?;
+        self.metrics.flush().map_err(|source| TrainerError::Io {
+            path: self.metrics_path.clone(),
+            source,
+        })?;
+        Ok(self.latest.clone())
+    }
+}
