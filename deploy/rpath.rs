@@ -5,8 +5,33 @@
 //! `deploy/libtorch.sh`) or from the user's environment. The path is canonicalised so that a
 //! `libtorch` symlink to a pip-installed torch (the CUDA opt-in) resolves to the real folder, where
 //! the CUDA libraries' own `$ORIGIN`-relative paths work.
+//!
+//! The run path is relative to the binary (`$ORIGIN/…`), not absolute: a moved checkout, or a
+//! copied `target/release` beside its `libtorch`, still runs. Binaries live in
+//! `<target>/<profile>/` and tests in `<target>/<profile>/deps/`, so both depths are given. Only
+//! when libtorch and the target folder share no ancestor (a libtorch elsewhere on the system) is
+//! the absolute path used.
 use std::env;
-use std::path::PathBuf;
+use std::path::{Component, Path, PathBuf};
+
+/// `to` relative to `from` (both absolute, canonical), or None when they share no ancestor
+/// below the root.
+fn relative(from: &Path, to: &Path) -> Option<PathBuf> {
+    let (f, t): (Vec<Component>, Vec<Component>) =
+        (from.components().collect(), to.components().collect());
+    let common = f.iter().zip(&t).take_while(|(a, b)| a == b).count();
+    if common <= 1 {
+        return None;
+    }
+    let mut rel = PathBuf::new();
+    for _ in common..f.len() {
+        rel.push("..");
+    }
+    for c in &t[common..] {
+        rel.push(c.as_os_str());
+    }
+    Some(rel)
+}
 
 fn main() {
     println!("cargo:rerun-if-env-changed=LIBTORCH");
@@ -27,7 +52,18 @@ fn main() {
         return;
     };
     println!("cargo:rerun-if-changed={}", lib.display());
-    println!("cargo:rustc-link-arg=-Wl,-rpath,{}", lib.display());
+    // OUT_DIR is <target>/<profile>/build/<crate>-<hash>/out.
+    let profile = env::var("OUT_DIR")
+        .ok()
+        .and_then(|out| PathBuf::from(out).ancestors().nth(3)?.canonicalize().ok());
+    match profile.as_deref().and_then(|p| relative(p, &lib)) {
+        Some(rel) => {
+            let rel = rel.display();
+            println!("cargo:rustc-link-arg=-Wl,-rpath,$ORIGIN/{rel}");
+            println!("cargo:rustc-link-arg=-Wl,-rpath,$ORIGIN/../{rel}");
+        }
+        None => println!("cargo:rustc-link-arg=-Wl,-rpath,{}", lib.display()),
+    }
     if lib.join("libtorch_cuda.so").exists() {
         // Nothing in our code names a symbol of libtorch_cuda.so, so the linker's --as-needed would
         // drop it and CUDA would silently be unavailable. Keep it.
