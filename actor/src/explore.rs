@@ -3,13 +3,12 @@
 //! from its own seeded generator.
 use pour_common::config::{ExploreConfig, NoiseConfig};
 use rand::Rng;
+use rand_distr::StandardNormal;
 use rand::rngs::StdRng;
 
-/// One draw of N(0, 1) (Box–Muller).
+/// One draw of N(0, 1) (`rand_distr`'s ziggurat sampler).
 pub fn standard_normal(rng: &mut StdRng) -> f32 {
-    let u1: f64 = rng.random_range(f64::MIN_POSITIVE..1.0);
-    let u2: f64 = rng.random();
-    ((-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()) as f32
+    rng.sample(StandardNormal)
 }
 
 /// Temporally correlated noise: x ← x + θ(μ − x)dt + σ√dt·N(0, 1), with μ = 0; the returned

@@ -1,6 +1,7 @@
 //! Target networks (thesis eq. 3.4): soft and hard updates; and a seeded normal generator for
 //! TD3's target policy smoothing. Flattening a store lives in `pour_agent::params`.
 use rand::Rng;
+use rand_distr::StandardNormal;
 use rand::rngs::StdRng;
 use tch::nn::VarStore;
 
@@ -21,15 +22,10 @@ pub fn hard_copy(target: &VarStore, source: &VarStore) {
     soft_update(target, source, 1.0);
 }
 
-/// `n` draws of N(0, 1) from `rng` (Box–Muller), so noise depends only on the agent's seed.
+/// `n` draws of N(0, 1) from `rng` (`rand_distr`'s ziggurat sampler), so noise depends only
+/// on the agent's seed.
 pub fn normals(rng: &mut StdRng, n: usize) -> Vec<f32> {
-    (0..n)
-        .map(|_| {
-            let u1: f64 = rng.random_range(f64::MIN_POSITIVE..1.0);
-            let u2: f64 = rng.random();
-            ((-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()) as f32
-        })
-        .collect()
+    (0..n).map(|_| rng.sample(StandardNormal)).collect()
 }
 
 #[cfg(test)]
