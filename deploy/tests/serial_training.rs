@@ -82,6 +82,29 @@ fn serial_start_writes_a_checkpoint_that_eval_reads() {
     }
     let metrics = std::fs::read_to_string(run_dir.join("metrics.csv")).unwrap();
     assert_eq!(metrics.lines().count(), 4, "header + one row per episode");
+    // Serial runs write the same MCAP transition log as the replay service: every transition
+    // the replay took (one per step) and every episode.
+    let logs: Vec<PathBuf> = std::fs::read_dir(run_dir.join("log"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
+        .collect();
+    assert_eq!(logs.len(), 1, "{logs:?}");
+    let inspect = last_json(&run(
+        Command::new(bin("replay"))
+            .args(["inspect", "--json"])
+            .arg(&logs[0]),
+        Duration::from_secs(120),
+    ));
+    assert_eq!(inspect["transitions"].as_u64(), Some(steps), "{inspect}");
+    assert_eq!(inspect["episodes"], 3, "{inspect}");
+    assert_eq!(inspect["obs_mode"], "nonvisual-kappa", "{inspect}");
+    let metric_steps: u64 = metrics
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(11).unwrap().parse::<u64>().unwrap())
+        .sum();
+    assert_eq!(metric_steps, steps, "metrics.csv's steps column sums to the log's transitions");
 
     let out = run(
         Command::new(bin("actor"))
