@@ -3,8 +3,8 @@
 //! from its own seeded generator.
 use pour_common::config::{ExploreConfig, NoiseConfig};
 use rand::Rng;
-use rand_distr::StandardNormal;
 use rand::rngs::StdRng;
+use rand_distr::StandardNormal;
 
 /// One draw of N(0, 1) (`rand_distr`'s ziggurat sampler).
 pub fn standard_normal(rng: &mut StdRng) -> f32 {

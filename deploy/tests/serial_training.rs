@@ -104,7 +104,10 @@ fn serial_start_writes_a_checkpoint_that_eval_reads() {
         .skip(1)
         .map(|l| l.split(',').nth(11).unwrap().parse::<u64>().unwrap())
         .sum();
-    assert_eq!(metric_steps, steps, "metrics.csv's steps column sums to the log's transitions");
+    assert_eq!(
+        metric_steps, steps,
+        "metrics.csv's steps column sums to the log's transitions"
+    );
 
     let out = run(
         Command::new(bin("actor"))

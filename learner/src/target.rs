@@ -1,8 +1,8 @@
 //! Target networks (thesis eq. 3.4): soft and hard updates; and a seeded normal generator for
 //! TD3's target policy smoothing. Flattening a store lives in `pour_agent::params`.
 use rand::Rng;
-use rand_distr::StandardNormal;
 use rand::rngs::StdRng;
+use rand_distr::StandardNormal;
 use tch::nn::VarStore;
 
 /// θᵗ ← τθ + (1 − τ)θᵗ for every variable (thesis eq. 3.4). Both stores must have the same

@@ -107,9 +107,20 @@ fn the_loop_learns_publishes_scores_and_stops_early() {
     while t.learn(&mut src, &mut sink).unwrap() {
         updates += 1;
     }
-    assert_eq!(updates, 5, "one update per batch, none once the source is dry");
-    assert_eq!(src.priorities, vec![8; 5], "every batch's priorities go back");
-    assert_eq!(sink.0, [1, 2, 3], "version 1 at start, then every second update");
+    assert_eq!(
+        updates, 5,
+        "one update per batch, none once the source is dry"
+    );
+    assert_eq!(
+        src.priorities,
+        vec![8; 5],
+        "every batch's priorities go back"
+    );
+    assert_eq!(
+        sink.0,
+        [1, 2, 3],
+        "version 1 at start, then every second update"
+    );
     assert_eq!(t.agent().updates(), 5);
 
     // Rewards -10, -5 (window full: best -7.5), 0 (-2.5: better), -20, -20: no improvement
@@ -131,18 +142,28 @@ fn the_loop_learns_publishes_scores_and_stops_early() {
 
     // Resuming continues the counters and the metrics.
     let state = checkpoint::load_state(&latest).unwrap();
-    assert_eq!((state.episodes, state.updates, state.policy_version), (5, 5, 3));
+    assert_eq!(
+        (state.episodes, state.updates, state.policy_version),
+        (5, 5, 3)
+    );
     assert_eq!(state.env_steps, 50);
     let mut again = Trainer::open(&c, dir.path()).unwrap();
     assert_eq!(again.resumed_from(), 5);
     assert_eq!(again.agent().updates(), 5);
     let mut src = source(&c, 1);
     assert!(again.learn(&mut src, &mut sink).unwrap());
-    assert_eq!(sink.0.last(), Some(&4), "versions never go back after a resume");
+    assert_eq!(
+        sink.0.last(),
+        Some(&4),
+        "versions never go back after a resume"
+    );
     again.end_episode(&episode(1.0)).unwrap();
     assert_eq!(rows(dir.path()), 6);
     let recorded = std::fs::read_to_string(latest.join("run.toml")).unwrap();
-    assert_eq!(RunConfig::parse(&recorded, Path::new("run.toml")).unwrap(), c);
+    assert_eq!(
+        RunConfig::parse(&recorded, Path::new("run.toml")).unwrap(),
+        c
+    );
 
     // Another agent in the same directory is refused.
     let mut other = config();

@@ -136,48 +136,6 @@ impl Logger {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_logger_writes_everything_and_rotates() {
-        let dir = tempfile::tempdir().unwrap();
-        let meta = LogMeta {
-            kind: "log".into(),
-            obs_mode: "nonvisual".into(),
-            algo: "td3".into(),
-            obs_dim: 5,
-            action_dim: 2,
-            config: String::new(),
-        };
-        let config = LogConfig {
-            rotate_bytes: 20_000,
-            chunk_bytes: 4096,
-            ..Default::default()
-        };
-        let mut logger = Logger::start(dir.path(), "t", meta, &config).unwrap();
-        for i in 0..5000u32 {
-            logger.transition(&Transition {
-                obs: vec![i as f32; 5],
-                next_obs: vec![0.5; 5],
-                action: vec![0.1, 0.2],
-                step: i,
-                ..Default::default()
-            });
-        }
-        let report = logger.finish().unwrap();
-        assert_eq!(report.transitions, 5000);
-        assert!(report.files.len() > 1, "rotated: {:?}", report.files);
-        let total: usize = report
-            .files
-            .iter()
-            .map(|f| crate::log::read(f, false).unwrap().transitions.len())
-            .sum();
-        assert_eq!(total, 5000);
-    }
-}
-
 /// An episode's summary as the log's `/pour/episodes` topic holds it.
 pub fn episode_msg(
     e: &pour_common::EpisodeReport,
@@ -267,5 +225,47 @@ impl TransitionLog {
             }
             None => Ok(0),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_logger_writes_everything_and_rotates() {
+        let dir = tempfile::tempdir().unwrap();
+        let meta = LogMeta {
+            kind: "log".into(),
+            obs_mode: "nonvisual".into(),
+            algo: "td3".into(),
+            obs_dim: 5,
+            action_dim: 2,
+            config: String::new(),
+        };
+        let config = LogConfig {
+            rotate_bytes: 20_000,
+            chunk_bytes: 4096,
+            ..Default::default()
+        };
+        let mut logger = Logger::start(dir.path(), "t", meta, &config).unwrap();
+        for i in 0..5000u32 {
+            logger.transition(&Transition {
+                obs: vec![i as f32; 5],
+                next_obs: vec![0.5; 5],
+                action: vec![0.1, 0.2],
+                step: i,
+                ..Default::default()
+            });
+        }
+        let report = logger.finish().unwrap();
+        assert_eq!(report.transitions, 5000);
+        assert!(report.files.len() > 1, "rotated: {:?}", report.files);
+        let total: usize = report
+            .files
+            .iter()
+            .map(|f| crate::log::read(f, false).unwrap().transitions.len())
+            .sum();
+        assert_eq!(total, 5000);
     }
 }

@@ -164,8 +164,10 @@ mod tests {
             matches!(c.noise, NoiseConfig::Gaussian { sigma, .. } if (sigma - 0.01).abs() < 1e-9)
         );
         c.validate().unwrap();
-        let mut bad = ExploreConfig::default();
-        bad.epsilon_end = 2.0;
+        let bad = ExploreConfig {
+            epsilon_end: 2.0,
+            ..ExploreConfig::default()
+        };
         assert!(bad.validate().is_err());
     }
 }
