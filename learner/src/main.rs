@@ -112,10 +112,21 @@ fn serve(run_dir: &std::path::Path, prefix: &str) -> ExitCode {
     match result {
         Ok(c) => {
             eprintln!(
-                "learner: stopped after {} updates, policy version {}, {} batches refused; checkpoint written",
-                c.updates, c.policy_version, c.refused
+                "learner: stopped{} after {} updates, policy version {}, {} batches refused; checkpoint written",
+                if c.early_stopped {
+                    " early (no improvement for train.patience episodes)"
+                } else {
+                    ""
+                },
+                c.updates,
+                c.policy_version,
+                c.refused
             );
-            ExitCode::SUCCESS
+            if c.early_stopped {
+                ExitCode::from(pour_learner::service::EXIT_EARLY_STOPPING)
+            } else {
+                ExitCode::SUCCESS
+            }
         }
         Err(e) => {
             eprintln!("learner: error: {e}");
