@@ -101,20 +101,15 @@ impl World {
     }
 }
 
-/// The rapier pose of an arm-side pose.
-pub fn to_rapier(p: &super::arm::Pose) -> Pose {
+/// The rapier pose (f32) of an arm-side pose (f64): the rotation matrix, rounded to f32, turned
+/// into rapier's unit quaternion.
+pub fn to_rapier(p: &nalgebra::IsometryMatrix3<f64>) -> Pose {
     let r = p.rotation;
-    let m = Mat3::from_cols(
-        Vector::new(r[0][0] as f32, r[1][0] as f32, r[2][0] as f32),
-        Vector::new(r[0][1] as f32, r[1][1] as f32, r[2][1] as f32),
-        Vector::new(r[0][2] as f32, r[1][2] as f32, r[2][2] as f32),
-    );
+    let col = |j: usize| Vector::new(r[(0, j)] as f32, r[(1, j)] as f32, r[(2, j)] as f32);
+    let m = Mat3::from_cols(col(0), col(1), col(2));
+    let t = p.translation.vector;
     Pose::from_parts(
-        Vector::new(
-            p.translation[0] as f32,
-            p.translation[1] as f32,
-            p.translation[2] as f32,
-        ),
+        Vector::new(t.x as f32, t.y as f32, t.z as f32),
         Rotation::from_mat3(&m).normalize(),
     )
 }

@@ -97,8 +97,8 @@ pub fn grasp_offset(grasp: [f64; 3], theta: f32) -> [f32; 2] {
         theta: theta as f64,
     }
     .to_pose();
-    let g = pose.apply(grasp);
-    [g[1] as f32, g[2] as f32]
+    let g = pose * nalgebra::Point3::from(grasp);
+    [g.y as f32, g.z as f32]
 }
 
 /// The floor of the allowed region: for each tilt of a 2° grid, a table over the wrist axis's y.

@@ -1,0 +1,608 @@
+//! UR5 kinematics for the pouring setup: forward kinematics of the standard DH chain, and a
+//! closed-form inverse for the one family of poses the task uses, a cup moved in the vertical
+//! world plane x = 0.
+//!
+//! The cup is gripped from the side, so the tool axis (joint 6) is perpendicular to the
+//! movement plane. With q5 = 0 the joint-6 axis is parallel to the axes of joints 2, 3 and 4,
+//! which makes joints 2–4 a planar three-link arm and joint 6 a pure tilt of the cup about an
+//! axis parallel to world x. That planar arm has one redundant degree of freedom (joints 2, 3,
+//! 4 and 6 all turn about parallel axes), which is removed by holding the wrist angle
+//! q2 + q3 + q4 fixed ([`ArmParams::wrist_angle`]): joint 6 alone then sets the tilt, and any
+//! straight joint-space move between two poses of equal tilt keeps the cup's tilt constant.
+//!
+//! Rigid transforms are nalgebra's [`IsometryMatrix3<f64>`] (`p_parent = rotation · p_child +
+//! translation`), whose rotation is a 3×3 matrix ([`nalgebra::Rotation3`]) rather than the unit
+//! quaternion of `Isometry3`, so that every composition is the plain product of the DH
+//! matrices. The physics is chaotic: a rounding-level change of the cup's pose (a quaternion
+//! product rounds differently from the matrix one) changes how many objects land in the box,
+//! so the arithmetic is kept to those matrix products. Nothing else outside `std` is used, so
+//! the module can be tested on its own.
+//!
+//! Layout: `ur5` holds the DH table, the joint limits and the forward kinematics, `ik` the
+//! closed-form inverse ([`ArmConfig::ik`]); this file the settings ([`ArmParams`], validated
+//! into an [`ArmConfig`]), the cup's pose and [`move_towards`].
+
+use std::f64::consts::FRAC_PI_2;
+use std::fmt;
+
+use nalgebra::{IsometryMatrix3, Point3, Rotation3, Translation3, Vector3};
+
+mod ik;
+mod ur5;
+
+pub use ur5::{
+    JOINT_LIMITS, JOINT_SPEED_LIMIT, REACH, UR5_A, UR5_ALPHA, UR5_D, fk_flange, reach_ratio,
+};
+
+/// Height of the cup (m); its centre is the midpoint of its axis.
+pub const CUP_HEIGHT: f64 = 0.20;
+/// Default [`ArmParams::tool_length`] (m).
+pub const DEFAULT_TOOL_LENGTH: f64 = 0.12;
+
+/// Tolerance for the geometric consistency checks of a configuration; far above rounding
+/// error, far below anything that would be visible in the simulation.
+const CONFIG_TOL: f64 = 1e-9;
+
+/// The cup's pose within the movement plane x = 0.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlanePose {
+    /// Horizontal position of the cup centre (m); +y points toward the target box.
+    pub y: f64,
+    /// Height of the cup centre (m).
+    pub z: f64,
+    /// Tilt about world x (rad): 0 upright, negative tips the cup's top toward +y (clockwise
+    /// seen from +x). The task uses [-2.8, 0].
+    pub theta: f64,
+}
+
+impl PlanePose {
+    /// World pose of the cup frame: rotation Rx(θ), origin (0, y, z).
+    pub fn to_pose(&self) -> IsometryMatrix3<f64> {
+        IsometryMatrix3::from_parts(
+            Translation3::new(0.0, self.y, self.z),
+            Rotation3::from_axis_angle(&Vector3::x_axis(), self.theta),
+        )
+    }
+}
+
+/// Why a configuration was rejected or a joint solution could not be found.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum IkError {
+    /// The wrist point for this target lies outside the annulus the upper arm and forearm
+    /// can reach.
+    Unreachable {
+        /// The requested cup pose.
+        target: PlanePose,
+    },
+    /// Every 2π-equivalent of the solution puts `joint` (0-based) outside [`JOINT_LIMITS`].
+    JointLimit {
+        /// The requested cup pose.
+        target: PlanePose,
+        /// 0-based joint index.
+        joint: usize,
+        /// The offending angle (rad), nearest the reference.
+        value: f64,
+    },
+    /// A target, reference joint or configuration value is NaN or infinite.
+    NonFinite,
+    /// The base is tilted so that no joint-1 angle puts the joint-2 axis along world x, so
+    /// the arm cannot move in the plane x = 0.
+    BaseMisaligned,
+    /// The out-of-plane distance from the shoulder to the grasp point does not match the one
+    /// the arm's offsets (d4, d6) and the tool length produce.
+    PlaneOffset {
+        /// |x(grasp point) − x(frame-1 origin)| in the world (m).
+        actual: f64,
+        /// |d4 + cos(q5)·(d6 + tool_length)| (m).
+        required: f64,
+    },
+    /// q5 is neither 0 nor ±π (or is outside its range): only then is the tool axis parallel
+    /// to joints 2–4.
+    WristNotPlanar {
+        /// The configured q5 (rad).
+        q5: f64,
+    },
+}
+
+impl fmt::Display for IkError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            IkError::Unreachable { target } => write!(
+                f,
+                "cup pose y = {:.4} m, z = {:.4} m, theta = {:.4} rad is out of the arm's reach",
+                target.y, target.z, target.theta
+            ),
+            IkError::JointLimit {
+                target,
+                joint,
+                value,
+            } => write!(
+                f,
+                "cup pose y = {:.4} m, z = {:.4} m, theta = {:.4} rad needs joint {} at {:.4} rad, \
+                 outside ±{:.4} rad",
+                target.y,
+                target.z,
+                target.theta,
+                joint + 1,
+                value,
+                JOINT_LIMITS[*joint]
+            ),
+            IkError::NonFinite => write!(f, "a target, reference joint or setting is not finite"),
+            IkError::BaseMisaligned => write!(
+                f,
+                "the arm base is tilted so the shoulder axis cannot lie along world x"
+            ),
+            IkError::PlaneOffset { actual, required } => write!(
+                f,
+                "the grasp point is {actual:.5} m from the shoulder along world x, but the arm \
+                 puts it {required:.5} m away; move the base along x"
+            ),
+            IkError::WristNotPlanar { q5 } => write!(
+                f,
+                "q5 = {q5:.4} rad keeps the tool axis off the joint-2..4 axes; use 0 or ±π"
+            ),
+        }
+    }
+}
+
+impl std::error::Error for IkError {}
+
+/// The settings of the arm; validated into an [`ArmConfig`] by [`ArmConfig::new`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ArmParams {
+    /// World ← DH-base transform, its translation: the origin of the DH base in the world (m).
+    /// Default (−(d4 + d6 + tool_length), −0.39, 0.25) m:
+    /// x so that the tool tip lands exactly in the plane x = 0 (the arm itself stays at
+    /// x ≤ −tool_length, clear of everything in the plane); y = −0.39 on the side away from the
+    /// box; z = 0.25, a riser above the table, which centres the shoulder on the reachable
+    /// region's height (0.30 for a cup held at its centre, less the default grasp's 5 cm, so
+    /// that the arm takes the same poses). This placement balances the two elbow singularities
+    /// over cup-centre positions y ∈ [−0.15, 0.40], z ∈ [0.15, 0.60] (upright): at most 0.91
+    /// of [`REACH`] at the far corner and an elbow no more folded than about 160°, while the
+    /// movement plane y ∈ [−0.1, 0.1], z ∈ [0.15, 0.45] stays within 0.24..0.57 of reach
+    /// (elbow at most 153°, at its corner nearest the shoulder).
+    pub base_xyz: [f64; 3],
+    /// World ← DH-base transform, its rotation: roll, pitch, yaw (rad) about the world's x, y
+    /// and z axes, applied in that order: Rz(yaw)·Ry(pitch)·Rx(roll), the convention of
+    /// nalgebra's `UnitQuaternion::from_euler_angles` (built as the matrix,
+    /// [`Rotation3::from_euler_angles`]). Default (0, 0, π/2): rotation Rz(π/2) (DH x along
+    /// world +y, DH z up; chosen so that q1 = 0 puts the shoulder axis along world +x).
+    pub base_rpy: [f64; 3],
+    /// Distance along the tool axis from the flange to the movement plane (m). Default
+    /// [`DEFAULT_TOOL_LENGTH`] = 0.12, a side gripper's length. Changing it (or `grasp[0]`)
+    /// requires moving the base (`base_xyz[0]`) along x by the same amount.
+    pub tool_length: f64,
+    /// Where the tool axis pierces the cup's mid-plane, in the cup frame (origin at the cup
+    /// centre, z along the cup axis bottom→top, y toward the box when upright), m. Default
+    /// (0, 0, −0.05): the gripper holds the cup 5 cm above its bottom, level with the centre of
+    /// mass of a settled pile (45 cubes of 25 mm fill it to about 9 cm), which keeps the load's
+    /// torque on the wrist small. The thesis gives no grasp; this one is ours. The cup then
+    /// swings toward the box as it tilts, so a still cup pours farther than one turned about
+    /// its centre: pouring where the arm starts loses about 80 % of the objects instead of 44 %
+    /// (measured in `docs/results.md`).
+    pub grasp: [f64; 3],
+    /// q2 + q3 + q4 (rad), held fixed to remove the planar arm's redundancy. Default π/2: the
+    /// wrist-1 link (d5) points horizontally toward the box, which puts the wrist point 9.5 cm
+    /// nearer the base than the cup and so saves reach where the region is farthest.
+    pub wrist_angle: f64,
+    /// Fixed wrist-2 angle (rad). Default 0: the tool axis then is parallel to joints 2–4 and
+    /// points away from the arm; ±π also works (tool pointing back toward the arm).
+    pub q5: f64,
+    /// Which of the two elbow solutions [`ArmConfig::ik`] returns. Default true: the elbow
+    /// above the shoulder–wrist line, away from the table and the box.
+    pub elbow_up: bool,
+}
+
+impl Default for ArmParams {
+    fn default() -> Self {
+        let tool_length = DEFAULT_TOOL_LENGTH;
+        ArmParams {
+            base_xyz: [-(UR5_D[3] + UR5_D[5] + tool_length), -0.39, 0.25],
+            base_rpy: [0.0, 0.0, FRAC_PI_2],
+            tool_length,
+            grasp: [0.0, 0.0, -0.05],
+            wrist_angle: FRAC_PI_2,
+            q5: 0.0,
+            elbow_up: true,
+        }
+    }
+}
+
+/// A validated arm setup: the [`ArmParams`] plus the quantities derived from them once.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ArmConfig {
+    params: ArmParams,
+    /// World ← DH base, built from [`ArmParams::base_xyz`] and [`ArmParams::base_rpy`].
+    base: IsometryMatrix3<f64>,
+    /// The joint-1 angle (principal value) that puts the shoulder axis along world ±x.
+    q1: f64,
+    /// Cup frame ← flange: fixed by the grip.
+    flange_to_cup: IsometryMatrix3<f64>,
+    /// Flange ← cup, the inverse of `flange_to_cup`.
+    cup_in_flange: IsometryMatrix3<f64>,
+}
+
+impl Default for ArmConfig {
+    /// [`ArmParams::default`], validated.
+    fn default() -> Self {
+        ArmConfig::new(ArmParams::default()).expect("the default arm parameters are consistent")
+    }
+}
+
+impl ArmConfig {
+    /// Checks `params` and derives the fixed grip. The grip (cup ← flange) is defined so that
+    /// the cup is upright exactly when q6 = 0 at the configured wrist angle; a tilt θ then is
+    /// q6 = ±θ, well inside joint 6's range for the task's θ ∈ [−2.8, 0].
+    pub fn new(params: ArmParams) -> Result<Self, IkError> {
+        let finite = params.base_xyz.iter().all(|v| v.is_finite())
+            && params.base_rpy.iter().all(|v| v.is_finite())
+            && params.grasp.iter().all(|v| v.is_finite())
+            && params.tool_length.is_finite()
+            && params.wrist_angle.is_finite()
+            && params.q5.is_finite();
+        if !finite {
+            return Err(IkError::NonFinite);
+        }
+        let [roll, pitch, yaw] = params.base_rpy;
+        let base = IsometryMatrix3::from_parts(
+            Translation3::from(params.base_xyz),
+            Rotation3::from_euler_angles(roll, pitch, yaw),
+        );
+        let (s5, c5) = params.q5.sin_cos();
+        if s5.abs() > CONFIG_TOL || params.q5.abs() > JOINT_LIMITS[4] {
+            return Err(IkError::WristNotPlanar { q5: params.q5 });
+        }
+        let sigma = c5.signum();
+        // World x seen from the DH base; its vertical part must vanish for joint 1 to be able
+        // to turn the (horizontal) shoulder axis onto it.
+        let x_in_base = base.inverse().rotation * Vector3::x();
+        if x_in_base.z.abs() > CONFIG_TOL {
+            return Err(IkError::BaseMisaligned);
+        }
+        // Along the shoulder axis the tool point sits d4 + σ(d6 + L) from the frame-1 origin,
+        // whatever joints 2–4 do; the plane must be exactly that far from the shoulder.
+        let required = UR5_D[3] + sigma * (UR5_D[5] + params.tool_length);
+        let shoulder = base * Point3::new(0.0, 0.0, UR5_D[0]);
+        let offset = params.grasp[0] - shoulder.x;
+        if (offset.abs() - required.abs()).abs() > CONFIG_TOL || required.abs() < CONFIG_TOL {
+            return Err(IkError::PlaneOffset {
+                actual: offset.abs(),
+                required: required.abs(),
+            });
+        }
+        // Shoulder axis z1 = (sin q1, −cos q1, 0) in the base must equal s·(world x).
+        let s = offset.signum() * required.signum();
+        let q1 = (s * x_in_base.x).atan2(-s * x_in_base.y);
+        let tool_sign = sigma * s;
+        let upright = [q1, 0.0, 0.0, params.wrist_angle, params.q5, 0.0];
+        let rotation = (base * fk_flange(&upright)).rotation;
+        let g = params.grasp;
+        let flange_to_cup = IsometryMatrix3::from_parts(
+            Translation3::new(g[0] - params.tool_length * tool_sign, g[1], g[2]),
+            rotation,
+        );
+        Ok(ArmConfig {
+            params,
+            base,
+            q1,
+            flange_to_cup,
+            cup_in_flange: flange_to_cup.inverse(),
+        })
+    }
+
+    /// The parameters this configuration was built from.
+    pub fn params(&self) -> &ArmParams {
+        &self.params
+    }
+
+    /// World ← DH-base transform, built from [`ArmParams::base_xyz`] and
+    /// [`ArmParams::base_rpy`].
+    pub fn base(&self) -> &IsometryMatrix3<f64> {
+        &self.base
+    }
+
+    /// World positions of the arm's joint frames for `q`: the base, DH frames 1–6 (frame 6 is
+    /// the flange) and the cup centre (for drawing the arm).
+    pub fn joint_positions(&self, q: &[f64; 6]) -> Vec<Point3<f64>> {
+        let mut pose = self.base;
+        let mut out = vec![pose.translation.vector.into()];
+        for (i, qi) in q.iter().enumerate() {
+            pose *= ur5::link(i, *qi);
+            out.push(pose.translation.vector.into());
+        }
+        out.push(self.cup_pose(q).translation.vector.into());
+        out
+    }
+
+    /// World pose of the cup frame for joint angles `q`.
+    pub fn cup_pose(&self, q: &[f64; 6]) -> IsometryMatrix3<f64> {
+        self.base * fk_flange(q) * self.cup_in_flange
+    }
+
+    /// The cup's in-plane pose for joint angles `q`. Meaningful when q keeps the cup in the
+    /// plane (q1 and q5 as [`ArmConfig::ik`] sets them); θ is in (−π, π].
+    pub fn plane_pose(&self, q: &[f64; 6]) -> PlanePose {
+        let p = self.cup_pose(q);
+        PlanePose {
+            y: p.translation.y,
+            z: p.translation.z,
+            theta: p.rotation[(2, 1)].atan2(p.rotation[(1, 1)]),
+        }
+    }
+
+    /// The task's start: the cup upright with its centre at world (0, 0, 0.45), solved with
+    /// all-zero reference joints.
+    pub fn start_joints(&self) -> Result<[f64; 6], IkError> {
+        self.ik(
+            PlanePose {
+                y: 0.0,
+                z: 0.45,
+                theta: 0.0,
+            },
+            &[0.0; 6],
+        )
+    }
+
+    /// The start pose with joint 2 moved by `d2` and joint 3 by `d3` (rad; the thesis draws
+    /// each from U(−5°, 5°) per episode), and joint 4 moved by −(d2 + d3). That compensation
+    /// keeps q2 + q3 + q4, hence the cup's orientation, unchanged: the cup starts upright but
+    /// a few centimetres away from the nominal start.
+    pub fn perturbed_start(&self, d2: f64, d3: f64) -> Result<[f64; 6], IkError> {
+        let mut q = self.start_joints()?;
+        q[1] += d2;
+        q[2] += d3;
+        q[3] -= d2 + d3;
+        Ok(q)
+    }
+}
+
+/// One frame of synchronised joint motion from `q` toward `target`: all joints move along the
+/// straight joint-space line, scaled so the joint with the farthest to go moves at
+/// `max_speed` (rad/s) for `dt` seconds and every joint arrives in the same frame. Returns the
+/// new joints and whether `target` was reached (then they equal `target` exactly). A
+/// non-positive or NaN step leaves `q` where it is.
+///
+/// Between two IK solutions of equal tilt, q1, q5, q6 and q2 + q3 + q4 are equal at both
+/// ends, so they stay constant along the line and the cup does not rotate on the way.
+pub fn move_towards(q: &[f64; 6], target: &[f64; 6], max_speed: f64, dt: f64) -> ([f64; 6], bool) {
+    let delta: [f64; 6] = std::array::from_fn(|i| target[i] - q[i]);
+    let farthest = delta.iter().fold(0.0_f64, |m, d| m.max(d.abs()));
+    let step = max_speed * dt;
+    if farthest <= step {
+        return (*target, true);
+    }
+    if step.is_nan() || step <= 0.0 {
+        return (*q, false);
+    }
+    let k = step / farthest;
+    (std::array::from_fn(|i| q[i] + delta[i] * k), false)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn close(a: f64, b: f64, tol: f64) -> bool {
+        (a - b).abs() <= tol
+    }
+
+    #[test]
+    fn default_base_is_rz_half_pi_off_the_plane() {
+        let p = ArmParams::default();
+        let cfg = ArmConfig::default();
+        // Rz(π/2): DH x along world +y, DH y along world −x, DH z up.
+        let r = cfg.base().rotation;
+        let want = [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]];
+        for (i, row) in want.iter().enumerate() {
+            for (j, w) in row.iter().enumerate() {
+                assert!(close(r[(i, j)], *w, 1e-12), "R[{i}][{j}] = {}", r[(i, j)]);
+            }
+        }
+        assert!(close(r.matrix().determinant(), 1.0, 1e-12));
+        assert_eq!(cfg.base().translation.vector, Vector3::from(p.base_xyz));
+        assert!(p.base_xyz[0] < -0.2, "base out of the plane");
+        assert!(p.base_xyz[1] < -0.2, "base on the side away from the box");
+        assert!(close(cfg.q1, 0.0, 1e-12));
+    }
+
+    /// The start pose to the last bit. The physics is chaotic, so these bits are part of the
+    /// behaviour: a chain that rounds differently (quaternions, a reordered product) changes
+    /// them, and then the outlier counts of the same seeds change too.
+    #[test]
+    fn start_pose_bits_are_those_of_the_dh_matrix_chain() {
+        let cfg = ArmConfig::default();
+        let q = cfg.start_joints().unwrap();
+        let p = cfg.cup_pose(&q);
+        let want_q = [
+            6.123233995736766e-17,
+            -1.8447215037119225,
+            -2.3898237165784115,
+            -0.4778437600943555,
+            0.0,
+            -1.167434911886255e-16,
+        ];
+        let want_t = [
+            -2.7755575615628914e-17,
+            9.71445146547012e-17,
+            0.4500000000000001,
+        ];
+        // Column-major, as nalgebra stores it.
+        let want_r = [
+            1.0,
+            9.200373173531854e-34,
+            2.465190328815662e-32,
+            -1.6075351100732953e-32,
+            0.9999999999999999,
+            2.7755575615628914e-16,
+            0.0,
+            -2.7755575615628914e-16,
+            0.9999999999999999,
+        ];
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&q), bits(&want_q), "{q:?}");
+        assert_eq!(bits(p.translation.vector.as_slice()), bits(&want_t));
+        assert_eq!(bits(p.rotation.matrix().as_slice()), bits(&want_r));
+    }
+
+    #[test]
+    fn start_pose_is_upright_at_start() {
+        let cfg = ArmConfig::default();
+        let q = cfg.start_joints().unwrap();
+        println!("start joints: {q:?}");
+        let p = cfg.cup_pose(&q);
+        assert!(close(p.translation.x, 0.0, 1e-9));
+        assert!(close(p.translation.y, 0.0, 1e-9));
+        assert!(close(p.translation.z, 0.45, 1e-9));
+        let pp = cfg.plane_pose(&q);
+        assert!(close(pp.theta, 0.0, 1e-9));
+        // Upright: the cup axis is world +z.
+        let axis = p.rotation * Vector3::z();
+        assert!(close(axis.z, 1.0, 1e-9));
+        assert!(close(q[5], 0.0, 1e-9), "q6 = 0 when upright");
+    }
+
+    #[test]
+    fn perturbed_start_stays_upright_and_near() {
+        let cfg = ArmConfig::default();
+        let d = 5.0_f64.to_radians();
+        let mut worst = 0.0_f64;
+        for d2 in [-d, -d / 2.0, 0.0, d / 2.0, d] {
+            for d3 in [-d, 0.0, d] {
+                let q = cfg.perturbed_start(d2, d3).unwrap();
+                let pp = cfg.plane_pose(&q);
+                assert!(close(pp.theta, 0.0, 1e-9));
+                assert!(close(cfg.cup_pose(&q).translation.x, 0.0, 1e-9));
+                let shift = (pp.y.powi(2) + (pp.z - 0.45).powi(2)).sqrt();
+                worst = worst.max(shift);
+            }
+        }
+        println!("largest start shift: {worst:.4} m");
+        assert!(worst > 0.01 && worst < 0.08, "shift {worst}");
+    }
+
+    #[test]
+    fn move_towards_respects_speed_and_arrives() {
+        let cfg = ArmConfig::default();
+        let a = cfg.start_joints().unwrap();
+        let b = cfg
+            .ik(
+                PlanePose {
+                    y: 0.2,
+                    z: 0.25,
+                    theta: -2.8,
+                },
+                &a,
+            )
+            .unwrap();
+        let dt = 1.0 / 60.0;
+        let farthest = (0..6).fold(0.0_f64, |m, i| m.max((b[i] - a[i]).abs()));
+        let expected_frames = (farthest / (JOINT_SPEED_LIMIT * dt)).ceil() as usize;
+        let mut q = a;
+        let mut frames = 0;
+        loop {
+            let (next, done) = move_towards(&q, &b, JOINT_SPEED_LIMIT, dt);
+            frames += 1;
+            for i in 0..6 {
+                assert!((next[i] - q[i]).abs() <= JOINT_SPEED_LIMIT * dt + 1e-12);
+            }
+            // Synchronised: every joint has covered the same fraction of its way.
+            let frac = |i: usize| (next[i] - a[i]) / (b[i] - a[i]);
+            let f5 = frac(5);
+            for i in [1, 2, 3] {
+                assert!(close(frac(i), f5, 1e-9));
+            }
+            q = next;
+            if done {
+                break;
+            }
+            assert!(frames <= expected_frames, "too slow");
+        }
+        assert_eq!(q, b);
+        assert_eq!(frames, expected_frames);
+        // Degenerate steps do not move or panic.
+        assert_eq!(move_towards(&a, &b, 0.0, dt), (a, false));
+        assert_eq!(move_towards(&a, &a, 0.0, dt), (a, true));
+        assert_eq!(move_towards(&a, &b, f64::NAN, dt), (a, false));
+    }
+
+    #[test]
+    fn cup_keeps_its_tilt_along_a_move() {
+        let cfg = ArmConfig::default();
+        let q_ref = cfg.start_joints().unwrap();
+        for theta in [0.0, -1.0, -2.8] {
+            let a = cfg
+                .ik(
+                    PlanePose {
+                        y: -0.1,
+                        z: 0.55,
+                        theta,
+                    },
+                    &q_ref,
+                )
+                .unwrap();
+            let b = cfg
+                .ik(
+                    PlanePose {
+                        y: 0.35,
+                        z: 0.2,
+                        theta,
+                    },
+                    &a,
+                )
+                .unwrap();
+            let mut q = a;
+            loop {
+                let (next, done) = move_towards(&q, &b, JOINT_SPEED_LIMIT, 0.01);
+                q = next;
+                let pp = cfg.plane_pose(&q);
+                assert!(
+                    close(pp.theta, theta, 1e-9),
+                    "theta {} vs {theta}",
+                    pp.theta
+                );
+                assert!(close(cfg.cup_pose(&q).translation.x, 0.0, 1e-9));
+                if done {
+                    break;
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn bad_configs_are_rejected() {
+        let not_finite = ArmParams {
+            base_rpy: [0.0, f64::NAN, FRAC_PI_2],
+            ..ArmParams::default()
+        };
+        assert_eq!(ArmConfig::new(not_finite), Err(IkError::NonFinite));
+        let not_finite = ArmParams {
+            base_xyz: [f64::INFINITY, -0.39, 0.25],
+            ..ArmParams::default()
+        };
+        assert_eq!(ArmConfig::new(not_finite), Err(IkError::NonFinite));
+
+        // Rz(π/2)·Rx(0.3): tilting about DH x (world y) lifts the shoulder axis off world x.
+        let tilted = ArmParams {
+            base_rpy: [0.3, 0.0, FRAC_PI_2],
+            ..ArmParams::default()
+        };
+        assert_eq!(ArmConfig::new(tilted), Err(IkError::BaseMisaligned));
+
+        let longer_tool = ArmParams {
+            tool_length: 0.15,
+            ..ArmParams::default()
+        };
+        assert!(matches!(
+            ArmConfig::new(longer_tool),
+            Err(IkError::PlaneOffset { .. })
+        ));
+        let bent = ArmParams {
+            q5: 0.4,
+            ..ArmParams::default()
+        };
+        assert_eq!(
+            ArmConfig::new(bent),
+            Err(IkError::WristNotPlanar { q5: 0.4 })
+        );
+    }
+}
