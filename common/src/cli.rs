@@ -14,3 +14,27 @@ pub fn exit_status(ok: bool) -> ExitCode {
         ExitCode::FAILURE
     }
 }
+
+/// Runs a process of a distributed run (actor, replay, learner) as the supervisor starts it:
+/// `serve` under the run prefix `prefix`. On success `done`'s line about the counters goes to
+/// stderr; on failure (a bad prefix or `serve`'s error) `<name>: error: <error>`.
+pub fn serve<C, E: std::fmt::Display>(
+    name: &str,
+    prefix: &str,
+    serve: impl FnOnce(&crate::iox::RunPrefix) -> Result<C, E>,
+    done: impl FnOnce(C) -> String,
+) -> ExitCode {
+    let result = crate::iox::RunPrefix::new(prefix)
+        .map_err(|e| e.to_string())
+        .and_then(|p| serve(&p).map_err(|e| e.to_string()));
+    match result {
+        Ok(c) => {
+            eprintln!("{}", done(c));
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("{name}: error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
