@@ -1,0 +1,199 @@
+//! `supervisor start`: a distributed run (`--actors N`) or a serial one (`--serial`).
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use pour_common::{Algo, ObsMode};
+
+/// What `start` is given.
+#[derive(Args)]
+pub struct StartArgs {
+    /// Actor processes to run.
+    #[arg(long, default_value_t = 8)]
+    actors: u32,
+    /// Algorithm: td3, ddpg or ddqn.
+    #[arg(long, default_value_t = Algo::Td3)]
+    algo: Algo,
+    /// Observation mode: nonvisual, nonvisual-kappa, cam1, cam2, cam1-cam2, structural.
+    #[arg(long, default_value_t = ObsMode::NonvisualKappa)]
+    obs: ObsMode,
+    /// Config file (TOML); defaults to deploy/pour.toml.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Run directory; defaults to runs/<timestamp>.
+    #[arg(long)]
+    run_dir: Option<PathBuf>,
+    /// Stop after this many episodes in all.
+    #[arg(long)]
+    episodes: Option<u64>,
+    /// Stop after this many seconds.
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Run actor, replay and learner in this one process, deterministically.
+    #[arg(long)]
+    pub serial: bool,
+    /// Seed of the run (overrides the config's `train.seed` and `agent.seed`).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Print the end-of-run summary as one JSON object.
+    #[arg(long)]
+    json: bool,
+}
+
+/// The config `start` uses: the file (or the defaults) with the command line's overrides.
+fn resolve_config(a: &StartArgs) -> Result<pour_deploy::runconfig::RunConfig> {
+    use pour_deploy::runconfig::RunConfig;
+    let mut config = match &a.config {
+        Some(path) => RunConfig::load(path)?,
+        None => RunConfig::default(),
+    };
+    // The command line names the algorithm and observations; the config holds the numbers.
+    config.agent.algo = a.algo;
+    config.agent.obs = a.obs;
+    if let Some(seed) = a.seed {
+        config.train.seed = seed;
+        config.agent.seed = seed;
+    }
+    config.validate()?;
+    Ok(config)
+}
+
+fn default_run_dir(a: &StartArgs) -> PathBuf {
+    a.run_dir.clone().unwrap_or_else(|| {
+        let secs = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_secs());
+        PathBuf::from(format!("runs/{}-{}-{secs}", a.algo, a.obs))
+    })
+}
+
+fn duration_arg(d: Option<f64>) -> Result<Option<Duration>> {
+    match d {
+        Some(d) if !(d.is_finite() && d > 0.0) => bail!("--duration must be positive seconds"),
+        d => Ok(d.map(Duration::from_secs_f64)),
+    }
+}
+
+fn episodes_arg(e: Option<u64>) -> Result<Option<u64>> {
+    if e == Some(0) {
+        bail!("--episodes must be at least 1");
+    }
+    Ok(e)
+}
+
+/// `supervisor start --actors N`: the distributed run.
+pub fn distributed(a: &StartArgs) -> ExitCode {
+    let run = || -> Result<pour_deploy::runtime::Outcome> {
+        let config = resolve_config(a)?;
+        let episodes = episodes_arg(a.episodes)?;
+        let exe = std::env::current_exe().context("locating the supervisor binary")?;
+        // Without --episodes a run ends after the config's `train.max_episodes` (1000, the
+        // thesis's epoch count), summed over the actors.
+        let episodes = episodes.or(Some(config.train.max_episodes));
+        let opts = pour_deploy::runtime::StartOptions {
+            config,
+            run_dir: default_run_dir(a),
+            actors: a.actors,
+            episodes,
+            duration: duration_arg(a.duration)?,
+            bin_dir: exe.parent().context("no folder")?.to_owned(),
+            max_crashes: 5,
+            progress: true,
+        };
+        pour_deploy::runtime::start(&opts)
+    };
+    match run() {
+        Ok(o) => {
+            let mut v = o.figures.to_json();
+            v["ending"] = o.ending.name().into();
+            v["wall_s"] = o.wall_s.into();
+            v["clean_exits"] = serde_json::json!(o.clean_exits);
+            v["mode"] = "distributed".into();
+            if a.json {
+                println!("{v}");
+            } else {
+                let f = &o.figures;
+                println!(
+                    "run ended ({}) after {:.0} s: {} episodes, {} env steps, {} updates; transitions {} published, {} received, {} dropped; policy v{}; {} actor restarts; recent outliers {:.2}",
+                    o.ending.name(),
+                    o.wall_s,
+                    f.episodes,
+                    f.env_steps,
+                    f.updates,
+                    f.transitions_published,
+                    f.transitions_received,
+                    f.transitions_dropped,
+                    f.policy_version,
+                    f.actor_restarts,
+                    f.mean_outliers_recent
+                );
+            }
+            ExitCode::from(o.ending.exit_code())
+        }
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// `supervisor start --serial`: trains in this process and prints a summary.
+pub fn serial(a: &StartArgs) -> Result<bool> {
+    use pour_deploy::serial::{self, Limits};
+    let config = resolve_config(a)?;
+    let run_dir = default_run_dir(a);
+    let duration = duration_arg(a.duration)?;
+    let episodes = episodes_arg(a.episodes)?;
+    eprintln!(
+        "serial training: {} {} seed {} in {}",
+        config.agent.algo,
+        config.agent.obs,
+        config.train.seed,
+        run_dir.display()
+    );
+    let limits = Limits {
+        episodes,
+        duration,
+        stop: None,
+    };
+    let window = config.train.score_window;
+    let summary = serial::train(&config, &run_dir, &limits, |p| {
+        if p.episodes <= 3 || p.episodes.is_multiple_of(10) || p.episodes == p.max_episodes {
+            eprintln!(
+                "episode {:>4}/{}: {:>2} outliers of {:>2}, reward {:>7.1} | last {}: outliers {:>5.2}, reward {:>7.1} | {:>5.1} steps/s, {:>5.1} updates/s, replay {}{}",
+                p.episodes,
+                p.max_episodes,
+                p.result.outliers,
+                p.result.total,
+                p.result.reward,
+                window.min(p.episodes as usize),
+                p.mean_outliers_recent,
+                p.mean_reward_recent,
+                p.steps_per_s,
+                p.updates_per_s,
+                p.replay_len,
+                p.losses
+                    .map_or(String::new(), |l| format!(", critic loss {:.3}", l.critic)),
+            );
+        }
+    })?;
+    if a.json {
+        println!("{}", summary.to_json());
+    } else {
+        println!(
+            "{} episodes, {} env steps, {} updates in {:.0} s (stopped: {}); last {} episodes: {:.2} outliers, reward {:.1}; checkpoint {}",
+            summary.episodes,
+            summary.env_steps,
+            summary.updates,
+            summary.wall_s,
+            summary.stop_reason.name(),
+            window.min(summary.episodes as usize),
+            summary.mean_outliers_recent,
+            summary.mean_reward_recent,
+            summary.checkpoint.display()
+        );
+    }
+    Ok(true)
+}

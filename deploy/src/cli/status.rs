@@ -1,0 +1,44 @@
+//! `supervisor status`: a running run's progress.
+use anyhow::Result;
+use clap::Args;
+
+use super::RunDir;
+
+/// What `status` is given.
+#[derive(Args)]
+pub struct StatusArgs {
+    #[command(flatten)]
+    run_dir: RunDir,
+    /// Print one JSON object.
+    #[arg(long)]
+    json: bool,
+}
+
+/// `supervisor status`.
+pub fn run(a: StatusArgs) -> Result<bool> {
+    let dir = a.run_dir.required()?;
+    let v = pour_deploy::runtime::status(&dir)?;
+    if a.json {
+        println!("{v}");
+    } else {
+        println!(
+            "{}: {} | episodes {} | env steps {} | updates {} | transitions {} published, {} received, {} dropped | policy v{} | restarts {} | recent outliers {}",
+            dir.display(),
+            if v["running"].as_bool() == Some(true) {
+                "running"
+            } else {
+                "not running"
+            },
+            v["episodes"],
+            v["env_steps"],
+            v["updates"],
+            v["transitions_published"],
+            v["transitions_received"],
+            v["transitions_dropped"],
+            v["policy_version"],
+            v["actor_restarts"],
+            v["mean_outliers_recent"]
+        );
+    }
+    Ok(true)
+}
