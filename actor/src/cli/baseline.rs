@@ -1,0 +1,204 @@
+//! `actor baseline`: scripted policies, and the map of where pouring works (`grid`).
+use std::time::Instant;
+
+use anyhow::{Result, bail};
+use clap::Args;
+use pour_actor::baseline::{self, EpisodeResult, Summary};
+
+use super::{Square, env_with, summary_json};
+
+/// What `baseline` is given.
+#[derive(Args)]
+pub struct BaselineArgs {
+    /// `stay` (pour where the arm starts), `at` (pour from the ready position `--at`) or
+    /// `grid` (map the square).
+    #[arg(long)]
+    policy: String,
+    /// The ready position for `--policy at`: cup centre (y, z), world, m.
+    #[arg(long, num_args = 2, value_names = ["Y", "Z"], allow_hyphen_values = true)]
+    at: Option<Vec<f32>>,
+    /// training or testing.
+    #[arg(long, default_value = "training")]
+    setting: String,
+    /// Episodes (per grid position for `grid`).
+    #[arg(long, default_value_t = 10)]
+    episodes: u32,
+    /// Grid points per axis for `grid`.
+    #[arg(long, default_value_t = 5)]
+    points: u32,
+    #[command(flatten)]
+    square: Square,
+    /// First episode seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Print one JSON object on the last line.
+    #[arg(long)]
+    json: bool,
+}
+
+/// `actor baseline --policy stay|at|grid`.
+pub fn run(a: BaselineArgs) -> Result<()> {
+    let BaselineArgs {
+        policy,
+        at,
+        setting,
+        episodes,
+        points,
+        square,
+        seed,
+        json,
+    } = a;
+    let mut env = env_with(&setting, &square)?;
+    if episodes == 0 {
+        bail!("--episodes must be at least 1");
+    }
+    if (policy == "at") != at.is_some() {
+        bail!("--at Y Z goes with --policy at, and only with it");
+    }
+    match policy.as_str() {
+        "stay" | "at" => {
+            let mut results = Vec::new();
+            for i in 0..episodes as u64 {
+                let r = match &at {
+                    Some(p) => baseline::pour_at(&mut env, seed + i, p[0], p[1])?,
+                    None => baseline::stay(&mut env, seed + i)?,
+                };
+                eprintln!(
+                    "episode {:>3}: {:>2} of {:>2} outside ({} in box), {} steps",
+                    i + 1,
+                    r.outliers,
+                    r.total,
+                    r.in_box,
+                    r.steps
+                );
+                results.push(r);
+            }
+            let s = Summary::of(&results);
+            print_summary(&policy, &s);
+            if json {
+                println!("{}", summary_json(&s));
+            }
+        }
+        "grid" => {
+            if points < 2 {
+                bail!("--points must be at least 2");
+            }
+            // `points` along y; z gets the same spacing over its (possibly longer) side.
+            let [[y0, y1], [z0, z1]] = env.square();
+            let (ny, nz) = grid_shape(points, y1 - y0, z1 - z0);
+            let mut cells: Vec<(f32, f32, Option<Summary>)> = Vec::new();
+            let start = Instant::now();
+            for iz in (0..nz).rev() {
+                for iy in 0..ny {
+                    let y = y0 + (y1 - y0) * iy as f32 / (ny - 1) as f32;
+                    let z = z0 + (z1 - z0) * iz as f32 / (nz - 1) as f32;
+                    // Cells where the upright cup would cut into the scene are not ready
+                    // positions: the arm never goes there (see `PourEnv::lowest_target`).
+                    let s = if env.reachable(y, z) {
+                        let results: Vec<EpisodeResult> = (0..episodes as u64)
+                            .map(|i| baseline::pour_at(&mut env, seed + i, y, z))
+                            .collect::<Result<_, _>>()?;
+                        Some(Summary::of(&results))
+                    } else {
+                        None
+                    };
+                    eprintln!(
+                        "y {y:.3} z {z:.3}: {} ({} of {} cells, {:.0} s)",
+                        s.map_or("not reachable".to_string(), |s| format!(
+                            "outlier fraction {:.3}",
+                            s.outlier_fraction
+                        )),
+                        cells.len() + 1,
+                        ny * nz,
+                        start.elapsed().as_secs_f32()
+                    );
+                    cells.push((y, z, s));
+                }
+            }
+            let measured = || cells.iter().filter_map(|c| c.2.map(|s| (c.0, c.1, s)));
+            let Some(best) =
+                measured().min_by(|a, b| a.2.outlier_fraction.total_cmp(&b.2.outlier_fraction))
+            else {
+                bail!("no grid cell is reachable");
+            };
+            let worst = measured().map(|c| c.2.outlier_fraction).fold(0.0, f64::max);
+            println!(
+                "outlier fraction over the movement plane (rows: z high to low; columns: y toward the box; -: the cup would cut into the box)"
+            );
+            print!("{:>8}", "z \\ y");
+            for cell in &cells[..ny as usize] {
+                print!("{:>8.3}", cell.0);
+            }
+            println!();
+            for row in cells.chunks(ny as usize) {
+                print!("{:>8.3}", row[0].1);
+                for c in row {
+                    match c.2 {
+                        Some(s) => print!("{:>8.3}", s.outlier_fraction),
+                        None => print!("{:>8}", "-"),
+                    }
+                }
+                println!();
+            }
+            let box_y = env.scene().map_or(0.21, |s| s.box_base.y);
+            let box_z = env
+                .scene()
+                .map_or(0.0, |s| s.box_base.z + s.config.box_height / 2.0);
+            let edge = [y0, y1].iter().any(|v| (best.0 - v).abs() < 1e-4)
+                || [z0, z1].iter().any(|v| (best.1 - v).abs() < 1e-4)
+                || !env.reachable(best.0, best.1 - (z1 - z0) / (nz - 1) as f32);
+            println!(
+                "best position y {:.3} z {:.3} (box-relative {:+.3}, {:+.3}): outlier fraction {:.3}, {}; worst {:.3}",
+                best.0,
+                best.1,
+                best.0 - box_y,
+                best.1 - box_z,
+                best.2.outlier_fraction,
+                if edge {
+                    "on the plane's edge"
+                } else {
+                    "inside the plane"
+                },
+                worst
+            );
+            print_summary("grid best", &best.2);
+            if json {
+                let mut v = summary_json(&best.2);
+                v["best_y"] = (best.0 - box_y).into();
+                v["best_z"] = (best.1 - box_z).into();
+                v["best_on_edge"] = edge.into();
+                v["worst_outlier_fraction"] = worst.into();
+                v["grid"] = cells
+                    .iter()
+                    .map(|c| {
+                        serde_json::json!({"y": c.0 - box_y, "z": c.1 - box_z, "outlier_fraction": c.2.map(|s| s.outlier_fraction)})
+                    })
+                    .collect();
+                println!("{v}");
+            }
+        }
+        other => bail!("unknown policy {other:?}; expected stay, at or grid"),
+    }
+    Ok(())
+}
+
+/// Grid points (along y, along z) for `points` along y and the same spacing along z.
+fn grid_shape(points: u32, width: f32, height: f32) -> (u32, u32) {
+    let nz = ((height / width) * (points - 1) as f32).round() as u32 + 1;
+    (points, nz.max(2))
+}
+
+fn print_summary(name: &str, s: &Summary) {
+    println!(
+        "{name}: {} episodes, outliers mean {:.2} σ {:.2} ({:.1} % of objects), total successes {}, acceptable successes {}, mean reward {:.1}, {:.1} % of objects in the box, {} episodes kept ≥ 5 % in the cup",
+        s.episodes,
+        s.mean_outliers,
+        s.std_outliers,
+        100.0 * s.outlier_fraction,
+        s.total_successes,
+        s.acceptable_successes,
+        s.mean_reward,
+        100.0 * s.in_box_fraction,
+        s.kept_in_cup
+    );
+}

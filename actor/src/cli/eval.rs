@@ -1,0 +1,149 @@
+//! `actor eval`: the thesis's evaluation protocol on a checkpoint.
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use pour_actor::baseline::Summary;
+use pour_actor::env::{EnvConfig, PourEnv, Setting};
+
+use super::summary_json;
+
+/// What `eval` is given.
+#[derive(Args)]
+pub struct EvalArgs {
+    /// The checkpoint to evaluate (safetensors + its config).
+    #[arg(long)]
+    checkpoint: PathBuf,
+    /// training or testing (testing uses the unseen amounts and sizes).
+    #[arg(long, default_value = "testing")]
+    setting: String,
+    /// Object shapes, comma separated: cuboid,cylinder,sphere.
+    #[arg(long)]
+    shapes: Option<String>,
+    /// Episodes to run.
+    #[arg(long, default_value_t = 200)]
+    episodes: u32,
+    /// First evaluation seed (episodes use seed, seed+1, …; paired across agents). The
+    /// default keeps evaluation episodes apart from training's seed-0 episodes.
+    #[arg(long, default_value_t = 1_000_000)]
+    seed: u64,
+    /// Print each episode as a JSON line, then the summary as one JSON object on the last
+    /// line.
+    #[arg(long)]
+    json: bool,
+    /// Record the first episodes as Foxglove scenes (foxglove.SceneUpdate) in this MCAP file.
+    #[arg(long, value_name = "FILE.mcap")]
+    record: Option<PathBuf>,
+    /// Episodes to record with --record.
+    #[arg(long, default_value_t = 3)]
+    record_episodes: u32,
+}
+
+/// `actor eval`: the thesis's protocol on a checkpoint.
+pub fn run(a: EvalArgs) -> Result<()> {
+    use pour_actor::env::Shape;
+    use pour_actor::eval::{evaluate_observed, thesis_table};
+    use pour_actor::foxglove::{EPISODE_SPACING_S, SceneRecorder};
+    let EvalArgs {
+        checkpoint,
+        setting,
+        shapes,
+        episodes,
+        seed,
+        json,
+        record,
+        record_episodes,
+    } = a;
+    let mut recorder = match &record {
+        Some(p) => Some(SceneRecorder::create(p)?),
+        None => None,
+    };
+    let mut record_error = None;
+    let step_s = f64::from(EnvConfig::default().step_seconds());
+    if episodes == 0 {
+        bail!("--episodes must be at least 1");
+    }
+    let policy = pour_learner::checkpoint::load_policy(&checkpoint)
+        .with_context(|| format!("loading the checkpoint {}", checkpoint.display()))?;
+    let agent = policy.config().clone();
+    let setting_v: Setting = setting.parse().map_err(anyhow::Error::msg)?;
+    let shapes_v = match shapes.as_deref() {
+        Some(s) => Shape::parse_list(s).map_err(anyhow::Error::msg)?,
+        None => vec![Shape::Cuboid],
+    };
+    let shape_names: Vec<&str> = shapes_v.iter().map(|s| s.name()).collect();
+    let config = EnvConfig {
+        setting: setting_v,
+        shapes: shapes_v.clone(),
+        obs: agent.obs,
+        ..EnvConfig::default()
+    };
+    tch::set_num_threads(1);
+    let start = Instant::now();
+    let observe = |episode: usize, step: u32, env: &PourEnv| {
+        if let Some(rec) = recorder.as_mut()
+            && (episode as u32) < record_episodes
+            && record_error.is_none()
+            && let Err(e) = rec.record(
+                env,
+                episode as f64 * EPISODE_SPACING_S + step as f64 * step_s,
+            )
+        {
+            record_error = Some(e);
+        }
+    };
+    let results = evaluate_observed(
+        policy,
+        config,
+        episodes,
+        seed,
+        |i, r| {
+            let line = serde_json::json!({
+                "episode": i, "seed": r.seed, "objects": r.total, "side": r.side, "in_box": r.in_box,
+                "in_cup": r.in_cup, "outliers": r.outliers, "reward": r.reward, "steps": r.steps,
+                "truncated": r.truncated, "end_dy": r.end[0], "end_dz": r.end[1],
+            });
+            if json {
+                println!("{line}");
+            }
+            if (i + 1) % 20 == 0 || i + 1 == episodes as usize {
+                eprintln!(
+                    "eval {:>3}/{episodes}: last episode {} of {} outside, {:.1} episodes/s",
+                    i + 1,
+                    r.outliers,
+                    r.total,
+                    (i + 1) as f64 / start.elapsed().as_secs_f64()
+                );
+            }
+        },
+        observe,
+    )?;
+    if let Some(e) = record_error {
+        return Err(e.into());
+    }
+    if let Some(rec) = recorder {
+        let frames = rec.frames;
+        let path = rec.finish()?;
+        eprintln!(
+            "recorded {frames} scenes of {} episode(s) to {} (open it in Foxglove's 3D panel)",
+            record_episodes.min(episodes),
+            path.display()
+        );
+    }
+    let s = Summary::of(&results);
+    if json {
+        let mut v = summary_json(&s);
+        v["algo"] = agent.algo.name().into();
+        v["obs"] = agent.obs.name().into();
+        v["setting"] = setting.as_str().into();
+        v["shapes"] = shape_names.into();
+        v["seed"] = seed.into();
+        v["checkpoint"] = checkpoint.display().to_string().into();
+        println!("{v}");
+    } else {
+        let name = format!("{} {}", agent.algo.name().to_uppercase(), agent.obs);
+        print!("{}", thesis_table(&setting, &[(name, s)]));
+    }
+    Ok(())
+}

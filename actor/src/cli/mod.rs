@@ -1,0 +1,91 @@
+//! The `actor` subcommands, one file each, and what several of them share: the environment
+//! built from `--setting` and a movement square, `--grasp`, the summary as JSON.
+use anyhow::{Result, bail};
+use clap::Args;
+use pour_actor::baseline::Summary;
+use pour_actor::env::{EnvConfig, PourEnv, Setting};
+
+pub mod baseline;
+pub mod bench;
+pub mod eval;
+pub mod render;
+pub mod run;
+pub mod selfcheck;
+
+/// `--grasp GY GZ`, of `baseline` and `bench`.
+#[derive(Args, Debug, Default)]
+pub struct Grasp {
+    /// Where the wrist axis pierces the cup (cup frame: y toward the box, z along the cup
+    /// axis from its centre), m; default the config's grasp.
+    #[arg(long, num_args = 2, value_names = ["GY", "GZ"], allow_hyphen_values = true)]
+    grasp: Option<Vec<f64>>,
+}
+
+impl Grasp {
+    /// `--grasp GY GZ`: where the wrist axis pierces the cup (cup frame), m; the config's when
+    /// not given.
+    pub fn apply(&self, config: &mut EnvConfig) -> Result<()> {
+        let Some(g) = &self.grasp else {
+            return Ok(());
+        };
+        if !g.iter().all(|v| v.abs() <= 0.15) {
+            bail!("--grasp must lie within 0.15 m of the cup centre, not {g:?}");
+        }
+        let mut params = *config.arm.params();
+        params.grasp = [0.0, g[0], g[1]];
+        config.arm = pour_actor::env::arm::ArmConfig::new(params)
+            .map_err(|e| anyhow::anyhow!("--grasp {g:?}: {e}"))?;
+        Ok(())
+    }
+}
+
+/// A movement square other than the config's (for mapping where pouring works).
+#[derive(Args, Debug, Default)]
+pub struct Square {
+    /// Centre of the movement rectangle relative to the cup's start (Δy, Δz), m; default the
+    /// config's.
+    #[arg(long, num_args = 2, value_names = ["DY", "DZ"], allow_hyphen_values = true)]
+    square_offset: Option<Vec<f32>>,
+    /// Half sides of the movement rectangle (y, z), m; default the config's.
+    #[arg(long, num_args = 2, value_names = ["HY", "HZ"])]
+    square_half: Option<Vec<f32>>,
+    #[command(flatten)]
+    grasp: Grasp,
+}
+
+fn env_for(setting: &str) -> Result<PourEnv> {
+    env_with(setting, &Square::default())
+}
+
+fn env_with(setting: &str, square: &Square) -> Result<PourEnv> {
+    let setting: Setting = setting.parse().map_err(anyhow::Error::msg)?;
+    let mut config = EnvConfig {
+        setting,
+        ..EnvConfig::default()
+    };
+    if let Some(o) = &square.square_offset {
+        config.square_offset = [o[0], o[1]];
+    }
+    if let Some(h) = &square.square_half {
+        if !h.iter().all(|h| *h > 0.0 && *h < 0.5) {
+            bail!("--square-half must be in (0, 0.5) m on both axes, not {h:?}");
+        }
+        config.square_half = [h[0], h[1]];
+    }
+    square.grasp.apply(&mut config)?;
+    Ok(PourEnv::new(config)?)
+}
+
+fn summary_json(s: &Summary) -> serde_json::Value {
+    serde_json::json!({
+        "episodes": s.episodes,
+        "mean_outliers": s.mean_outliers,
+        "std_outliers": s.std_outliers,
+        "outlier_fraction": s.outlier_fraction,
+        "total_successes": s.total_successes,
+        "acceptable_successes": s.acceptable_successes,
+        "mean_reward": s.mean_reward,
+        "in_box_fraction": s.in_box_fraction,
+        "kept_in_cup": s.kept_in_cup,
+    })
+}
