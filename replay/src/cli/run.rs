@@ -1,0 +1,41 @@
+//! `replay run`: the replay service of a distributed run.
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::Args;
+
+/// What `run` is given.
+#[derive(Args)]
+pub struct RunArgs {
+    /// The run directory (config, logs).
+    #[arg(long)]
+    run_dir: PathBuf,
+    /// The run's iceoryx2 prefix (the supervisor's).
+    #[arg(long)]
+    prefix: String,
+}
+
+/// `replay run`: serves until the supervisor stops the run.
+pub fn run(a: RunArgs) -> ExitCode {
+    pour_common::cli::serve(
+        "replay",
+        &a.prefix,
+        |p| pour_replay::service::serve(&a.run_dir, p),
+        |c| {
+            format!(
+                "replay: stopped; {} transitions received ({} refused, {} missing from actor streams), {} prefilled, {} batches served, {} priority updates; {} logged ({} not logged); dump {}",
+                c.received,
+                c.refused,
+                c.gaps,
+                c.prefilled,
+                c.batches,
+                c.priority_updates,
+                c.logged,
+                c.log_dropped,
+                c.dump
+                    .as_ref()
+                    .map_or("none".into(), |p| p.display().to_string())
+            )
+        },
+    )
+}
