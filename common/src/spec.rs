@@ -14,7 +14,8 @@ pub enum Algo {
     Ddqn,
 }
 
-/// What the agent observes (thesis §3.2); each mode has a fixed observation layout.
+/// What the agent observes (thesis §3.2); each mode has a fixed observation layout
+/// ([`ObsMode::fields`], in [`crate::layout`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 pub enum ObsMode {
     /// θ, ω, Δx, s.
@@ -88,69 +89,14 @@ named_enum!(ObsMode, "observation mode", [
     Structural => "structural",
 ]);
 
-/// Where each part of an observation sits (thesis §3.2): the non-visual state
-/// (θ, ω, Δy, Δz, s), then Cam1's 16×16 pooled depths (row-major), Cam2's 7 sections, κ.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct ObsLayout {
-    /// Length of the non-visual state (always 5).
-    pub state: usize,
-    /// Cam1 values (0 or 256).
-    pub cam1: usize,
-    /// Cam2 sections (0 or 7).
-    pub cam2: usize,
-    /// Whether κ is the last value.
-    pub kappa: bool,
-}
-
-/// Non-visual state length: θ, ω, Δy, Δz, s.
-pub const STATE_DIM: usize = 5;
-/// Cam1's pooled depth image, 16×16.
-pub const CAM1_DIM: usize = 256;
-/// Cam2's sections.
-pub const CAM2_DIM: usize = 7;
-
-impl ObsLayout {
-    /// Total dimension.
-    pub fn dim(&self) -> usize {
-        self.state + self.cam1 + self.cam2 + usize::from(self.kappa)
-    }
-    /// Offset of Cam1's first value.
-    pub fn cam1_offset(&self) -> usize {
-        self.state
-    }
-    /// Offset of Cam2's first section.
-    pub fn cam2_offset(&self) -> usize {
-        self.state + self.cam1
-    }
-    /// Offset of κ (meaningful when `kappa`).
-    pub fn kappa_offset(&self) -> usize {
-        self.state + self.cam1 + self.cam2
-    }
-}
-
 impl ObsMode {
-    /// The observation layout of this mode.
-    pub fn layout(self) -> ObsLayout {
-        let cam1 = matches!(self, ObsMode::Cam1 | ObsMode::Cam1Cam2);
-        let cam2 = matches!(
-            self,
-            ObsMode::Cam2 | ObsMode::Cam1Cam2 | ObsMode::Structural
-        );
-        ObsLayout {
-            state: STATE_DIM,
-            cam1: if cam1 { CAM1_DIM } else { 0 },
-            cam2: if cam2 { CAM2_DIM } else { 0 },
-            kappa: matches!(self, ObsMode::NonvisualKappa | ObsMode::Structural),
-        }
-    }
-
     /// Whether the mode sees a camera, and so also controls Δω (thesis §3.3 vs §3.4).
-    pub fn visual(self) -> bool {
+    pub const fn visual(self) -> bool {
         !matches!(self, ObsMode::Nonvisual | ObsMode::NonvisualKappa)
     }
 
     /// Continuous action dimension: (Δy, Δz) or (Δy, Δz, Δω).
-    pub fn action_dim(self) -> usize {
+    pub const fn action_dim(self) -> usize {
         if self.visual() { 3 } else { 2 }
     }
 
@@ -197,12 +143,7 @@ mod tests {
     }
 
     #[test]
-    fn layouts_have_the_documented_dimensions() {
-        let dims: Vec<usize> = ObsMode::ALL.iter().map(|m| m.layout().dim()).collect();
-        assert_eq!(dims, [5, 6, 261, 12, 268, 13]);
-        let l = ObsMode::Structural.layout();
-        assert_eq!((l.cam2_offset(), l.kappa_offset()), (5, 12));
-        assert_eq!(ObsMode::Cam1Cam2.layout().cam2_offset(), 261);
+    fn action_dimensions_follow_the_mode_and_algorithm() {
         assert_eq!(Algo::Ddqn.stored_action_dim(ObsMode::Cam2), 1);
         assert_eq!(Algo::Td3.stored_action_dim(ObsMode::Cam2), 3);
         assert_eq!(ObsMode::NonvisualKappa.discrete_actions(), 9);

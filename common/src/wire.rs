@@ -59,10 +59,10 @@ impl ProbeRecord {
     }
 }
 
-/// Largest observation a transition record carries (cam1-cam2: 268).
-pub const MAX_OBS: usize = 268;
-/// Largest stored action (Δy, Δz, Δω).
-pub const MAX_ACTION: usize = 3;
+/// Largest observation a transition record carries: the largest mode's (cam1-cam2: 268).
+pub const MAX_OBS: usize = crate::layout::max_obs_dim();
+/// Largest stored action: the largest continuous one (Δy, Δz, Δω).
+pub const MAX_ACTION: usize = crate::layout::max_action_dim();
 
 /// A transition on the wire (actor → replay): fixed size, so one publisher serves every
 /// observation mode; `obs_dim` and `action_dim` say how much of each array is used. The rest is

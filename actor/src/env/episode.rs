@@ -9,7 +9,7 @@
 //! counted once every object has come to rest (or `settle_max_s` has passed), with the cup held
 //! where the episode ended: objects still sliding out of a cup turned past 100° are part of the
 //! pour and land where they land.
-use pour_common::ObsMode;
+use pour_common::{ObsField, ObsMode};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use rapier3d::prelude::*;
@@ -185,7 +185,7 @@ pub struct StepInfo {
 /// One step's outcome.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Step {
-    /// The observation after the step (layout: [`PourEnv::observation_names`]).
+    /// The observation after the step (layout: the mode's [`ObsMode::fields`]).
     pub observation: Vec<f32>,
     /// Movement reward, plus the settlement reward on the last step.
     pub reward: f32,
@@ -316,27 +316,24 @@ impl PourEnv {
         self.scene.as_mut()
     }
 
-    /// Whether the observation mode includes the visual action Δω.
+    /// Whether the observation mode includes the visual action Δω ([`ObsMode::visual`]).
     pub fn visual(&self) -> bool {
-        !matches!(
-            self.config.obs,
-            ObsMode::Nonvisual | ObsMode::NonvisualKappa
-        )
+        self.config.obs.visual()
     }
 
     /// Dimension of the continuous action: 2 (Δy, Δz) or 3 (with Δω).
     pub fn action_dim(&self) -> usize {
-        if self.visual() { 3 } else { 2 }
+        self.config.obs.action_dim()
     }
 
     /// Number of discrete actions for Double-DQN: 9 or 27 (Appendix A).
     pub fn discrete_actions(&self) -> usize {
-        if self.visual() { 27 } else { 9 }
+        self.config.obs.discrete_actions()
     }
 
     /// Names of the observation's components, in order; its length is the fixed dimension.
     pub fn observation_names(&self) -> Vec<String> {
-        observation_names(self.config.obs)
+        self.config.obs.observation_names()
     }
 
     /// Starts an episode: draws the pile, perturbs joints 2 and 3, drops the objects into the
@@ -508,80 +505,59 @@ impl PourEnv {
         })
     }
 
-    /// The current observation (see [`PourEnv::observation_names`]).
+    /// The box's top centre (x, y, z), world, m: the point the observation's Δy, Δz are
+    /// measured to.
+    pub fn target(&self) -> [f32; 3] {
+        self.target
+    }
+
+    /// The current observation: each of the mode's fields ([`ObsMode::fields`], defined once in
+    /// `pour_common::layout`) in layout order, each checked against its length, so what the
+    /// environment writes cannot drift from what the networks read (names:
+    /// [`PourEnv::observation_names`]).
     pub fn observe(&self) -> Vec<f32> {
         let c = &self.config;
         let pose = c.arm.plane_pose(&self.q);
         let dy = pose.y as f32 - self.target[1];
         let dz = pose.z as f32 - self.target[2];
-        let mut obs = vec![
-            pose.theta as f32,
-            self.omega,
-            dy,
-            dz,
-            (dy * dy + dz * dz).sqrt(),
-        ];
         let scene = self.scene.as_ref();
-        let with_cam1 = matches!(c.obs, ObsMode::Cam1 | ObsMode::Cam1Cam2);
-        let with_cam2 = matches!(
-            c.obs,
-            ObsMode::Cam2 | ObsMode::Cam1Cam2 | ObsMode::Structural
-        );
-        let with_kappa = matches!(c.obs, ObsMode::NonvisualKappa | ObsMode::Structural);
-        if with_cam1 {
-            match scene {
-                Some(s) => obs.extend_from_slice(&sensors::cam1::pooled_depth(
-                    s,
-                    &sensors::cam1::Cam1Config::default(),
-                )),
-                None => obs.extend(std::iter::repeat_n(
-                    1.0,
-                    sensors::cam1::POOLED * sensors::cam1::POOLED,
-                )),
+        let mut obs = Vec::with_capacity(c.obs.obs_dim());
+        for &field in c.obs.fields() {
+            let start = obs.len();
+            match field {
+                ObsField::Theta => obs.push(pose.theta as f32),
+                ObsField::Omega => obs.push(self.omega),
+                ObsField::Dy => obs.push(dy),
+                ObsField::Dz => obs.push(dz),
+                ObsField::Distance => obs.push((dy * dy + dz * dz).sqrt()),
+                ObsField::Cam1 => match scene {
+                    Some(s) => obs.extend_from_slice(&sensors::cam1::pooled_depth(
+                        s,
+                        &sensors::cam1::Cam1Config::default(),
+                    )),
+                    None => obs.extend(std::iter::repeat_n(
+                        1.0,
+                        sensors::cam1::POOLED * sensors::cam1::POOLED,
+                    )),
+                },
+                ObsField::Cam2 => match scene {
+                    Some(s) => obs.extend_from_slice(&sensors::cam2::sections(
+                        s,
+                        &sensors::cam2::Cam2Config::default(),
+                    )),
+                    None => obs.extend([0.0; sensors::cam2::SECTIONS]),
+                },
+                ObsField::Kappa => obs.push(self.pile.map_or(0.0, |p| p.kappa()) * c.kappa_scale),
             }
-        }
-        if with_cam2 {
-            match scene {
-                Some(s) => obs.extend_from_slice(&sensors::cam2::sections(
-                    s,
-                    &sensors::cam2::Cam2Config::default(),
-                )),
-                None => obs.extend([0.0; sensors::cam2::SECTIONS]),
-            }
-        }
-        if with_kappa {
-            obs.push(self.pile.map_or(0.0, |p| p.kappa()) * c.kappa_scale);
+            // The sensors' sizes are the layout's constants; a mismatch is a bug, not bad input.
+            assert_eq!(
+                obs.len() - start,
+                field.dim(),
+                "observation field {field:?} has the wrong length"
+            );
         }
         obs
     }
-}
-
-/// The observation layout of a mode: θ, ω, Δy, Δz, s, then Cam1's 256 pooled depths (row-major
-/// 16×16), Cam2's 7 sections, κ.
-pub fn observation_names(mode: ObsMode) -> Vec<String> {
-    let mut names: Vec<String> = ["theta", "omega", "dy", "dz", "s"]
-        .map(String::from)
-        .to_vec();
-    if matches!(mode, ObsMode::Cam1 | ObsMode::Cam1Cam2) {
-        let n = sensors::cam1::POOLED;
-        for r in 0..n {
-            for col in 0..n {
-                names.push(format!("cam1_{r}_{col}"));
-            }
-        }
-    }
-    if matches!(
-        mode,
-        ObsMode::Cam2 | ObsMode::Cam1Cam2 | ObsMode::Structural
-    ) {
-        for k in 0..sensors::cam2::SECTIONS {
-            names.push(format!("cam2_{k}"));
-        }
-    }
-    if matches!(mode, ObsMode::NonvisualKappa | ObsMode::Structural) {
-        names.push("kappa".into());
-    }
-    names
 }
 
 /// Simulates one frame in which the arm goes from `q_from` to `q_to`, in as many equal substeps as

@@ -16,8 +16,10 @@ use crate::env::settings::Shape;
 
 /// Pixels per side of the raw depth image (thesis: 128).
 pub const RAW: usize = 128;
-/// Pixels per side after adaptive average pooling (thesis: 16).
-pub const POOLED: usize = 16;
+/// Pixels per side after adaptive average pooling (thesis: 16; the observation layout's
+/// [`CAM1_POOLED`](pour_common::layout::CAM1_POOLED)).
+pub const POOLED: usize = pour_common::layout::CAM1_POOLED;
+const _: () = assert!(RAW.is_multiple_of(POOLED), "pooling needs an even division");
 
 /// Where Cam1 sits and what it sees.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -10,8 +10,9 @@
 //! from the camera, so perspective would change widths by under 10 %.
 use crate::env::scene::Scene;
 
-/// Sections across the view's width (thesis: 7).
-pub const SECTIONS: usize = 7;
+/// Sections across the view's width (thesis: 7; the observation layout's
+/// [`CAM2_SECTIONS`](pour_common::layout::CAM2_SECTIONS)).
+pub const SECTIONS: usize = pour_common::layout::CAM2_SECTIONS;
 
 /// Where Cam2 looks.
 #[derive(Debug, Clone, Copy, PartialEq)]
