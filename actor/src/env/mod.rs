@@ -3,19 +3,26 @@
 //!
 //! Rooms: [`physics`] (the rapier world), [`scene`] (cup, box, floor, objects), [`arm`] (UR5
 //! kinematics), [`settings`] (object sets and shapes, κ), [`actions`] (continuous bounds and the
-//! discrete tables), [`reward`] (the thesis's reward terms), [`reach`] (where the cup may go without touching
-//! the scene), [`sensors`] (Cam1, Cam2), and
-//! [`episode`] (the MDP that ties them together).
+//! discrete tables), [`reward`] (the thesis's reward terms), [`reach`] (where the cup may go
+//! without touching the scene), [`sensors`] (Cam1, Cam2), and the MDP that ties them together:
+//! [`config`] (every number of the environment), [`observation`] (written in the layout of
+//! `pour_common::layout`), [`step`] (a step's phases and physics substeps) and [`episode`]
+//! ([`PourEnv`]: reset and step).
 pub mod actions;
 pub mod arm;
+pub mod config;
 pub mod episode;
+pub mod observation;
 pub mod physics;
 pub mod reach;
 pub mod reward;
 pub mod scene;
 pub mod sensors;
 pub mod settings;
+pub mod step;
 
 pub use actions::Action;
-pub use episode::{EnvConfig, EnvError, Phase, PourEnv, Step, StepInfo};
+pub use config::EnvConfig;
+pub use episode::{EnvError, PourEnv};
 pub use settings::{Pile, Setting, Shape};
+pub use step::{Phase, Step, StepInfo};

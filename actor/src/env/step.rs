@@ -1,0 +1,212 @@
+//! One step's phases (thesis Algorithm 3.2) and what a step reports ([`Step`], [`StepInfo`],
+//! [`Phase`]). `aim` turns the action into the cup centre's clipped target, `move_then_rotate`
+//! runs the step's frames (the arm moves the cup to the target, then the wrist rotates at ω), and
+//! `settle` holds the cup still at the end of an episode until the objects come to rest, so they
+//! can be counted. Each frame is simulated in substeps that keep the cup's wall from jumping past
+//! the objects (`advance_frame`).
+use rapier3d::prelude::*;
+
+use super::actions::Action;
+use super::arm::{self, ArmConfig, PlanePose};
+use super::config::EnvConfig;
+use super::reach::Reach;
+use super::scene::{Counts, Scene};
+use super::settings::Pile;
+
+/// The thesis's stages of a pour (§3.4.1), as far as the environment can tell them apart.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Phase {
+    /// Moving to the ready position; the cup has not rotated yet.
+    #[default]
+    Ready,
+    /// The cup is rotating (θ < 0).
+    Pouring,
+    /// The episode has ended and the objects were counted.
+    Final,
+}
+
+/// What one step reports besides the observation and reward.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StepInfo {
+    /// Objects in the box, in the cup, and elsewhere (outliers); final counts once the episode
+    /// has ended.
+    pub counts: Counts,
+    /// Axes whose target left the square this step (clipped), 0–2.
+    pub beta: u32,
+    /// The stage of the pour.
+    pub phase: Phase,
+    /// Rotation angle after the step, rad.
+    pub theta: f32,
+    /// Angular velocity after the step, rad/s.
+    pub omega: f32,
+    /// Steps taken in this episode.
+    pub steps: u32,
+    /// Physics frames this step simulated (`frames_per_step`, plus the settling at the end).
+    pub frames: u32,
+    /// The cup centre after the step, (y, z) world, m.
+    pub cup: [f32; 2],
+    /// The episode's pile.
+    pub pile: Option<Pile>,
+}
+
+/// One step's outcome.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Step {
+    /// The observation after the step (layout: the mode's
+    /// [`ObsMode::fields`](pour_common::ObsMode::fields)).
+    pub observation: Vec<f32>,
+    /// Movement reward, plus the settlement reward on the last step.
+    pub reward: f32,
+    /// The episode ended by itself (rotated past 100°, or the cup is empty).
+    pub terminated: bool,
+    /// The episode was cut off by the step limit (not a terminal state for bootstrapping).
+    pub truncated: bool,
+    /// Counts, β, phase.
+    pub info: StepInfo,
+}
+
+/// Where the arm takes the cup centre this step (phase 1, [`aim`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Aim {
+    /// Target y of the cup centre, world, m (clipped).
+    pub y: f32,
+    /// Target z of the cup centre, world, m (clipped).
+    pub z: f32,
+    /// Axes whose target was clipped, 0–2.
+    pub beta: u32,
+    /// The Δω applied (0 for non-visual modes).
+    pub domega: f32,
+}
+
+/// Phase 1: changes ω by the action's Δω (visual modes only, within the speed limit) and moves
+/// the cup centre's target by (Δy, Δz) from `before`, clipped to the square and, in z, to the
+/// clearance floor at the tilt the step may reach; clipped axes are counted in β.
+pub(super) fn aim(
+    c: &EnvConfig,
+    square: &[[f32; 2]; 2],
+    reach: Option<&Reach>,
+    before: &PlanePose,
+    omega: &mut f32,
+    action: Action,
+    visual: bool,
+) -> Aim {
+    // Target of the cup centre; clip to the square and count clipped axes in β.
+    let mut beta = 0;
+    let mut clip = |v: f32, range: [f32; 2]| {
+        if v < range[0] || v > range[1] {
+            beta += 1;
+        }
+        v.clamp(range[0], range[1])
+    };
+    let domega = if visual { action.domega } else { 0.0 };
+    *omega = (*omega + domega).clamp(-c.speed_limit, c.speed_limit);
+    let theta = before.theta as f32;
+    // The tilt this step ends at if the arm arrives at once (the most it can turn).
+    let theta_end = (theta + *omega * c.step_seconds()).clamp(c.theta_min, 0.0);
+    let ty = clip(before.y as f32 + action.dy, square[0]);
+    let [z_low, z_high] = square[1];
+    let z_low = reach.map_or(z_low, |r| {
+        r.centre_floor(ty, theta, theta_end).clamp(z_low, z_high)
+    });
+    let tz = clip(before.z as f32 + action.dz, [z_low, z_high]);
+    Aim {
+        y: ty,
+        z: tz,
+        beta,
+        domega,
+    }
+}
+
+/// Phase 2: the step's `frames_per_step` frames. The arm moves the joints `q` toward `target`
+/// (joint speeds ≤ the speed limit, no rotation while it moves); once there, the wrist rotates at
+/// `omega`, keeping θ within [θ_min, 0] (`theta_sign`: the sign of dθ/dq₆).
+pub(super) fn move_then_rotate(
+    scene: &mut Scene,
+    c: &EnvConfig,
+    q: &mut [f64; 6],
+    target: &[f64; 6],
+    theta_sign: f64,
+    omega: f32,
+    dt: f32,
+) {
+    let mut arrived = false;
+    for _ in 0..c.frames_per_step {
+        let q_from = *q;
+        if !arrived {
+            let (q_next, reached) = arm::move_towards(q, target, c.speed_limit as f64, dt as f64);
+            *q = q_next;
+            arrived = reached;
+        } else {
+            // Rotate the wrist at ω, keeping θ within [θ_min, 0].
+            let theta = c.arm.plane_pose(q).theta as f32;
+            let next = (theta + omega * dt).clamp(c.theta_min, 0.0);
+            q[5] += theta_sign * (next - theta) as f64;
+        }
+        advance_frame(scene, &c.arm, &q_from, q, c.max_wall_travel, dt);
+    }
+    scene.let_poured_objects_sleep();
+}
+
+/// Phase 3, at the end of an episode: holds the cup still at `q` until every object, poured or
+/// still sliding out, is at rest, or `settle_max_s` has passed. Returns the frames simulated.
+pub(super) fn settle(scene: &mut Scene, c: &EnvConfig, q: &[f64; 6]) -> u32 {
+    let mut frames = 0;
+    let max_frames = (c.settle_max_s * c.frame_rate) as usize;
+    for frame in 0..max_frames {
+        if scene.objects_at_rest(c.rest_speed) {
+            break;
+        }
+        drive_cup(scene, cup_pose(&c.arm, q));
+        scene.world.step();
+        frames += 1;
+        if frame % 10 == 9 {
+            scene.let_poured_objects_sleep();
+        }
+    }
+    frames
+}
+
+/// Simulates one frame in which the arm goes from `q_from` to `q_to`, in as many equal substeps as
+/// keep every point of the cup within `max_travel` metres per substep. At the joint speed limit
+/// the cup moves up to about 3 cm in one 60 Hz frame, six times its wall's thickness: stepped in
+/// one go, the wall would jump past the objects pressed against it.
+fn advance_frame(
+    scene: &mut Scene,
+    arm: &ArmConfig,
+    q_from: &[f64; 6],
+    q_to: &[f64; 6],
+    max_travel: f32,
+    dt: f32,
+) {
+    let a = arm.plane_pose(q_from);
+    let b = arm.plane_pose(q_to);
+    // The rim is the cup's point farthest from its centre: ~0.13 m.
+    let reach = (scene.config.cup_height / 2.0).hypot(scene.config.cup_top_diameter / 2.0) as f64;
+    let travel = (b.y - a.y).hypot(b.z - a.z) + (b.theta - a.theta).abs() * reach;
+    let n = ((travel / max_travel as f64).ceil() as usize).clamp(1, 16);
+    scene.world.params.dt = dt / n as f32;
+    for i in 1..=n {
+        let t = i as f64 / n as f64;
+        let q: [f64; 6] = std::array::from_fn(|j| q_from[j] + (q_to[j] - q_from[j]) * t);
+        drive_cup(scene, cup_pose(arm, &q));
+        scene.world.step();
+    }
+    scene.world.params.dt = dt;
+}
+
+/// Moves the kinematic cup to `pose` by the next frame. q and −q are the same rotation, but
+/// rapier derives the cup's velocity from the quaternion difference: a sign flip (which the matrix
+/// → quaternion conversion makes at θ = −90°) would read as a full turn in one frame and fling
+/// the objects out at tens of m/s. So the new quaternion is taken on the current one's side.
+fn drive_cup(scene: &mut Scene, mut pose: Pose) {
+    let body = &mut scene.world.bodies[scene.cup];
+    if pose.rotation.dot(body.position().rotation) < 0.0 {
+        pose.rotation = -pose.rotation;
+    }
+    body.set_next_kinematic_position(pose);
+}
+
+/// The cup body's pose (rapier) for joints `q`.
+pub fn cup_pose(arm: &ArmConfig, q: &[f64; 6]) -> Pose {
+    super::physics::to_rapier(&arm.cup_pose(q))
+}
