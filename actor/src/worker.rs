@@ -46,14 +46,9 @@ pub fn episode_seed(run_seed: u64, actor: u32, episode: u64) -> u64 {
     z ^ (z >> 31)
 }
 
-/// The environment config of a run: its `[env]` objects, observing the agent's mode.
+/// The environment config of a run: its `[env]`, observing the agent's mode.
 pub fn env_config(config: &RunConfig) -> EnvConfig {
-    EnvConfig {
-        setting: config.env.setting,
-        shapes: config.env.shapes.clone(),
-        obs: config.agent.obs,
-        ..EnvConfig::default()
-    }
+    config.env_config()
 }
 
 /// Chooses an action: the policy's, explored (training) or not (evaluation).

@@ -15,7 +15,7 @@ fn check(env: &PourEnv, obs: &[f32], omega: f32, pile: Option<Pile>, when: &str)
     let names = env.observation_names();
     assert_eq!(obs.len(), mode.obs_dim(), "{mode} {when}: length");
     assert_eq!(names.len(), obs.len(), "{mode} {when}: names");
-    let pose = c.arm.plane_pose(&env.joints());
+    let pose = env.arm().plane_pose(&env.joints());
     let target = env.target();
     let dy = pose.y as f32 - target[1];
     let dz = pose.z as f32 - target[2];

@@ -31,10 +31,11 @@ impl Grasp {
         if !g.iter().all(|v| v.abs() <= 0.15) {
             bail!("--grasp must lie within 0.15 m of the cup centre, not {g:?}");
         }
-        let mut params = *config.arm.params();
+        let mut params = config.arm;
         params.grasp = [0.0, g[0], g[1]];
-        config.arm = pour_actor::env::arm::ArmConfig::new(params)
+        pour_actor::env::arm::ArmConfig::new(params)
             .map_err(|e| anyhow::anyhow!("--grasp {g:?}: {e}"))?;
+        config.arm = params;
         Ok(())
     }
 }

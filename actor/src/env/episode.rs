@@ -17,12 +17,12 @@ use rand::{Rng, SeedableRng};
 use rapier3d::prelude::*;
 
 use super::actions::Action;
-use super::arm::{self, PlanePose};
+use super::arm::{self, ArmConfig, PlanePose};
 use super::config::EnvConfig;
 use super::observation::{self, ObsSource};
 use super::reach::Reach;
-use super::reward::{Movement, Settlement};
-use super::scene::Scene;
+use super::reward::{Movement, Rewards, Settlement};
+use super::scene::{Scene, SceneGeometry};
 use super::settings::Pile;
 use super::step::{self, Phase, Step, StepInfo, cup_pose};
 
@@ -43,6 +43,8 @@ pub enum EnvError {
 /// The pouring environment.
 pub struct PourEnv {
     config: EnvConfig,
+    /// The arm of `config.arm`, validated.
+    arm: ArmConfig,
     scene: Option<Scene>,
     q: [f64; 6],
     theta_sign: f64,
@@ -74,8 +76,12 @@ impl PourEnv {
         if config.shapes.is_empty() {
             return Err(EnvError::Config("no object shape".into()));
         }
-        let start_q = config.arm.start_joints()?;
-        let start = config.arm.plane_pose(&start_q);
+        config
+            .validate()
+            .map_err(|e| EnvError::Config(e.to_string()))?;
+        let arm = ArmConfig::new(config.arm)?;
+        let start_q = arm.start_joints()?;
+        let start = arm.plane_pose(&start_q);
         let (cy, cz) = (
             start.y as f32 + config.square_offset[0],
             start.z as f32 + config.square_offset[1],
@@ -90,7 +96,7 @@ impl PourEnv {
         let target = [box_base.x, box_base.y, box_base.z + config.scene.box_height];
         let square = [[cy - hy, cy + hy], [cz - hz, cz + hz]];
         let reach = if config.cup_clearance {
-            Some(reach_of(&config, &square, start_q)?)
+            Some(reach_of(&config, &arm, &square, start_q)?)
         } else {
             None
         };
@@ -99,6 +105,7 @@ impl PourEnv {
             square,
             reach,
             config,
+            arm,
             scene: None,
             theta_sign: 1.0,
             omega: 0.0,
@@ -109,6 +116,11 @@ impl PourEnv {
         })
     }
 
+    /// The arm (validated kinematics of `config().arm`).
+    pub fn arm(&self) -> &ArmConfig {
+        &self.arm
+    }
+
     /// The config.
     pub fn config(&self) -> &EnvConfig {
         &self.config
@@ -116,7 +128,7 @@ impl PourEnv {
 
     /// The cup centre (y, z), world, m.
     pub fn cup(&self) -> [f32; 2] {
-        let p = self.config.arm.plane_pose(&self.q);
+        let p = self.arm.plane_pose(&self.q);
         [p.y as f32, p.z as f32]
     }
 
@@ -202,17 +214,17 @@ impl PourEnv {
         let p = c.start_perturbation_deg.to_radians() as f64;
         let d2 = rng.random_range(-p..=p);
         let d3 = rng.random_range(-p..=p);
-        self.q = c.arm.perturbed_start(d2, d3)?;
-        let start = c.arm.plane_pose(&c.arm.start_joints()?);
+        self.q = self.arm.perturbed_start(d2, d3)?;
+        let start = self.arm.plane_pose(&self.arm.start_joints()?);
         let mut q6 = self.q;
         q6[5] += 1e-3;
         self.theta_sign =
-            ((c.arm.plane_pose(&q6).theta - c.arm.plane_pose(&self.q).theta) / 1e-3).signum();
+            ((self.arm.plane_pose(&q6).theta - self.arm.plane_pose(&self.q).theta) / 1e-3).signum();
         let mut scene = Scene::new(
             c.scene.clone(),
             1.0 / c.frame_rate,
             Vector::new(0.0, start.y as f32, start.z as f32),
-            cup_pose(&c.arm, &self.q),
+            cup_pose(&self.arm, &self.q),
         );
         scene.world.params.num_solver_iterations = c.solver_iterations;
         scene.fill(&pile, c.fill_frames, &mut rng);
@@ -233,7 +245,7 @@ impl PourEnv {
         let visual = self.visual();
         let c = &self.config;
         let dt = 1.0 / c.frame_rate;
-        let before = c.arm.plane_pose(&self.q);
+        let before = self.arm.plane_pose(&self.q);
 
         let aim = step::aim(
             c,
@@ -244,7 +256,7 @@ impl PourEnv {
             action,
             visual,
         );
-        let target = c.arm.ik(
+        let target = self.arm.ik(
             PlanePose {
                 y: aim.y as f64,
                 z: aim.z as f64,
@@ -257,6 +269,7 @@ impl PourEnv {
         step::move_then_rotate(
             scene,
             c,
+            &self.arm,
             &mut self.q,
             &target,
             self.theta_sign,
@@ -264,7 +277,7 @@ impl PourEnv {
             dt,
         );
         self.steps += 1;
-        let after = c.arm.plane_pose(&self.q);
+        let after = self.arm.plane_pose(&self.q);
         let displacement =
             (((after.y - before.y).powi(2) + (after.z - before.z).powi(2)) as f32).sqrt();
         let mut reward = c.rewards.movement(
@@ -288,7 +301,7 @@ impl PourEnv {
         };
         if terminated || truncated {
             // Hold the cup still until every object, poured or still sliding out, is at rest.
-            frames += step::settle(scene, c, &self.q);
+            frames += step::settle(scene, c, &self.arm, &self.q);
             counts_out = scene.count();
             reward += c.rewards.settlement(&Settlement {
                 inside: counts_out.in_box,
@@ -332,12 +345,14 @@ impl PourEnv {
         observation::observe(
             c.obs,
             &ObsSource {
-                pose: c.arm.plane_pose(&self.q),
+                pose: self.arm.plane_pose(&self.q),
                 omega: self.omega,
                 target: self.target,
                 scene: self.scene.as_ref(),
                 pile: self.pile,
                 kappa_scale: c.kappa_scale,
+                cam1: &c.cam1,
+                cam2: &c.cam2,
             },
         )
     }
@@ -348,18 +363,19 @@ impl PourEnv {
 /// tilt the wrist allows.
 fn reach_of(
     config: &EnvConfig,
+    arm: &ArmConfig,
     square: &[[f32; 2]; 2],
     start_q: [f64; 6],
 ) -> Result<Reach, EnvError> {
     let c = config;
-    let start = c.arm.plane_pose(&start_q);
+    let start = arm.plane_pose(&start_q);
     let scene = Scene::new(
         c.scene.clone(),
         1.0 / c.frame_rate,
         Vector::new(0.0, start.y as f32, start.z as f32),
-        cup_pose(&c.arm, &start_q),
+        cup_pose(arm, &start_q),
     );
-    let grasp = c.arm.params().grasp;
+    let grasp = arm.params().grasp;
     let r = (grasp[1].hypot(grasp[2]) as f32) + 0.01;
     Reach::compute(
         &scene,

@@ -23,6 +23,10 @@ pub(super) struct ObsSource<'a> {
     pub pile: Option<Pile>,
     /// Factor applied to κ.
     pub kappa_scale: f32,
+    /// Cam1's placement.
+    pub cam1: &'a super::sensors::cam1::Cam1Config,
+    /// Cam2's placement.
+    pub cam2: &'a super::sensors::cam2::Cam2Config,
 }
 
 /// The observation of `mode`: each of the mode's fields in layout order.
@@ -39,20 +43,14 @@ pub(super) fn observe(mode: ObsMode, src: &ObsSource<'_>) -> Vec<f32> {
             ObsField::Dz => obs.push(dz),
             ObsField::Distance => obs.push((dy * dy + dz * dz).sqrt()),
             ObsField::Cam1 => match src.scene {
-                Some(s) => obs.extend_from_slice(&sensors::cam1::pooled_depth(
-                    s,
-                    &sensors::cam1::Cam1Config::default(),
-                )),
+                Some(s) => obs.extend_from_slice(&sensors::cam1::pooled_depth(s, src.cam1)),
                 None => obs.extend(std::iter::repeat_n(
                     1.0,
                     sensors::cam1::POOLED * sensors::cam1::POOLED,
                 )),
             },
             ObsField::Cam2 => match src.scene {
-                Some(s) => obs.extend_from_slice(&sensors::cam2::sections(
-                    s,
-                    &sensors::cam2::Cam2Config::default(),
-                )),
+                Some(s) => obs.extend_from_slice(&sensors::cam2::sections(s, src.cam2)),
                 None => obs.extend([0.0; sensors::cam2::SECTIONS]),
             },
             ObsField::Kappa => obs.push(src.pile.map_or(0.0, |p| p.kappa()) * src.kappa_scale),

@@ -1,44 +1,6 @@
 //! The rewards of the thesis (§3.3.1 and §3.4.1), each term a named weight of [`RewardConfig`].
 
-/// Weights of the reward terms; the defaults are the thesis's.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RewardConfig {
-    /// Penalty per axis whose target left the movement square (β ≤ 2): −2β.
-    pub out_of_bounds: f32,
-    /// Penalty on the square root of the end-effector's displacement this step (m): −0.01·√Δx.
-    pub displacement: f32,
-    /// Penalty on |Δω| (rad/s), visual models only: −0.01·|Δω|.
-    pub delta_omega: f32,
-    /// Penalty on ω itself (rad/s), visual models only: −0.01·ω, a reward for clockwise
-    /// (negative) pouring speed.
-    pub omega: f32,
-    /// Penalty per outlier (an object poured neither into the box nor kept in the cup): −20Ω.
-    pub outlier: f32,
-    /// Reward per object in the box: +10I.
-    pub inside: f32,
-    /// Bonus when the outliers are fewer than `bonus_fraction` of the objects: +100.
-    pub bonus: f32,
-    /// The outlier fraction under which the bonus is paid (5 %).
-    pub bonus_fraction: f32,
-    /// Penalty when the episode times out (t > 80 steps): −200.
-    pub timeout: f32,
-}
-
-impl Default for RewardConfig {
-    fn default() -> Self {
-        Self {
-            out_of_bounds: 2.0,
-            displacement: 0.01,
-            delta_omega: 0.01,
-            omega: 0.01,
-            outlier: 20.0,
-            inside: 10.0,
-            bonus: 100.0,
-            bonus_fraction: 0.05,
-            timeout: 200.0,
-        }
-    }
-}
+pub use pour_common::config::RewardConfig;
 
 /// The movement-phase inputs of one step.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -66,9 +28,17 @@ pub struct Settlement {
     pub timed_out: bool,
 }
 
-impl RewardConfig {
-    /// The movement reward of one step; `visual` adds the two ω terms (thesis §3.3.1 vs §3.4.1).
-    pub fn movement(&self, m: &Movement, visual: bool) -> f32 {
+/// The reward formulas on a [`RewardConfig`]'s weights.
+pub trait Rewards {
+    /// The movement reward of one step; `visual` adds the two ω terms (thesis §3.3.1 vs
+    /// §3.4.1).
+    fn movement(&self, m: &Movement, visual: bool) -> f32;
+    /// The settlement reward, paid once when the episode ends.
+    fn settlement(&self, s: &Settlement) -> f32;
+}
+
+impl Rewards for RewardConfig {
+    fn movement(&self, m: &Movement, visual: bool) -> f32 {
         let mut r = -self.out_of_bounds * m.beta.min(2) as f32
             - self.displacement * m.displacement.max(0.0).sqrt();
         if visual {
@@ -77,8 +47,7 @@ impl RewardConfig {
         r
     }
 
-    /// The settlement reward, paid once when the episode ends.
-    pub fn settlement(&self, s: &Settlement) -> f32 {
+    fn settlement(&self, s: &Settlement) -> f32 {
         let mut r = -self.outlier * s.outliers as f32 + self.inside * s.inside as f32;
         if s.total > 0 && (s.outliers as f32) < self.bonus_fraction * s.total as f32 {
             r += self.bonus;

@@ -120,9 +120,14 @@ pub(super) fn aim(
 /// Phase 2: the step's `frames_per_step` frames. The arm moves the joints `q` toward `target`
 /// (joint speeds ≤ the speed limit, no rotation while it moves); once there, the wrist rotates at
 /// `omega`, keeping θ within [θ_min, 0] (`theta_sign`: the sign of dθ/dq₆).
+#[expect(
+    clippy::too_many_arguments,
+    reason = "the phase's inputs, each named at the call"
+)]
 pub(super) fn move_then_rotate(
     scene: &mut Scene,
     c: &EnvConfig,
+    arm: &ArmConfig,
     q: &mut [f64; 6],
     target: &[f64; 6],
     theta_sign: f64,
@@ -138,25 +143,25 @@ pub(super) fn move_then_rotate(
             arrived = reached;
         } else {
             // Rotate the wrist at ω, keeping θ within [θ_min, 0].
-            let theta = c.arm.plane_pose(q).theta as f32;
+            let theta = arm.plane_pose(q).theta as f32;
             let next = (theta + omega * dt).clamp(c.theta_min, 0.0);
             q[5] += theta_sign * (next - theta) as f64;
         }
-        advance_frame(scene, &c.arm, &q_from, q, c.max_wall_travel, dt);
+        advance_frame(scene, arm, &q_from, q, c.max_wall_travel, dt);
     }
     scene.let_poured_objects_sleep();
 }
 
 /// Phase 3, at the end of an episode: holds the cup still at `q` until every object, poured or
 /// still sliding out, is at rest, or `settle_max_s` has passed. Returns the frames simulated.
-pub(super) fn settle(scene: &mut Scene, c: &EnvConfig, q: &[f64; 6]) -> u32 {
+pub(super) fn settle(scene: &mut Scene, c: &EnvConfig, arm: &ArmConfig, q: &[f64; 6]) -> u32 {
     let mut frames = 0;
     let max_frames = (c.settle_max_s * c.frame_rate) as usize;
     for frame in 0..max_frames {
         if scene.objects_at_rest(c.rest_speed) {
             break;
         }
-        drive_cup(scene, cup_pose(&c.arm, q));
+        drive_cup(scene, cup_pose(arm, q));
         scene.world.step();
         frames += 1;
         if frame % 10 == 9 {

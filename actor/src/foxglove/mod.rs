@@ -201,8 +201,7 @@ impl SceneRecorder {
         // The arm: a line strip through its joints.
         let mut arm = entity("arm", t);
         let points: Vec<Value> = env
-            .config()
-            .arm
+            .arm()
             .joint_positions(&env.joints())
             .iter()
             .map(|p| json!({"x": p[0], "y": p[1], "z": p[2]}))

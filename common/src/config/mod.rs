@@ -11,7 +11,7 @@
 //! | `[limiter]` | the replay's rate limiter | replay, actors (their window) |
 //! | `[train]` | episodes, early stopping, checkpoints, seeds | everyone |
 //! | `[log]` | the MCAP transition log, dumps, prefill | replay, serial training |
-//! | `[env]` | the objects episodes draw from | actors |
+//! | `[env]` | scene, arm, rewards, sensors, the objects episodes draw from | actors |
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
@@ -24,7 +24,8 @@ mod train;
 
 pub use agent::{AgentConfig, DdpgConfig, DdqnConfig, NetConfig, Td3Config};
 pub use env::{
-    EnvSection, Setting, Shape, TESTING_AMOUNTS, TESTING_SIDES, TRAINING_AMOUNTS, TRAINING_SIDES,
+    ArmParams, Cam1Config, Cam2Config, DEFAULT_TOOL_LENGTH, EnvConfig, RewardConfig, SceneConfig,
+    Setting, Shape, TESTING_AMOUNTS, TESTING_SIDES, TRAINING_AMOUNTS, TRAINING_SIDES,
 };
 pub use explore::{EpsilonDecay, ExploreConfig, NoiseConfig};
 pub use replay::{LimiterConfig, LogConfig, ReplayConfig};
@@ -87,8 +88,9 @@ pub struct RunConfig {
     pub limiter: LimiterConfig,
     /// The transition log, dumps and prefill.
     pub log: LogConfig,
-    /// The environment.
-    pub env: EnvSection,
+    /// The environment: scene, arm, rewards, sensors, objects (its `obs` is the agent's; see
+    /// [`RunConfig::env_config`]).
+    pub env: EnvConfig,
 }
 
 impl RunConfig {
@@ -134,6 +136,14 @@ impl RunConfig {
         self.train.validate(self.agent.batch_size)?;
         self.env.validate()?;
         Ok(())
+    }
+
+    /// The environment of this run's actors: `[env]`, observing the agent's mode.
+    pub fn env_config(&self) -> EnvConfig {
+        EnvConfig {
+            obs: self.agent.obs,
+            ..self.env.clone()
+        }
     }
 
     /// As TOML (what `config.toml` and checkpoints hold).

@@ -21,26 +21,7 @@ pub const RAW: usize = 128;
 pub const POOLED: usize = pour_common::layout::CAM1_POOLED;
 const _: () = assert!(RAW.is_multiple_of(POOLED), "pooling needs an even division");
 
-/// Where Cam1 sits and what it sees.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Cam1Config {
-    /// Height of the camera above the cup's rim, on its axis, m (thesis §3.2: 35 cm).
-    pub above_rim: f32,
-    /// Half the field of view, rad: the rim's outer edge just fits the image (ours).
-    pub half_fov: f32,
-    /// Distance that maps to depth 1, m: a little past the cup's bottom (ours).
-    pub far: f32,
-}
-
-impl Default for Cam1Config {
-    fn default() -> Self {
-        Self {
-            above_rim: 0.35,
-            half_fov: (0.08f32 / 0.35).atan(),
-            far: 0.60,
-        }
-    }
-}
+pub use pour_common::config::Cam1Config;
 
 /// The ray through pixel (row, col) in the camera frame (origin at the camera, −z looking into
 /// the cup), not normalised: (u, v, −1).

@@ -8,34 +8,13 @@
 //! the bodies instead of rendering and detecting (the thesis ran a bounding-box detector on the
 //! image). The projection is orthographic: objects stay within a few cm of the plane, 32.5 cm
 //! from the camera, so perspective would change widths by under 10 %.
-use crate::env::scene::Scene;
+use crate::env::scene::{Scene, SceneGeometry};
 
 /// Sections across the view's width (thesis: 7; the observation layout's
 /// [`CAM2_SECTIONS`](pour_common::layout::CAM2_SECTIONS)).
 pub const SECTIONS: usize = pour_common::layout::CAM2_SECTIONS;
 
-/// Where Cam2 looks.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Cam2Config {
-    /// Height of the band's centre above the box's centre, m (thesis §3.2: the camera is 12.5 cm
-    /// higher).
-    pub height_above_box: f32,
-    /// Width of the view, m: 7 sections of 75 mm, each holding up to 3 cubes of 25 mm side by
-    /// side (thesis: "each section can contain at most 3 horizontally-placed cuboids").
-    pub width: f32,
-    /// Image size in pixels (256×32); the band's height is `width · 32 / 256`.
-    pub pixels: [u32; 2],
-}
-
-impl Default for Cam2Config {
-    fn default() -> Self {
-        Self {
-            height_above_box: 0.125,
-            width: 7.0 * 3.0 * 0.025,
-            pixels: [256, 32],
-        }
-    }
-}
+pub use pour_common::config::Cam2Config;
 
 /// The band Cam2 sees: [y_min, y_max] × [z_min, z_max], world, m.
 pub fn view(scene: &Scene, c: &Cam2Config) -> [[f32; 2]; 2] {

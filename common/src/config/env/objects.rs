@@ -1,10 +1,7 @@
-//! The environment's section of the run config (`[env]`): which objects episodes draw from.
 //! The object settings of the thesis (§3.5, Algorithm 3.1; §4.2): how many objects of which
 //! size and shape are dropped into the cup. Testing really uses sizes and amounts training
 //! never saw.
 use serde::{Deserialize, Deserializer, Serialize, Serializer, de::Error as _};
-
-use super::ConfigError;
 
 /// Which object set an episode draws from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
@@ -163,36 +160,3 @@ serde_by_name!(Shape, |s: &str| Shape::parse_list(s).and_then(
         _ => Err(format!("{s:?} is not one shape")),
     }
 ));
-
-/// Which objects the actors train on.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct EnvSection {
-    /// `training` or `testing` (thesis §3.5: training).
-    pub setting: Setting,
-    /// Shapes drawn from (one per episode): `cuboid`, `cylinder`, `sphere` (thesis §3.5:
-    /// cuboids).
-    pub shapes: Vec<Shape>,
-}
-
-impl Default for EnvSection {
-    fn default() -> Self {
-        Self {
-            setting: Setting::Training,
-            shapes: vec![Shape::Cuboid],
-        }
-    }
-}
-
-impl EnvSection {
-    /// Checks that episodes have something to draw from.
-    pub fn validate(&self) -> Result<(), ConfigError> {
-        if self.shapes.is_empty() {
-            return Err(ConfigError::invalid(
-                "env",
-                "shapes must name at least one shape",
-            ));
-        }
-        Ok(())
-    }
-}
