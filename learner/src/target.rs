@@ -35,25 +35,29 @@ mod tests {
     use rand::SeedableRng;
     use tch::Device;
 
-    fn store(value: f64) -> VarStore {
+    /// A store of one 2×3 variable whose row r holds `value · (r + 1)`.
+    fn rows(value: f64) -> VarStore {
         let vs = VarStore::new(Device::Cpu);
-        let root = vs.root();
-        let _ = root.var("b", &[3], tch::nn::Init::Const(value));
-        let _ = root.var("a", &[2, 2], tch::nn::Init::Const(value * 2.0));
+        let w = vs.root().var("w", &[2, 3], tch::nn::Init::Const(0.0));
+        tch::no_grad(|| {
+            let mut w = w;
+            let _ = w.copy_(
+                &(tch::Tensor::from_slice(&[1.0f32, 1.0, 1.0, 2.0, 2.0, 2.0]).view([2, 3]) * value),
+            );
+        });
         vs
     }
 
     #[test]
     fn soft_update_moves_the_target_by_tau() {
-        let target = store(1.0);
-        let source = store(3.0);
+        let target = rows(1.0);
+        let source = rows(3.0);
         soft_update(&target, &source, 0.01);
-        // b: 0.01·3 + 0.99·1 = 1.02; a: 0.01·6 + 0.99·2 = 2.04.
+        // row 0: 0.01·3 + 0.99·1 = 1.02; row 1: 0.01·6 + 0.99·2 = 2.04.
         let f = flatten(&target);
-        assert_eq!(f.len(), 7);
-        for (i, v) in f.iter().enumerate() {
-            let want = if i < 4 { 2.04 } else { 1.02 };
-            assert!((v - want).abs() < 1e-6, "{i}: {v} vs {want}");
+        let want = [1.02, 1.02, 1.02, 2.04, 2.04, 2.04];
+        for (v, w) in f.iter().zip(want) {
+            assert!((v - w).abs() < 1e-6, "{f:?} vs {want:?}");
         }
         hard_copy(&target, &source);
         assert_eq!(flatten(&target), flatten(&source));
