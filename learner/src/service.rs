@@ -164,7 +164,9 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
             for e in &finished {
                 trainer.add_env_steps(e.steps as u64);
                 if trainer.end_episode(e)? == Some(StopReason::EarlyStopping) {
+                    // The run is over: episodes finished after this one are not scored.
                     early_stopped = true;
+                    break;
                 }
             }
         }

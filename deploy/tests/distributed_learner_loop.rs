@@ -1,0 +1,67 @@
+//! A distributed run has what every mode has, because its learner runs the one learner loop:
+//! `metrics.csv` (a row per finished episode), `checkpoints/best` (once a score window is
+//! full), and early stopping (the learner stops after `train.patience` episodes without a
+//! better windowed reward, and the supervisor ends the run in order).
+mod support;
+
+use support::{small_config, start_ok, summary};
+
+/// The small config with a score window of 2 episodes and the given patience.
+fn config(dir: &std::path::Path, patience: u64) -> std::path::PathBuf {
+    let path = small_config(dir, 1 << 20);
+    let text = std::fs::read_to_string(&path)
+        .unwrap()
+        .replace("score_window = 100", "score_window = 2")
+        .replace("patience = 200", &format!("patience = {patience}"));
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+fn metric_rows(run_dir: &std::path::Path) -> Vec<String> {
+    std::fs::read_to_string(run_dir.join("metrics.csv"))
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(str::to_owned)
+        .collect()
+}
+
+#[test]
+fn a_distributed_run_writes_metrics_and_the_best_checkpoint() {
+    let dir = tempfile::tempdir().unwrap();
+    let run_dir = dir.path().join("run");
+    let cfg = config(dir.path(), 1000);
+    let out = start_ok(&run_dir, &cfg, &["--actors", "2", "--episodes", "4"]);
+    let s = summary(&out);
+    let episodes = s["episodes"].as_u64().unwrap();
+    assert!(episodes >= 4, "{s}");
+    let rows = metric_rows(&run_dir);
+    // Every episode an actor finished reached the learner before it stopped (the actors stop
+    // first and the learner drains the episodes stream).
+    assert_eq!(rows.len() as u64, episodes, "{s}");
+    for (i, r) in rows.iter().enumerate() {
+        assert!(r.starts_with(&format!("{},", i + 1)), "row {i}: {r}");
+    }
+    assert!(run_dir.join("checkpoints/latest/state.json").exists());
+    assert!(
+        run_dir.join("checkpoints/best/policy.safetensors").exists(),
+        "a full window of 2 episodes with updates gives a best checkpoint"
+    );
+}
+
+#[test]
+fn a_distributed_run_stops_early_when_the_score_stops_improving() {
+    let dir = tempfile::tempdir().unwrap();
+    let run_dir = dir.path().join("run");
+    // Patience 1: the first episode after a full window that does not improve ends the run.
+    let cfg = config(dir.path(), 1);
+    let out = start_ok(&run_dir, &cfg, &["--actors", "2", "--episodes", "1000"]);
+    let s = summary(&out);
+    assert_eq!(s["ending"], "early_stopping", "{s}");
+    let state: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(run_dir.join("checkpoints/latest/state.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(state["episodes_since_best"], 1, "{state}");
+    assert!(s["episodes"].as_u64().unwrap() < 1000, "{s}");
+}
