@@ -159,6 +159,9 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
                     break;
                 }
             }
+        }
+        if !early_stopped {
+            // Also on the way out: the actors stop first, so their last episodes are queued.
             let mut finished = Vec::new();
             episodes.drain(|e| finished.push(e.report()))?;
             for e in &finished {
