@@ -8,7 +8,10 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use pour_common::iox::run::{self, Ack};
-use pour_common::iox::{self, IoxError, Role, RunPrefix, StatsRecord, StreamSender};
+use pour_common::iox::{
+    self, NodeError, OpenError, PortError, ProcessState, ReceiveError, Receiver, Role, RunPrefix,
+    SendError, Sender, StatsPublisher, StatsRecord, qos,
+};
 use pour_common::wire::TransitionRecord;
 use pour_common::{SinkError, Transition, TransitionSink};
 use pour_learner::AgentConfig;
@@ -20,9 +23,21 @@ use crate::worker::{ActorWorker, WorkerError};
 /// Errors of the actor process.
 #[derive(Debug, thiserror::Error)]
 pub enum ProcessError {
-    /// Shared memory.
+    /// Joining the run's shared memory.
     #[error(transparent)]
-    Iox(#[from] IoxError),
+    Node(#[from] NodeError),
+    /// Opening a service.
+    #[error(transparent)]
+    Open(#[from] OpenError),
+    /// Creating a port.
+    #[error(transparent)]
+    Port(#[from] PortError),
+    /// Sending (episodes, stats).
+    #[error(transparent)]
+    Send(#[from] SendError),
+    /// Receiving (weights, acks).
+    #[error(transparent)]
+    Receive(#[from] ReceiveError),
     /// The environment or policy.
     #[error(transparent)]
     Worker(#[from] WorkerError),
@@ -98,10 +113,16 @@ pub fn env_config(
 }
 
 /// Hands transitions to the replay over iceoryx2; a full replay makes it wait (reporting every
-/// few seconds), so nothing is lost while both live.
+/// few seconds), so nothing is lost while both live. Before each hand-over it publishes the
+/// actor's counters with the transition counted, so the supervisor's count of what the actor
+/// published stays exact even if the actor is killed: a transition is either received by the
+/// replay or, killed in between, counted as lost.
 struct IoxSink<'a> {
-    sender: &'a StreamSender<TransitionRecord>,
-    acks: &'a AckSubscriber,
+    sender: &'a Sender<TransitionRecord>,
+    acks: &'a Receiver<Ack>,
+    stats: &'a mut StatsPublisher,
+    /// The actor's latest counters; the loop keeps them current between steps.
+    snapshot: StatsRecord,
     node: &'a iceoryx2::prelude::Node<iox::Ipc>,
     id: u32,
     seq: u64,
@@ -114,20 +135,37 @@ struct IoxSink<'a> {
     stopping: bool,
 }
 
-type AckSubscriber = iceoryx2::port::subscriber::Subscriber<iox::Ipc, Ack, ()>;
-
 impl IoxSink<'_> {
-    fn take_acks(&mut self) -> Result<(), IoxError> {
-        while let Some(s) = self.acks.receive().map_err(|e| IoxError::Receive {
-            service: "pour/replay/acks".into(),
-            detail: e.to_string(),
-        })? {
-            let a: Ack = *s.payload();
-            if a.actor == self.id {
-                self.taken = self.taken.max(a.taken);
-                self.admitted = self.admitted.max(a.admitted);
-            }
+    /// The actor's counters now.
+    fn counters(
+        &self,
+        worker: &ActorWorker,
+        recent: &VecDeque<u32>,
+        rate: f64,
+        state: ProcessState,
+    ) -> StatsRecord {
+        StatsRecord {
+            episodes: worker.episodes(),
+            env_steps: worker.steps(),
+            transitions_published: self.seq,
+            sink_waits: self.waits,
+            policy_applied: worker.policy_version(),
+            recent_outliers: recent.iter().map(|o| *o as u64).sum(),
+            recent_episodes: recent.len() as u64,
+            env_steps_per_s: rate,
+            ..StatsRecord::new(Role::Actor, self.id, state)
         }
+    }
+
+    fn take_acks(&mut self) -> Result<(), ReceiveError> {
+        let stream = self.sender.id().0;
+        let (id, taken, admitted) = (self.id, &mut self.taken, &mut self.admitted);
+        self.acks.drain(|a| {
+            if a.actor == id && a.stream == stream {
+                *taken = (*taken).max(a.taken);
+                *admitted = (*admitted).max(a.admitted);
+            }
+        })?;
         Ok(())
     }
 }
@@ -147,7 +185,7 @@ impl TransitionSink for IoxSink<'_> {
             if self.node.wait(Duration::from_millis(1)).is_err() {
                 self.stopping = true;
             }
-            if !reported && since.elapsed() > run::BACKPRESSURE_REPORT {
+            if !reported && since.elapsed() > qos::BACKPRESSURE_REPORT {
                 reported = true;
                 self.waits += 1;
                 eprintln!(
@@ -155,10 +193,15 @@ impl TransitionSink for IoxSink<'_> {
                     self.id,
                     self.admitted,
                     self.seq,
-                    run::BACKPRESSURE_REPORT
+                    qos::BACKPRESSURE_REPORT
                 );
             }
         }
+        self.snapshot.transitions_published = self.seq + 1;
+        self.snapshot.sink_waits = self.waits;
+        self.stats
+            .publish(self.snapshot)
+            .map_err(|_| SinkError::Disconnected)?;
         loop {
             match self.sender.send(record) {
                 Ok(()) => {
@@ -171,7 +214,7 @@ impl TransitionSink for IoxSink<'_> {
                         "actor {}: the replay has not taken transition {} for {:?} ({e}); still waiting",
                         t.actor,
                         self.seq,
-                        run::BACKPRESSURE_REPORT
+                        qos::BACKPRESSURE_REPORT
                     );
                 }
             }
@@ -213,18 +256,13 @@ pub fn serve(run_dir: &Path, id: u32, prefix: &RunPrefix) -> Result<Counters, Pr
     let setting = u32::from(side.env.setting == "testing");
     let policy_len = worker.policy_len();
     let mut weights = iox::weights_service(&node, policy_len)?.subscriber()?;
-    let acks = run::acks(&node)?
-        .subscriber_builder()
-        .create()
-        .map_err(|e| IoxError::Port {
-            port: "subscriber",
-            service: "pour/replay/acks".into(),
-            detail: e.to_string(),
-        })?;
+    let acks = run::acks(&node)?.receiver()?;
     let mut stats = iox::stats_service(&node)?.publisher()?;
     let mut sink = IoxSink {
         sender: &sender,
         acks: &acks,
+        stats: &mut stats,
+        snapshot: StatsRecord::new(Role::Actor, id, ProcessState::Running),
         node: &node,
         id,
         seq: 0,
@@ -254,6 +292,7 @@ pub fn serve(run_dir: &Path, id: u32, prefix: &RunPrefix) -> Result<Counters, Pr
     let mut rate = 0.0;
     loop {
         let stopping = node.wait(Duration::ZERO).is_err();
+        sink.snapshot = sink.counters(&worker, &recent, rate, ProcessState::Running);
         if !stopping {
             worker.sync(&mut weights)?;
             if let Some(r) = worker.step(&mut sink)? {
@@ -295,21 +334,9 @@ pub fn serve(run_dir: &Path, id: u32, prefix: &RunPrefix) -> Result<Counters, Pr
                 window = (Instant::now(), worker.steps());
             }
             last_stats = Instant::now();
-            stats.publish(StatsRecord {
-                role: Role::Actor as u32,
-                id,
-                state: if stopping { 2 } else { 1 },
-                episodes: worker.episodes(),
-                env_steps: worker.steps(),
-                transitions: sink.seq,
-                dropped: sink.seq.saturating_sub(acknowledged) * u64::from(stopping),
-                policy_version: worker.policy_version(),
-                recent_outliers: recent.iter().map(|o| *o as u64).sum(),
-                recent_episodes: recent.len() as u64,
-                rate,
-                value: sink.waits as f64,
-                ..Default::default()
-            })?;
+            let state = ProcessState::stopping(stopping);
+            sink.snapshot = sink.counters(&worker, &recent, rate, state);
+            sink.stats.publish(sink.snapshot)?;
         }
         if stopping {
             return Ok(Counters {

@@ -8,21 +8,16 @@
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use pour_common::iox::{self, ProbeSettings, RunPrefix};
+use pour_common::iox::{self, RunPrefix};
 
 const RECORDS: u64 = 5_000;
 const PREFIX_VAR: &str = "POUR_TEST_IOX_PREFIX";
-const SETTINGS: ProbeSettings = ProbeSettings {
-    subscriber_buffer: 8,
-    backpressure_timeout: Duration::from_secs(30),
-    max_publishers: 8,
-};
 
 #[test]
 fn records_cross_processes_complete_and_in_order() {
     let prefix = RunPrefix::unique("xproc");
     let node = iox::node(&prefix, "subscriber").expect("node");
-    let service = iox::probe_service(&node, "xproc", SETTINGS).expect("service");
+    let service = iox::probe_service(&node, "xproc").expect("service");
     let receiver = service.receiver().expect("receiver");
 
     let mut child = Command::new(std::env::current_exe().unwrap())
@@ -73,7 +68,7 @@ fn records_cross_processes_complete_and_in_order() {
 fn child_publisher() {
     let prefix = RunPrefix::new(&std::env::var(PREFIX_VAR).expect(PREFIX_VAR)).unwrap();
     let node = iox::node(&prefix, "publisher").expect("node");
-    let service = iox::probe_service(&node, "xproc", SETTINGS).expect("service");
+    let service = iox::probe_service(&node, "xproc").expect("service");
     let sender = service.sender().expect("sender");
     assert_eq!(sender.send_sequence(RECORDS).expect("send"), RECORDS);
     sender

@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 use pour_common::cli::verdict;
-use pour_common::iox::{self, ProbeSettings, RunPrefix};
+use pour_common::iox::{self, RunPrefix};
 use pour_common::{Algo, ObsMode};
 
 /// Starts a pour run (replay, learner and N actors over iceoryx2 shared memory), shows its
@@ -147,11 +147,6 @@ enum Command {
 /// Records the iceoryx2 check streams: far more than the subscriber buffer, so the publisher
 /// runs into backpressure many times.
 const IOX_RECORDS: u64 = 100_000;
-const IOX_SETTINGS: ProbeSettings = ProbeSettings {
-    subscriber_buffer: 64,
-    backpressure_timeout: Duration::from_secs(30),
-    max_publishers: 8,
-};
 /// How long any one check may take before the watchdog kills it.
 const CHECK_TIMEOUT: Duration = Duration::from_secs(120);
 
@@ -364,7 +359,7 @@ fn start_distributed(actors: u32, a: StartArgs) -> ExitCode {
             } else {
                 let f = &o.figures;
                 println!(
-                    "run ended ({}) after {:.0} s: {} episodes, {} env steps, {} updates; transitions {} published, {} received, {} dropped; policy v{}; {} actor restarts; recent outliers {:.2}",
+                    "run ended ({}) after {:.0} s: {} episodes, {} env steps, {} updates; transitions {} published, {} received, {} dropped, {} lost; policy v{}; {} actor restarts; recent outliers {:.2}",
                     o.ending.name(),
                     o.wall_s,
                     f.episodes,
@@ -373,6 +368,7 @@ fn start_distributed(actors: u32, a: StartArgs) -> ExitCode {
                     f.transitions_published,
                     f.transitions_received,
                     f.transitions_dropped,
+                    f.transitions_lost.map_or("?".into(), |n| n.to_string()),
                     f.policy_version,
                     f.actor_restarts,
                     f.mean_outliers_recent
@@ -394,7 +390,7 @@ fn status(run_dir: Option<PathBuf>, json: bool) -> Result<bool> {
         println!("{v}");
     } else {
         println!(
-            "{}: {} | episodes {} | env steps {} | updates {} | transitions {} published, {} received, {} dropped | policy v{} | restarts {} | recent outliers {}",
+            "{}: {} | episodes {} | env steps {} | updates {} | transitions {} published, {} received, {} dropped, {} lost | policy v{} | restarts {} | recent outliers {}",
             dir.display(),
             if v["running"].as_bool() == Some(true) {
                 "running"
@@ -407,6 +403,7 @@ fn status(run_dir: Option<PathBuf>, json: bool) -> Result<bool> {
             v["transitions_published"],
             v["transitions_received"],
             v["transitions_dropped"],
+            v["transitions_lost"],
             v["policy_version"],
             v["actor_restarts"],
             v["mean_outliers_recent"]
@@ -697,7 +694,7 @@ fn wait_with_watchdog(mut child: Child, timeout: Duration, what: &str) -> Result
 fn iox_check(exe: &Path) -> Result<bool> {
     let prefix = RunPrefix::unique("selfcheck");
     let node = iox::node(&prefix, "selfcheck-subscriber")?;
-    let service = iox::probe_service(&node, "selfcheck", IOX_SETTINGS)?;
+    let service = iox::probe_service(&node, "selfcheck")?;
     let receiver = service.receiver()?;
     let child = Process::new(exe)
         .args(["selfcheck", "--iox-publisher", prefix.as_str()])
@@ -725,7 +722,7 @@ fn iox_check(exe: &Path) -> Result<bool> {
         report.intact.min(report.in_order),
         IOX_RECORDS,
         child_pid,
-        IOX_SETTINGS.subscriber_buffer,
+        iox::qos::PROBE.subscriber_buffer,
         report.received as f64 / elapsed.as_secs_f64(),
         verdict(ok)
     );
@@ -736,7 +733,7 @@ fn iox_check(exe: &Path) -> Result<bool> {
 fn iox_publisher(prefix: &str) -> Result<bool> {
     let prefix = RunPrefix::new(prefix)?;
     let node = iox::node(&prefix, "selfcheck-publisher")?;
-    let service = iox::probe_service(&node, "selfcheck", IOX_SETTINGS)?;
+    let service = iox::probe_service(&node, "selfcheck")?;
     let sender = service.sender()?;
     sender.send_sequence(IOX_RECORDS)?;
     sender.wait_for_ack(CHECK_TIMEOUT)?;

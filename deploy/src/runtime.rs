@@ -15,7 +15,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use iceoryx2::prelude::*;
-use pour_common::iox::{self, Role, RunPrefix, StatsRecord};
+use pour_common::iox::{self, ProcessState, Role, RunPrefix, StatsRecord};
 
 use crate::runconfig::RunConfig;
 
@@ -107,35 +107,49 @@ impl Proc {
         }
     }
 
+    /// The counters of all incarnations, with the gauges of the current one.
     fn total(&self) -> StatsRecord {
-        let mut t = self.base;
-        if let Some(l) = &self.last {
-            t.episodes += l.episodes;
-            t.env_steps += l.env_steps;
-            t.transitions += l.transitions;
-            t.dropped += l.dropped;
-            t.updates = t.updates.max(l.updates);
-            t.policy_version = l.policy_version;
-            t.replay_len = l.replay_len;
-            t.recent_outliers = l.recent_outliers;
-            t.recent_episodes = l.recent_episodes;
-            t.rate = l.rate;
-            t.value = l.value;
-            t.state = l.state;
+        match &self.last {
+            Some(l) => {
+                let mut t = *l;
+                add_cumulative(&mut t, &self.base);
+                t
+            }
+            None => self.base,
         }
-        t
     }
 
-    /// Folds the current incarnation into `base` (it died or is being replaced).
+    /// Whether the current incarnation's latest record says it stopped in order.
+    fn stopped(&self) -> bool {
+        self.last
+            .is_some_and(|l| l.state() == Ok(ProcessState::Stopped))
+    }
+
+    /// Folds the current incarnation into `base` (it died or is being replaced); records of
+    /// its process id no longer count.
     fn retire(&mut self) {
         if let Some(l) = self.last.take() {
-            self.base.episodes += l.episodes;
-            self.base.env_steps += l.env_steps;
-            self.base.transitions += l.transitions;
-            self.base.dropped += l.dropped;
-            self.base.updates = self.base.updates.max(l.updates);
+            add_cumulative(&mut self.base, &l);
         }
+        self.pid = 0;
     }
+}
+
+/// Adds to `sum` the counters of `r` that add up over a process's incarnations (a restarted
+/// process counts from zero again; a restarted learner resumes its update count from its
+/// checkpoint, so that one is a maximum).
+fn add_cumulative(sum: &mut StatsRecord, r: &StatsRecord) {
+    sum.episodes += r.episodes;
+    sum.env_steps += r.env_steps;
+    sum.transitions_published += r.transitions_published;
+    sum.sink_waits += r.sink_waits;
+    sum.transitions_received += r.transitions_received;
+    sum.transitions_refused += r.transitions_refused;
+    sum.sequence_gaps += r.sequence_gaps;
+    sum.batches_served += r.batches_served;
+    sum.priorities_refused += r.priorities_refused;
+    sum.batches_refused += r.batches_refused;
+    sum.updates = sum.updates.max(r.updates);
 }
 
 /// Figures of a run (the DESIGN.md keys).
@@ -151,8 +165,17 @@ pub struct Figures {
     pub transitions_published: u64,
     /// Transitions the replay received.
     pub transitions_received: u64,
-    /// Transitions lost or refused.
+    /// Transitions the replay refused (bad record, layout or NaN) or found missing inside an
+    /// actor's stream.
     pub transitions_dropped: u64,
+    /// Transitions published that neither reached the replay nor were dropped: lost in a
+    /// crash, so that `published = received + dropped + lost` exactly. Known once the run has
+    /// stopped (`None` while it runs, when it would count what is in flight).
+    pub transitions_lost: Option<i64>,
+    /// Times the actors waited for the replay (a full stream or the rate limiter's window).
+    pub sink_waits: u64,
+    /// The learner's last critic loss (NaN before its first update).
+    pub critic_loss: f64,
     /// Latest policy version published by the learner.
     pub policy_version: u64,
     /// Smallest policy version applied by a live actor.
@@ -170,36 +193,51 @@ pub struct Figures {
 }
 
 impl Figures {
-    fn of(procs: &[Proc]) -> Figures {
+    /// The figures of `procs`; `stopped`: every process has stopped, so the counts are final.
+    fn of(procs: &[Proc], stopped: bool) -> Figures {
         let mut f = Figures {
             actor_policy_min: u64::MAX,
+            critic_loss: f64::NAN,
             ..Default::default()
         };
-        let (mut out_sum, mut out_n) = (0u64, 0u64);
+        // The actors' counters summed (as a restarted actor's incarnations are).
+        let mut actors = StatsRecord::default();
         for p in procs {
             let t = p.total();
             match p.role {
                 Role::Actor => {
-                    f.episodes += t.episodes;
-                    f.env_steps += t.env_steps;
-                    f.transitions_published += t.transitions;
+                    add_cumulative(&mut actors, &t);
+                    actors.recent_outliers += t.recent_outliers;
+                    actors.recent_episodes += t.recent_episodes;
+                    actors.env_steps_per_s += t.env_steps_per_s;
                     f.actor_restarts += p.restarts;
-                    f.env_steps_per_s += t.rate;
-                    f.actor_policy_min = f.actor_policy_min.min(t.policy_version);
-                    out_sum += t.recent_outliers;
-                    out_n += t.recent_episodes;
+                    f.actor_policy_min = f.actor_policy_min.min(t.policy_applied);
                 }
                 Role::Learner => {
                     f.updates = t.updates;
-                    f.policy_version = t.policy_version;
-                    f.updates_per_s = t.rate;
+                    f.policy_version = t.policy_published;
+                    f.updates_per_s = t.updates_per_s;
+                    f.critic_loss = t.critic_loss;
                 }
                 Role::Replay => {
-                    f.transitions_received = t.transitions;
-                    f.transitions_dropped = t.dropped;
+                    f.transitions_received = t.transitions_received;
+                    f.transitions_dropped = t.transitions_refused + t.sequence_gaps;
                     f.replay_size = t.replay_len;
                 }
             }
+        }
+        f.episodes = actors.episodes;
+        f.env_steps = actors.env_steps;
+        f.transitions_published = actors.transitions_published;
+        f.sink_waits = actors.sink_waits;
+        f.env_steps_per_s = actors.env_steps_per_s;
+        let (out_sum, out_n) = (actors.recent_outliers, actors.recent_episodes);
+        if stopped {
+            f.transitions_lost = Some(
+                f.transitions_published as i64
+                    - f.transitions_received as i64
+                    - f.transitions_dropped as i64,
+            );
         }
         if f.actor_policy_min == u64::MAX {
             f.actor_policy_min = 0;
@@ -214,6 +252,13 @@ impl Figures {
 
     /// As JSON (the summary and `supervisor status`).
     pub fn to_json(&self) -> serde_json::Value {
+        let finite = |x: f64| {
+            if x.is_finite() {
+                serde_json::json!(x)
+            } else {
+                serde_json::Value::Null
+            }
+        };
         serde_json::json!({
             "episodes": self.episodes,
             "env_steps": self.env_steps,
@@ -221,13 +266,16 @@ impl Figures {
             "transitions_published": self.transitions_published,
             "transitions_received": self.transitions_received,
             "transitions_dropped": self.transitions_dropped,
+            "transitions_lost": self.transitions_lost,
             "policy_version": self.policy_version,
             "actor_policy_min": self.actor_policy_min,
             "actor_restarts": self.actor_restarts,
-            "mean_outliers_recent": if self.mean_outliers_recent.is_finite() { serde_json::json!(self.mean_outliers_recent) } else { serde_json::Value::Null },
+            "mean_outliers_recent": finite(self.mean_outliers_recent),
             "env_steps_per_s": self.env_steps_per_s,
             "updates_per_s": self.updates_per_s,
             "replay_size": self.replay_size,
+            "sink_waits": self.sink_waits,
+            "critic_loss": finite(self.critic_loss),
         })
     }
 }
@@ -241,7 +289,8 @@ pub struct Outcome {
     pub ending: Ending,
     /// Wall time, s.
     pub wall_s: f64,
-    /// Per-process final state (2 = stopped in order) and whether it exited cleanly.
+    /// Per process: whether it stopped in order (its last record [`ProcessState::Stopped`])
+    /// and exited cleanly.
     pub clean_exits: BTreeMap<String, bool>,
 }
 
@@ -366,8 +415,8 @@ pub fn start(opts: &StartOptions) -> Result<Outcome> {
     if opts.actors == 0 {
         bail!("--actors must be at least 1");
     }
-    if opts.actors as usize > iox::weights::MAX_ACTORS {
-        bail!("--actors must be at most {}", iox::weights::MAX_ACTORS);
+    if opts.actors as usize > iox::qos::MAX_ACTORS {
+        bail!("--actors must be at most {}", iox::qos::MAX_ACTORS);
     }
     for bin in ["actor", "replay", "learner"] {
         if !opts.bin_dir.join(bin).exists() {
@@ -411,7 +460,8 @@ pub fn start(opts: &StartOptions) -> Result<Outcome> {
     let mut signalled = false;
     let mut absorb = |procs: &mut Vec<Proc>| -> Result<()> {
         for r in stats.drain()? {
-            let Some(role) = Role::from_u32(r.role) else {
+            // A record with an unknown role or state is refused.
+            let (Ok(role), Ok(_)) = (r.role(), r.state()) else {
                 continue;
             };
             if let Some(p) = procs
@@ -460,19 +510,29 @@ pub fn start(opts: &StartOptions) -> Result<Outcome> {
         if dir.join("stop").exists() {
             break Ending::StopRequest;
         }
-        let f = Figures::of(&procs);
+        let f = Figures::of(&procs, false);
         if opts.episodes.is_some_and(|n| f.episodes >= n) {
             break Ending::Episodes;
         }
         if opts.duration.is_some_and(|d| started.elapsed() >= d) {
             break Ending::Duration;
         }
-        // Crashes and restarts.
-        let mut gave_up = None;
-        for p in procs.iter_mut() {
+        // Crashes and restarts. Everything a dead process published is queued by now: take it
+        // before folding its counters away (nothing of it arrives later).
+        let mut exited = Vec::new();
+        for (i, p) in procs.iter_mut().enumerate() {
             if let Some(child) = p.child.as_mut()
                 && let Some(status) = child.try_wait()?
             {
+                exited.push((i, status));
+            }
+        }
+        if !exited.is_empty() {
+            absorb(&mut procs)?;
+        }
+        let mut gave_up = None;
+        for (i, p) in procs.iter_mut().enumerate() {
+            if let Some(&(_, status)) = exited.iter().find(|(e, _)| *e == i) {
                 let now = Instant::now();
                 p.child = None;
                 p.retire();
@@ -557,24 +617,21 @@ pub fn start(opts: &StartOptions) -> Result<Outcome> {
                 }
                 std::thread::sleep(Duration::from_millis(20));
             };
-            // Its final record (state 2) was published before it exited.
+            // Its final record (stopped) was published before it exited.
             let wait_final = Instant::now();
             loop {
                 absorb(&mut procs)?;
-                if procs[i].last.is_some_and(|l| l.state == 2)
-                    || wait_final.elapsed() > Duration::from_secs(1)
-                {
+                if procs[i].stopped() || wait_final.elapsed() > Duration::from_secs(1) {
                     break;
                 }
                 std::thread::sleep(Duration::from_millis(10));
             }
-            let ok =
-                status.is_some_and(|s| s.success()) && procs[i].last.is_some_and(|l| l.state == 2);
+            let ok = status.is_some_and(|s| s.success()) && procs[i].stopped();
             clean_exits.insert(name, ok);
         }
     }
     absorb(&mut procs)?;
-    let figures = Figures::of(&procs);
+    let figures = Figures::of(&procs, true);
     write_status(dir, &figures, &procs, started, false)?;
     drop(stats);
     drop(node);
@@ -598,10 +655,7 @@ fn wait_ready(
     let start = Instant::now();
     loop {
         absorb(procs)?;
-        if which
-            .iter()
-            .all(|i| procs[*i].last.is_some_and(|l| l.state >= 1))
-        {
+        if which.iter().all(|i| procs[*i].last.is_some()) {
             return Ok(());
         }
         for &i in which {

@@ -12,6 +12,10 @@ use anyhow::{Context, Result, bail};
 use pour_common::iox::{self, RunPrefix};
 use pour_common::wire::TransitionRecord;
 
+/// The event the subscriber answers on once it has every record, so the publisher knows it may
+/// exit.
+const BENCH_ACK: &str = "pour/bench/ack";
+
 /// Results of one transport.
 #[derive(Debug, Clone, Default)]
 pub struct TransportResult {
@@ -57,6 +61,7 @@ pub fn publisher(prefix: &str, saturated: u64, paced: u64, pace: Duration) -> Re
     let prefix = RunPrefix::new(prefix)?;
     let node = iox::node(&prefix, "bench-publisher")?;
     let tx = iox::run::transitions(&node)?.sender()?;
+    let ack = iox::Event::open(&node, BENCH_ACK)?.listener()?;
     let mut r = record(0);
     for seq in 0..saturated + paced {
         if seq >= saturated {
@@ -69,7 +74,7 @@ pub fn publisher(prefix: &str, saturated: u64, paced: u64, pace: Duration) -> Re
         r.policy_version = now_ns();
         tx.send(r)?;
     }
-    tx.wait_for_ack(Duration::from_secs(120))?;
+    ack.wait_for(Duration::from_secs(120))?;
     Ok(())
 }
 
@@ -85,6 +90,7 @@ pub fn run(
         let node = iox::node(&prefix, "bench-subscriber")?;
         let service = iox::run::transitions(&node)?;
         let rx = service.receiver()?;
+        let ack = iox::Event::open(&node, BENCH_ACK)?.notifier()?;
         let mut child = Command::new(exe)
             .args(["bench-transport", "--publisher", prefix.as_str()])
             .args([
@@ -131,7 +137,7 @@ pub fn run(
                 None => std::hint::spin_loop(),
             }
         }
-        rx.acknowledge()?;
+        ack.notify()?;
         let status = child.wait()?;
         if !status.success() {
             bail!("the publisher process failed: {status}");

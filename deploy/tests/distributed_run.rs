@@ -1,13 +1,24 @@
 //! The distributed runtime end to end: `supervisor start --actors 2` loses nothing (from the
-//! processes' own counters), survives a SIGKILLed actor, keeps two runs apart, cleans up after a
-//! SIGKILLed process tree, and refuses bad input with a clear error. Every child runs under a
-//! watchdog; nothing asserts a runtime.
+//! processes' own counters: `published = received + dropped + lost` exactly, with nothing
+//! lost), survives a SIGKILLed actor (losing at most the transition it was handing over, and
+//! counting it), keeps two runs apart, cleans up after a SIGKILLed process tree, and refuses
+//! bad input with a clear error. Every child runs under a watchdog; nothing asserts a runtime.
 use std::path::Path;
 use std::process::Command;
+use std::sync::{RwLock, RwLockReadGuard};
 use std::time::{Duration, Instant};
 
 mod support;
 use support::{bin, finish, small_config, start, start_ok, summary};
+
+/// Every supervisor start cleans the shared memory of dead runs, so a test running beside the
+/// clean-up test could remove the leftovers that test means its own next start to find. The
+/// clean-up test holds this exclusively; the others share it.
+static CLEANUP: RwLock<()> = RwLock::new(());
+
+fn beside_others() -> RwLockReadGuard<'static, ()> {
+    CLEANUP.read().unwrap_or_else(|e| e.into_inner())
+}
 
 fn supervisor() -> std::path::PathBuf {
     bin("supervisor")
@@ -16,6 +27,41 @@ fn supervisor() -> std::path::PathBuf {
 fn status(run_dir: &Path) -> Option<serde_json::Value> {
     let text = std::fs::read_to_string(run_dir.join("status.json")).ok()?;
     serde_json::from_str(&text).ok()
+}
+
+/// The transition counts of a summary, `(published, received, dropped, lost)`, checked to
+/// reconcile exactly: `published = received + dropped + lost`.
+fn reconciled(s: &serde_json::Value) -> (u64, u64, u64, i64) {
+    let n = |k: &str| s[k].as_u64().unwrap_or_else(|| panic!("{k} missing: {s}"));
+    let (published, received, dropped) = (
+        n("transitions_published"),
+        n("transitions_received"),
+        n("transitions_dropped"),
+    );
+    let lost = s["transitions_lost"].as_i64().expect("transitions_lost");
+    assert_eq!(
+        published as i64,
+        received as i64 + dropped as i64 + lost,
+        "counts do not reconcile: {s}"
+    );
+    assert!(lost >= 0, "more received than published: {s}");
+    (published, received, dropped, lost)
+}
+
+/// The last lines of each process log of a run, for a failure message.
+fn log_tails(run_dir: &Path) -> String {
+    let mut out = String::new();
+    for entry in std::fs::read_dir(run_dir.join("logs"))
+        .into_iter()
+        .flatten()
+        .flatten()
+    {
+        let text = std::fs::read_to_string(entry.path()).unwrap_or_default();
+        let lines: Vec<&str> = text.lines().collect();
+        let tail = lines[lines.len().saturating_sub(20)..].join("\n");
+        out += &format!("\n--- {}\n{tail}", entry.path().display());
+    }
+    out
 }
 
 /// Polls the run's status until `pred` holds (watchdog: `limit`).
@@ -34,8 +80,9 @@ fn wait_status(
         }
         assert!(
             start.elapsed() < limit,
-            "watchdog: {what} not seen within {limit:?}: {:?}",
-            status(run_dir)
+            "watchdog: {what} not seen within {limit:?}: {:?}{}",
+            status(run_dir),
+            log_tails(run_dir)
         );
         std::thread::sleep(Duration::from_millis(100));
     }
@@ -43,16 +90,16 @@ fn wait_status(
 
 #[test]
 fn two_actors_publish_exactly_what_the_replay_receives() {
+    let _shared = beside_others();
     let dir = tempfile::tempdir().unwrap();
     let config = small_config(dir.path(), 1 << 20);
     let run_dir = dir.path().join("run");
     let out = start_ok(&run_dir, &config, &["--actors", "2", "--episodes", "4"]);
     let s = summary(&out);
     assert!(s["episodes"].as_u64().unwrap() >= 4, "{s}");
-    let published = s["transitions_published"].as_u64().unwrap();
+    let (published, received, dropped, lost) = reconciled(&s);
     assert!(published > 0);
-    assert_eq!(s["transitions_received"].as_u64(), Some(published), "{s}");
-    assert_eq!(s["transitions_dropped"], 0, "{s}");
+    assert_eq!((received, dropped, lost), (published, 0, 0), "{s}");
     assert_eq!(
         s["env_steps"].as_u64(),
         Some(published),
@@ -87,6 +134,7 @@ fn two_actors_publish_exactly_what_the_replay_receives() {
         "episodes",
         "transitions_published",
         "transitions_received",
+        "transitions_lost",
         "updates",
     ] {
         assert_eq!(st[key], s[key], "{key}");
@@ -95,6 +143,7 @@ fn two_actors_publish_exactly_what_the_replay_receives() {
 
 #[test]
 fn a_killed_actor_is_restarted_and_a_second_run_is_not_disturbed() {
+    let _shared = beside_others();
     let dir = tempfile::tempdir().unwrap();
     let config = small_config(dir.path(), 1 << 20);
     let first = dir.path().join("first");
@@ -116,11 +165,8 @@ fn a_killed_actor_is_restarted_and_a_second_run_is_not_disturbed() {
     let second = dir.path().join("second");
     let out = start_ok(&second, &config, &["--actors", "1", "--episodes", "2"]);
     let s2 = summary(&out);
-    assert_eq!(
-        s2["transitions_received"], s2["transitions_published"],
-        "{s2}"
-    );
-    assert_eq!(s2["transitions_dropped"], 0);
+    let (published, received, dropped, lost) = reconciled(&s2);
+    assert_eq!((received, dropped, lost), (published, 0, 0), "{s2}");
 
     // The first run goes on after the restart, then stops in order on request.
     let episodes_then = after["episodes"].as_u64().unwrap();
@@ -149,11 +195,16 @@ fn a_killed_actor_is_restarted_and_a_second_run_is_not_disturbed() {
     let s1 = summary(&out);
     assert_eq!(s1["ending"], "stop_request");
     assert_eq!(s1["actor_restarts"], 1);
-    // Consistent counts: the killed actor's stream may have lost what was still queued in its
-    // own shared memory (at most the subscriber buffer of 256) — never more, and nothing else.
-    let published = s1["transitions_published"].as_i64().unwrap();
-    let received = s1["transitions_received"].as_i64().unwrap();
-    assert!((published - received).abs() <= 256, "{s1}");
+    // Exact counts: what the killed actor had queued still reached the replay (iceoryx2 keeps a
+    // dead publisher's queued samples readable), and the actor counted each transition before
+    // handing it over, so at most the one it was handing over when killed is lost, and counted.
+    let (published, received, dropped, lost) = reconciled(&s1);
+    assert!(published > 0 && received > 0, "{s1}");
+    assert_eq!(dropped, 0, "{s1}");
+    assert!(
+        lost <= 1,
+        "more lost than the one in the killed actor's hands: {s1}"
+    );
     for name in ["actor-0", "actor-1", "learner", "replay"] {
         assert_eq!(s1["clean_exits"][name], true, "{name}: {s1}");
     }
@@ -161,6 +212,7 @@ fn a_killed_actor_is_restarted_and_a_second_run_is_not_disturbed() {
 
 #[test]
 fn after_a_killed_process_tree_the_next_start_cleans_up_and_runs() {
+    let _alone = CLEANUP.write().unwrap_or_else(|e| e.into_inner());
     let dir = tempfile::tempdir().unwrap();
     let config = small_config(dir.path(), 1 << 20);
     let run_dir = dir.path().join("run");
@@ -210,11 +262,13 @@ fn after_a_killed_process_tree_the_next_start_cleans_up_and_runs() {
         "the dead run's shared memory was removed"
     );
     let s = summary(&out);
-    assert_eq!(s["transitions_received"], s["transitions_published"]);
+    let (published, received, dropped, lost) = reconciled(&s);
+    assert_eq!((received, dropped, lost), (published, 0, 0), "{s}");
 }
 
 #[test]
 fn bad_input_is_refused_with_a_clear_error() {
+    let _shared = beside_others();
     let dir = tempfile::tempdir().unwrap();
     let config = small_config(dir.path(), 1 << 20);
     let run = |args: &[&str]| {

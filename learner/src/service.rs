@@ -5,8 +5,11 @@
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use pour_common::iox::run::{self, BatchRequest, LEARNER_WAKE, PriorityHeader};
-use pour_common::iox::{self, IoxError, Role, RunPrefix, StatsRecord, Waiter};
+use pour_common::iox::run::{self, BatchRequest, PriorityHeader};
+use pour_common::iox::{
+    self, NodeError, OpenError, PortError, ProcessState, ReceiveError, Role, RunPrefix, SendError,
+    StatsRecord, WaitError,
+};
 use pour_common::{Batch, Weights};
 use serde::Deserialize;
 use tch::Device;
@@ -17,9 +20,24 @@ use crate::{AgentConfig, LearnerError, algo, params};
 /// Errors of the learner process.
 #[derive(Debug, thiserror::Error)]
 pub enum ServiceError {
-    /// Shared memory.
+    /// Joining the run's shared memory.
     #[error(transparent)]
-    Iox(#[from] IoxError),
+    Node(#[from] NodeError),
+    /// Opening a service.
+    #[error(transparent)]
+    Open(#[from] OpenError),
+    /// Creating a port.
+    #[error(transparent)]
+    Port(#[from] PortError),
+    /// Sending (requests, priorities, weights, stats).
+    #[error(transparent)]
+    Send(#[from] SendError),
+    /// Receiving batches.
+    #[error(transparent)]
+    Receive(#[from] ReceiveError),
+    /// Sleeping until woken.
+    #[error(transparent)]
+    Wait(#[from] WaitError),
     /// Learning.
     #[error(transparent)]
     Learner(#[from] LearnerError),
@@ -102,7 +120,6 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
 
     let node = iox::node(prefix, "learner")?;
     let _ = node.wait(Duration::ZERO);
-    let waiter = Waiter::new(&node, LEARNER_WAKE)?;
     let batches = run::batches(&node)?.receiver()?;
     let requests = run::batch_requests(&node)?.sender()?;
     let priorities = run::priorities(&node)?.sender()?;
@@ -111,7 +128,7 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
     let mut stats = iox::stats_service(&node)?.publisher()?;
     let config_text = text.clone();
 
-    let publish = |agent: &dyn crate::Agent, version: u64| -> Result<(), IoxError> {
+    let publish = |agent: &dyn crate::Agent, version: u64| -> Result<(), SendError> {
         weights.publish(&Weights {
             version,
             algo: side.agent.algo,
@@ -142,7 +159,7 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
         let stopping = node.wait(Duration::ZERO).is_err();
         if !stopping {
             let mut got: Vec<(run::BatchHeader, Vec<f32>)> = Vec::new();
-            batches.drain(|h, data| got.push((*h, data.to_vec())))?;
+            batches.drain_with(|h, data| got.push((*h, data.to_vec())))?;
             for (h, data) in got {
                 if run::decode_batch(&h, &data, &mut batch).is_err() {
                     counters.refused += 1;
@@ -157,7 +174,7 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
                         .map(|i| f32::from_bits(*i as u32))
                         .collect();
                     payload.extend_from_slice(&losses.td_errors);
-                    priorities.send(
+                    priorities.send_with(
                         PriorityHeader {
                             count: batch.size as u32,
                             _pad: 0,
@@ -196,14 +213,12 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
                 checkpoint::save(&latest, agent.as_ref(), &state, Some(&config_text))?;
             }
             stats.publish(StatsRecord {
-                role: Role::Learner as u32,
-                state: if stopping { 2 } else { 1 },
                 updates: agent.updates(),
-                policy_version: state.policy_version,
-                dropped: counters.refused,
-                rate,
-                value: last_loss,
-                ..Default::default()
+                batches_refused: counters.refused,
+                policy_published: state.policy_version,
+                updates_per_s: rate,
+                critic_loss: last_loss,
+                ..StatsRecord::new(Role::Learner, 0, ProcessState::stopping(stopping))
             })?;
         }
         if stopping {
@@ -211,6 +226,6 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
             counters.policy_version = state.policy_version;
             return Ok(counters);
         }
-        waiter.wait(Duration::from_millis(50))?;
+        batches.wait(Duration::from_millis(50))?;
     }
 }

@@ -94,13 +94,14 @@ fn run(run_dir: &std::path::Path, prefix: &str) -> ExitCode {
     match result {
         Ok(c) => {
             eprintln!(
-                "replay: stopped; {} transitions received ({} refused, {} missing from actor streams), {} prefilled, {} batches served, {} priority updates; {} logged ({} not logged); dump {}",
+                "replay: stopped; {} transitions received ({} refused, {} missing from actor streams), {} prefilled, {} batches served, {} priority updates ({} refused); {} logged ({} not logged); dump {}",
                 c.received,
                 c.refused,
                 c.gaps,
                 c.prefilled,
                 c.batches,
                 c.priority_updates,
+                c.priorities_refused,
                 c.logged,
                 c.log_dropped,
                 c.dump

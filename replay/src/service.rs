@@ -8,7 +8,10 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use pour_common::iox::run::{self, Ack, BatchHeader};
-use pour_common::iox::{self, IoxError, Role, RunPrefix, StatsRecord};
+use pour_common::iox::{
+    self, NodeError, OpenError, PortError, ProcessState, ReceiveError, Role, RunPrefix, SendError,
+    SenderId, StatsRecord, WaitError,
+};
 use pour_common::{Algo, Batch, ObsMode};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
@@ -22,9 +25,24 @@ use crate::logger::Logger;
 /// Errors of the replay process.
 #[derive(Debug, thiserror::Error)]
 pub enum ServiceError {
-    /// Shared memory.
+    /// Joining the run's shared memory.
     #[error(transparent)]
-    Iox(#[from] IoxError),
+    Node(#[from] NodeError),
+    /// Opening a service.
+    #[error(transparent)]
+    Open(#[from] OpenError),
+    /// Creating a port.
+    #[error(transparent)]
+    Port(#[from] PortError),
+    /// Sending (acks, stats).
+    #[error(transparent)]
+    Send(#[from] SendError),
+    /// Receiving (transitions, requests, priorities, episodes).
+    #[error(transparent)]
+    Receive(#[from] ReceiveError),
+    /// Sleeping until woken.
+    #[error(transparent)]
+    Wait(#[from] WaitError),
     /// The buffer.
     #[error(transparent)]
     Replay(#[from] ReplayError),
@@ -118,12 +136,14 @@ pub struct Counters {
     pub received: u64,
     /// Of those, refused (bad record, wrong layout, NaN): counted, never stored.
     pub refused: u64,
-    /// Records missing from an actor's sequence (a killed actor's queue).
+    /// Records missing inside an actor's stream (a sequence number skipped).
     pub gaps: u64,
     /// Batches served.
     pub batches: u64,
     /// Priority updates applied.
     pub priority_updates: u64,
+    /// Priority updates refused (wrong length or slots).
+    pub priorities_refused: u64,
     /// Transitions loaded from prefill files.
     pub prefilled: u64,
     /// Transitions written to the log.
@@ -146,14 +166,7 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
     let requests = run::batch_requests(&node)?.receiver()?;
     let batches = run::batches(&node)?.sender()?;
     let priorities = run::priorities(&node)?.receiver()?;
-    let acks = run::acks(&node)?
-        .publisher_builder()
-        .create()
-        .map_err(|e| IoxError::Port {
-            port: "publisher",
-            service: "pour/replay/acks".into(),
-            detail: e.to_string(),
-        })?;
+    let acks = run::acks(&node)?.sender()?;
     let mut stats = iox::stats_service(&node)?.publisher()?;
 
     let batch_size = side.agent.batch_size;
@@ -207,16 +220,19 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
         RateLimiter::new(side.limiter.clone(), batch_size, side.train.learning_starts)
             .with_counts(counters.prefilled, 0);
     let mut rng = StdRng::seed_from_u64(side.train.seed ^ 0x5EED_0F4E_91A7);
-    let mut next_seq: BTreeMap<u32, u64> = BTreeMap::new();
-    let mut waiting: BTreeMap<u32, std::collections::VecDeque<pour_common::Transition>> =
-        BTreeMap::new();
+    // One stream per actor process (a restarted actor's is new; what its predecessor left
+    // queued still arrives, told apart by its sender), waiting transitions per actor.
+    let mut streams: BTreeMap<SenderId, Stream> = BTreeMap::new();
+    type Queue = std::collections::VecDeque<(SenderId, pour_common::Transition)>;
+    let mut waiting: BTreeMap<u32, Queue> = BTreeMap::new();
     let mut next_actor = 0u32;
+    let mut ack_failures = 0u64;
     let mut pending_requests = 0u64;
     let mut batch = Batch::default();
     let mut payload = Vec::new();
     let mut last_stats = Instant::now() - Duration::from_secs(10);
     let mut stopping = false;
-    let mut state = 1;
+    let mut state = ProcessState::Running;
 
     loop {
         if node.wait(Duration::ZERO).is_err() {
@@ -226,21 +242,27 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
         // records before another's, so taking only what the limiter allows would starve some
         // actors); the rate limiter then admits them round-robin across actors. Actors keep at
         // most `limiter.actor_window` transitions not yet admitted (they wait on the acks).
-        let mut touched: Vec<u32> = Vec::new();
-        while let Some(record) = transitions.try_take()? {
+        let mut touched: Vec<SenderId> = Vec::new();
+        while let Some((from, record)) = transitions.take_from()? {
             counters.received += 1;
-            let expected = next_seq.entry(record.actor).or_insert(0);
-            if record.seq < *expected {
-                // A restarted actor starts its stream again.
-                *expected = 0;
-            }
-            counters.gaps += record.seq - *expected;
-            *expected = record.seq + 1;
-            if !touched.contains(&record.actor) {
-                touched.push(record.actor);
+            let stream = streams.entry(from).or_insert(Stream {
+                actor: record.actor,
+                next_seq: 0,
+                queued: 0,
+            });
+            counters.gaps += record.seq.saturating_sub(stream.next_seq);
+            stream.next_seq = stream.next_seq.max(record.seq + 1);
+            if !touched.contains(&from) {
+                touched.push(from);
             }
             match record.decode() {
-                Ok(t) => waiting.entry(record.actor).or_default().push_back(t),
+                Ok(t) => {
+                    stream.queued += 1;
+                    waiting
+                        .entry(record.actor)
+                        .or_default()
+                        .push_back((from, t));
+                }
                 Err(e) => refuse(&mut counters, record.actor, &e.to_string()),
             }
         }
@@ -255,12 +277,15 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
                 break;
             };
             next_actor = actor + 1;
-            let t = waiting
+            let (from, t) = waiting
                 .get_mut(&actor)
                 .and_then(|q| q.pop_front())
                 .expect("non-empty");
-            if !touched.contains(&actor) {
-                touched.push(actor);
+            if let Some(s) = streams.get_mut(&from) {
+                s.queued -= 1;
+            }
+            if !touched.contains(&from) {
+                touched.push(from);
             }
             match buffer.push(&t) {
                 Ok(_) => {
@@ -272,18 +297,22 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
                 Err(e) => refuse(&mut counters, actor, &e.to_string()),
             }
         }
-        for actor in touched {
-            let taken = next_seq.get(&actor).copied().unwrap_or(0);
-            let queued = waiting.get(&actor).map_or(0, |q| q.len() as u64);
-            if let Ok(s) = acks.loan_uninit() {
-                let _ = s
-                    .write_payload(Ack {
-                        actor,
-                        _pad: 0,
-                        taken,
-                        admitted: taken.saturating_sub(queued),
-                    })
-                    .send();
+        for from in touched {
+            let s = &streams[&from];
+            let ack = Ack {
+                stream: from.0,
+                actor: s.actor,
+                _pad: [0; 3],
+                taken: s.next_seq,
+                admitted: s.next_seq.saturating_sub(s.queued),
+            };
+            // An ack is a hint the next one supersedes (an actor only waits longer without
+            // it), so a failure is reported, not fatal: a killed actor's port may be broken.
+            if let Err(e) = acks.send(ack) {
+                ack_failures += 1;
+                if ack_failures.is_power_of_two() {
+                    eprintln!("replay: an ack was not sent ({e}); {ack_failures} so far");
+                }
             }
         }
         // Episode summaries go to the log.
@@ -323,7 +352,7 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
                 action_dim: action_dim as u32,
                 _pad: 0,
             };
-            if let Err(e) = batches.send(header, &payload) {
+            if let Err(e) = batches.send_with(header, &payload) {
                 // The learner is not taking batches: keep the request and retry later.
                 eprintln!("replay: batch not delivered ({e}); retrying");
                 break;
@@ -334,7 +363,7 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
         }
         // Priority updates.
         let mut bad_priorities = 0;
-        priorities.drain(|h, data| {
+        priorities.drain_with(|h, data| {
             let n = h.count as usize;
             if data.len() != 2 * n {
                 bad_priorities += 1;
@@ -346,13 +375,13 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
                 Err(_) => bad_priorities += 1,
             }
         })?;
-        counters.refused += bad_priorities;
+        counters.priorities_refused += bad_priorities;
 
         let done = stopping
             && !transitions_waiting(&transitions)?
             && waiting.values().all(|q| q.is_empty());
         if done {
-            state = 2;
+            state = ProcessState::Stopped;
         }
         if done || last_stats.elapsed() >= Duration::from_millis(500) {
             last_stats = Instant::now();
@@ -365,15 +394,15 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
                 eprintln!("replay: dumped {n} transitions to {}", path.display());
             }
             stats.publish(StatsRecord {
-                role: Role::Replay as u32,
-                state,
-                transitions: counters.received,
-                dropped: counters.refused + counters.gaps,
-                updates: counters.batches,
+                transitions_received: counters.received,
+                transitions_refused: counters.refused,
+                sequence_gaps: counters.gaps,
+                transitions_inserted: limiter.inserts(),
                 replay_len: buffer.len() as u64,
-                rate: limiter.inserts() as f64,
-                value: logger.as_ref().map_or(0, |l| l.dropped) as f64,
-                ..Default::default()
+                batches_served: counters.batches,
+                priorities_refused: counters.priorities_refused,
+                log_dropped: logger.as_ref().map_or(0, |l| l.dropped),
+                ..StatsRecord::new(Role::Replay, 0, state)
             })?;
         }
         if done {
@@ -403,7 +432,17 @@ fn refuse(counters: &mut Counters, actor: u32, why: &str) {
 }
 
 fn transitions_waiting(
-    rx: &iox::StreamReceiver<pour_common::wire::TransitionRecord>,
-) -> Result<bool, IoxError> {
+    rx: &iox::Receiver<pour_common::wire::TransitionRecord>,
+) -> Result<bool, ReceiveError> {
     rx.has_records()
+}
+
+/// What the replay knows of one actor stream.
+struct Stream {
+    /// The actor.
+    actor: u32,
+    /// The next sequence number expected (records taken so far, gaps included).
+    next_seq: u64,
+    /// Of its records, those waiting for the rate limiter.
+    queued: u64,
 }

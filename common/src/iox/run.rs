@@ -1,16 +1,15 @@
-//! The services of a distributed run, each opened through one function here so that every
-//! process agrees on its settings (DESIGN.md: actors → replay transitions, learner ↔ replay
-//! batches and priorities, learner → actors weights, everyone → supervisor stats).
+//! The services of a distributed run, each declared here by its name, payload and settings
+//! ([`super::qos`]), so that every process agrees on them (DESIGN.md: actors → replay
+//! transitions and episodes, replay → actors acks, learner ↔ replay batch requests, batches
+//! and priorities; weights and stats are in their own modules).
 //!
 //! Everything the replay serves wakes it through one event service ([`REPLAY_WAKE`]), and the
 //! learner's batches wake it through [`LEARNER_WAKE`], so no process busy-polls while idle.
-use std::time::Duration;
-
 use iceoryx2::prelude::*;
 
-use super::slices::{SliceService, slice_service};
-use super::weights::MAX_ACTORS;
-use super::{IoxError, Ipc, StreamService, StreamSettings, stream_service_waking};
+use super::error::OpenError;
+use super::service::Service;
+use super::{Ipc, qos};
 use crate::Batch;
 use crate::wire::{MAX_ACTION, MAX_OBS, TransitionRecord, WireError};
 
@@ -67,35 +66,14 @@ pub struct PriorityHeader {
     pub _pad: u32,
 }
 
-/// How long a sender waits for a full receiver before reporting (and then retrying).
-pub const BACKPRESSURE_REPORT: Duration = Duration::from_secs(5);
-
-/// Transitions, actors → replay: lossless, backpressure.
-pub fn transitions(node: &Node<Ipc>) -> Result<StreamService<TransitionRecord>, IoxError> {
-    stream_service_waking(
-        node,
-        "pour/transitions",
-        REPLAY_WAKE,
-        StreamSettings {
-            subscriber_buffer: 256,
-            backpressure_timeout: BACKPRESSURE_REPORT,
-            max_publishers: MAX_ACTORS,
-        },
-    )
+/// Transitions, actors → replay.
+pub fn transitions(node: &Node<Ipc>) -> Result<Service<TransitionRecord>, OpenError> {
+    Service::open(node, "pour/transitions", &qos::TRANSITIONS, 0)
 }
 
 /// Batch requests, learner → replay.
-pub fn batch_requests(node: &Node<Ipc>) -> Result<StreamService<BatchRequest>, IoxError> {
-    stream_service_waking(
-        node,
-        "pour/batch_requests",
-        REPLAY_WAKE,
-        StreamSettings {
-            subscriber_buffer: 64,
-            backpressure_timeout: BACKPRESSURE_REPORT,
-            max_publishers: 2,
-        },
-    )
+pub fn batch_requests(node: &Node<Ipc>) -> Result<Service<BatchRequest>, OpenError> {
+    Service::open(node, "pour/batch_requests", &qos::BATCH_REQUESTS, 0)
 }
 
 /// Payload length of a batch of `size` rows.
@@ -103,34 +81,15 @@ pub fn batch_len(size: usize, obs_dim: usize, action_dim: usize) -> usize {
     size * (2 * obs_dim + action_dim + 4)
 }
 
-/// Batches, replay → learner.
-pub fn batches(node: &Node<Ipc>) -> Result<SliceService<BatchHeader>, IoxError> {
-    slice_service(
-        node,
-        "pour/batches",
-        LEARNER_WAKE,
-        batch_len(MAX_BATCH, MAX_OBS, MAX_ACTION),
-        StreamSettings {
-            subscriber_buffer: 16,
-            backpressure_timeout: BACKPRESSURE_REPORT,
-            max_publishers: 2,
-        },
-    )
+/// Batches, replay → learner, sized for the largest batch of the largest layout.
+pub fn batches(node: &Node<Ipc>) -> Result<Service<[f32], BatchHeader>, OpenError> {
+    let max_len = batch_len(MAX_BATCH, MAX_OBS, MAX_ACTION);
+    Service::open(node, "pour/batches", &qos::BATCHES, max_len)
 }
 
-/// Priority updates, learner → replay.
-pub fn priorities(node: &Node<Ipc>) -> Result<SliceService<PriorityHeader>, IoxError> {
-    slice_service(
-        node,
-        "pour/priorities",
-        REPLAY_WAKE,
-        2 * MAX_BATCH,
-        StreamSettings {
-            subscriber_buffer: 64,
-            backpressure_timeout: BACKPRESSURE_REPORT,
-            max_publishers: 2,
-        },
-    )
+/// Priority updates, learner → replay: slots and TD errors of up to a largest batch.
+pub fn priorities(node: &Node<Ipc>) -> Result<Service<[f32], PriorityHeader>, OpenError> {
+    Service::open(node, "pour/priorities", &qos::PRIORITIES, 2 * MAX_BATCH)
 }
 
 /// Writes `batch` as a batch payload into `out` (cleared first).
@@ -183,80 +142,29 @@ pub fn decode_batch(h: &BatchHeader, data: &[f32], batch: &mut Batch) -> Result<
     Ok(())
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn batches_round_trip_through_the_payload_layout() {
-        let mut b = Batch::with_capacity(3, 2, 1);
-        for i in 0..3u32 {
-            let t = crate::Transition {
-                obs: vec![i as f32, 1.0],
-                action: vec![i as f32 * 2.0],
-                reward: -(i as f32),
-                next_obs: vec![9.0, i as f32],
-                terminated: i == 1,
-                ..Default::default()
-            };
-            b.push(&t, 1_000_000 + i as u64).unwrap();
-        }
-        let mut payload = Vec::new();
-        encode_batch(&b, &mut payload);
-        let h = BatchHeader {
-            size: 3,
-            obs_dim: 2,
-            action_dim: 1,
-            ..Default::default()
-        };
-        assert_eq!(payload.len(), batch_len(3, 2, 1));
-        let mut back = Batch::default();
-        decode_batch(&h, &payload, &mut back).unwrap();
-        assert_eq!(back, b);
-        assert!(decode_batch(&h, &payload[1..], &mut back).is_err());
-        let huge = BatchHeader { size: 100_000, ..h };
-        assert!(decode_batch(&huge, &payload, &mut back).is_err());
-    }
-}
-
-/// The replay's acknowledgement of an actor's stream. `taken`: records that have left shared
-/// memory and are the replay's (a stopping actor waits for all of them, since samples still
-/// queued live in the actor's own shared memory and die with it). `admitted`: records the rate
+/// The replay's acknowledgement of an actor's stream (one process's transitions publisher:
+/// a restarted actor starts a new stream). `taken`: records that have left shared memory and
+/// are the replay's (a stopping actor waits for all of them). `admitted`: records the rate
 /// limiter has let into the buffer (an actor keeps at most its window beyond this).
 #[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("pour::Ack.v2")]
+#[type_name("pour::Ack.v3")]
 #[repr(C)]
 pub struct Ack {
+    /// The stream: the [`super::SenderId`] of the actor's transitions sender.
+    pub stream: u128,
     /// The actor.
     pub actor: u32,
     /// Explicit padding.
-    pub _pad: u32,
-    /// Records taken so far from it (its next expected `seq`).
+    pub _pad: [u32; 3],
+    /// Records taken so far from the stream (its next expected `seq`).
     pub taken: u64,
-    /// Records admitted into the buffer (or refused) so far.
+    /// Records of the stream admitted into the buffer (or refused) so far.
     pub admitted: u64,
 }
 
-/// Acks, replay → actors: latest-value (safe overflow on).
-pub fn acks(
-    node: &Node<Ipc>,
-) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, Ack, ()>, IoxError>
-{
-    let name = "pour/replay/acks";
-    let err = |detail: String| IoxError::Service {
-        service: name.to_owned(),
-        detail,
-    };
-    node.service_builder(&ServiceName::new(name).map_err(|e| err(format!("{e:?}")))?)
-        .publish_subscribe::<Ack>()
-        .enable_safe_overflow(true)
-        .subscriber_max_buffer_size(4 * MAX_ACTORS)
-        .history_size(0)
-        .max_publishers(1)
-        .max_subscribers(MAX_ACTORS + 2)
-        .max_nodes(MAX_ACTORS + 8)
-        .open_or_create()
-        .map_err(|e| err(e.to_string()))
+/// Acks, replay → actors.
+pub fn acks(node: &Node<Ipc>) -> Result<Service<Ack>, OpenError> {
+    Service::open(node, "pour/replay/acks", &qos::ACKS, 0)
 }
 
 /// An episode an actor finished (actor → replay, for the log's `/pour/episodes` topic).
@@ -292,16 +200,43 @@ pub struct EpisodeRecord {
     pub _pad: u32,
 }
 
-/// Episode summaries, actors → replay: lossless.
-pub fn episodes(node: &Node<Ipc>) -> Result<StreamService<EpisodeRecord>, IoxError> {
-    stream_service_waking(
-        node,
-        "pour/episodes",
-        REPLAY_WAKE,
-        StreamSettings {
-            subscriber_buffer: 64,
-            backpressure_timeout: BACKPRESSURE_REPORT,
-            max_publishers: MAX_ACTORS,
-        },
-    )
+/// Episode summaries, actors → replay.
+pub fn episodes(node: &Node<Ipc>) -> Result<Service<EpisodeRecord>, OpenError> {
+    Service::open(node, "pour/episodes", &qos::EPISODES, 0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn batches_round_trip_through_the_payload_layout() {
+        let mut b = Batch::with_capacity(3, 2, 1);
+        for i in 0..3u32 {
+            let t = crate::Transition {
+                obs: vec![i as f32, 1.0],
+                action: vec![i as f32 * 2.0],
+                reward: -(i as f32),
+                next_obs: vec![9.0, i as f32],
+                terminated: i == 1,
+                ..Default::default()
+            };
+            b.push(&t, 1_000_000 + i as u64).unwrap();
+        }
+        let mut payload = Vec::new();
+        encode_batch(&b, &mut payload);
+        let h = BatchHeader {
+            size: 3,
+            obs_dim: 2,
+            action_dim: 1,
+            ..Default::default()
+        };
+        assert_eq!(payload.len(), batch_len(3, 2, 1));
+        let mut back = Batch::default();
+        decode_batch(&h, &payload, &mut back).unwrap();
+        assert_eq!(back, b);
+        assert!(decode_batch(&h, &payload[1..], &mut back).is_err());
+        let huge = BatchHeader { size: 100_000, ..h };
+        assert!(decode_batch(&huge, &payload, &mut back).is_err());
+    }
 }

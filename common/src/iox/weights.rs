@@ -1,14 +1,12 @@
 //! The weights service, learner → actors: publish-subscribe of a flat f32 slice with a
-//! [`WeightsHeader`], latest-value semantics (safe overflow on, history 1), so an actor always
-//! gets the newest weights and a late or restarted actor gets them at once. Losing an older
+//! [`WeightsHeader`], latest-value semantics ([`qos::WEIGHTS`]: safe overflow on, history 1),
+//! so an actor always gets the newest weights and a late or restarted actor gets them at once. Losing an older
 //! version to a newer one is the point here, not a loss: every actor needs only the latest.
-use iceoryx2::port::publisher::Publisher;
-use iceoryx2::port::subscriber::Subscriber;
-use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
-use iceoryx2::service::port_factory::publish_subscribe;
 
-use super::{IoxError, Ipc};
+use super::error::{OpenError, PortError, ReceiveError, SendError};
+use super::service::{Receiver, Sender, Service};
+use super::{Ipc, qos};
 use crate::wire::Fnv1a;
 use crate::{Algo, ObsMode, Weights};
 
@@ -42,53 +40,25 @@ pub fn checksum(data: &[f32]) -> u64 {
     h
 }
 
-/// Most actors a run may have (subscriber slots of the weights service).
-pub const MAX_ACTORS: usize = 64;
-
-/// The weights service of a run, sized for `max_len` values.
-pub struct WeightsService {
-    name: String,
-    max_len: usize,
-    factory: publish_subscribe::PortFactory<Ipc, [f32], WeightsHeader>,
-}
+/// The weights service of a run, sized for policies of up to `max_len` parameters.
+pub struct WeightsService(Service<[f32], WeightsHeader>);
 
 /// Opens or creates the weights service for policies of up to `max_len` parameters.
-pub fn weights_service(node: &Node<Ipc>, max_len: usize) -> Result<WeightsService, IoxError> {
-    let name = "pour/weights".to_owned();
-    let err = |detail: String| IoxError::Service {
-        service: name.clone(),
-        detail,
-    };
-    let factory = node
-        .service_builder(&ServiceName::new(&name).map_err(|e| err(format!("{e:?}")))?)
-        .publish_subscribe::<[f32]>()
-        .user_header::<WeightsHeader>()
-        .enable_safe_overflow(true)
-        .history_size(1)
-        .subscriber_max_buffer_size(1)
-        .subscriber_max_borrowed_samples(1)
-        .max_publishers(1)
-        .max_subscribers(MAX_ACTORS)
-        .max_nodes(MAX_ACTORS + 8)
-        .open_or_create()
-        .map_err(|e| err(e.to_string()))?;
-    Ok(WeightsService {
-        name,
+pub fn weights_service(node: &Node<Ipc>, max_len: usize) -> Result<WeightsService, OpenError> {
+    Ok(WeightsService(Service::open(
+        node,
+        "pour/weights",
+        &qos::WEIGHTS,
         max_len,
-        factory,
-    })
+    )?))
 }
 
 /// The learner's end.
-pub struct WeightsPublisher {
-    service: String,
-    publisher: Publisher<Ipc, [f32], WeightsHeader>,
-}
+pub struct WeightsPublisher(Sender<[f32], WeightsHeader>);
 
 /// An actor's end.
 pub struct WeightsSubscriber {
-    service: String,
-    subscriber: Subscriber<Ipc, [f32], WeightsHeader>,
+    receiver: Receiver<[f32], WeightsHeader>,
     /// Messages refused (bad checksum, unknown kind).
     pub refused: u64,
     /// Receive errors met through the [`crate::WeightSource`] interface (which cannot return
@@ -98,38 +68,14 @@ pub struct WeightsSubscriber {
 
 impl WeightsService {
     /// The learner's publisher.
-    pub fn publisher(&self) -> Result<WeightsPublisher, IoxError> {
-        let publisher = self
-            .factory
-            .publisher_builder()
-            .initial_max_slice_len(self.max_len)
-            .max_loaned_samples(1)
-            .create()
-            .map_err(|e| IoxError::Port {
-                port: "publisher",
-                service: self.name.clone(),
-                detail: e.to_string(),
-            })?;
-        Ok(WeightsPublisher {
-            service: self.name.clone(),
-            publisher,
-        })
+    pub fn publisher(&self) -> Result<WeightsPublisher, PortError> {
+        Ok(WeightsPublisher(self.0.sender()?))
     }
 
     /// An actor's subscriber.
-    pub fn subscriber(&self) -> Result<WeightsSubscriber, IoxError> {
-        let subscriber =
-            self.factory
-                .subscriber_builder()
-                .create()
-                .map_err(|e| IoxError::Port {
-                    port: "subscriber",
-                    service: self.name.clone(),
-                    detail: e.to_string(),
-                })?;
+    pub fn subscriber(&self) -> Result<WeightsSubscriber, PortError> {
         Ok(WeightsSubscriber {
-            service: self.name.clone(),
-            subscriber,
+            receiver: self.0.receiver()?,
             refused: 0,
             receive_errors: 0,
         })
@@ -138,19 +84,11 @@ impl WeightsService {
 
 impl WeightsPublisher {
     /// Publishes `w` (copied once into shared memory).
-    pub fn publish(&self, w: &Weights) -> Result<(), IoxError> {
-        let err = |detail: String| IoxError::Send {
-            service: self.service.clone(),
-            detail,
-        };
+    pub fn publish(&self, w: &Weights) -> Result<(), SendError> {
         let index = |n: &str, all: &[&str]| all.iter().position(|x| *x == n).unwrap_or(0) as u32;
         let algos: Vec<&str> = Algo::ALL.iter().map(|a| a.name()).collect();
         let modes: Vec<&str> = ObsMode::ALL.iter().map(|m| m.name()).collect();
-        let mut sample = self
-            .publisher
-            .loan_slice_uninit(w.data.len())
-            .map_err(|e| err(e.to_string()))?;
-        *sample.user_header_mut() = WeightsHeader {
+        let header = WeightsHeader {
             version: w.version,
             checksum: checksum(&w.data),
             len: w.data.len() as u32,
@@ -158,40 +96,23 @@ impl WeightsPublisher {
             obs: index(w.obs.name(), &modes),
             _pad: 0,
         };
-        sample
-            .write_from_slice(&w.data)
-            .send()
-            .map_err(|e| err(e.to_string()))?;
-        Ok(())
+        self.0.send_with(header, &w.data)
     }
 
     /// Connects subscribers that appeared since the last publication and hands them the latest
     /// weights (history 1). Call it now and then while idle.
-    pub fn update_connections(&self) -> Result<(), IoxError> {
-        self.publisher
-            .update_connections()
-            .map_err(|e| IoxError::Send {
-                service: self.service.clone(),
-                detail: format!("{e:?}"),
-            })
+    pub fn update_connections(&self) -> Result<(), SendError> {
+        self.0.update_connections()
     }
 }
 
 impl WeightsSubscriber {
     /// The newest weights not yet taken, if any; a message that fails its checks is counted in
     /// `refused` and skipped.
-    pub fn latest(&mut self) -> Result<Option<Weights>, IoxError> {
+    pub fn latest(&mut self) -> Result<Option<Weights>, ReceiveError> {
         let mut newest = None;
-        loop {
-            let sample = self.subscriber.receive().map_err(|e| IoxError::Receive {
-                service: self.service.clone(),
-                detail: e.to_string(),
-            })?;
-            let Some(sample) = sample else {
-                return Ok(newest);
-            };
-            let h = *sample.user_header();
-            let data = sample.payload();
+        let refused = &mut self.refused;
+        self.receiver.drain_with(|h, data| {
             let kind = (
                 Algo::ALL.get(h.algo as usize),
                 ObsMode::ALL.get(h.obs as usize),
@@ -207,9 +128,10 @@ impl WeightsSubscriber {
                         data: data.to_vec(),
                     });
                 }
-                _ => self.refused += 1,
+                _ => *refused += 1,
             }
-        }
+        })?;
+        Ok(newest)
     }
 }
 
@@ -228,7 +150,7 @@ impl crate::WeightSource for WeightsSubscriber {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::iox::{RunPrefix, node};
+    use crate::iox::prefix::in_fresh_run;
 
     fn w(version: u64) -> Weights {
         Weights {
@@ -241,10 +163,8 @@ mod tests {
 
     #[test]
     fn a_late_subscriber_gets_the_latest_and_only_the_newest_is_kept() {
-        let prefix = RunPrefix::unique("weights-test");
-        {
-            let node = node(&prefix, "learner").unwrap();
-            let service = weights_service(&node, 1000).unwrap();
+        in_fresh_run("weights-test", |_, node| {
+            let service = weights_service(node, 1000).unwrap();
             let publisher = service.publisher().unwrap();
             publisher.publish(&w(1)).unwrap();
             // An actor that starts after the publication gets version 1 from the history.
@@ -269,7 +189,6 @@ mod tests {
                 publisher.publish(&too_long).is_err(),
                 "bigger than the service's size"
             );
-        }
-        prefix.remove_leftovers().unwrap();
+        });
     }
 }

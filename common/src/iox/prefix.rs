@@ -1,0 +1,119 @@
+//! A run's namespace in iceoryx2, and the node a process joins it with.
+use iceoryx2::prelude::*;
+
+use super::Ipc;
+use super::error::{NodeError, PrefixError};
+
+/// A run's namespace in iceoryx2: every shared-memory and discovery file of the run starts with
+/// `pour_<name>_`, so runs (and parallel tests) never see each other's services.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RunPrefix(String);
+
+impl RunPrefix {
+    /// Validates a run name for use as a prefix.
+    pub fn new(name: &str) -> Result<Self, PrefixError> {
+        let ok = !name.is_empty()
+            && name.len() <= 48
+            && name
+                .bytes()
+                .all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'_');
+        if ok {
+            Ok(Self(name.to_owned()))
+        } else {
+            Err(PrefixError::Invalid(name.to_owned()))
+        }
+    }
+
+    /// A prefix no other live process uses: `tag`, this process id and the time in nanoseconds.
+    pub fn unique(tag: &str) -> Self {
+        let nanos = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_nanos() % 1_000_000_000_000)
+            .unwrap_or(0);
+        let tag: String = tag
+            .chars()
+            .filter(|c| c.is_ascii_alphanumeric() || *c == '-' || *c == '_')
+            .take(16)
+            .collect();
+        Self(format!("{tag}_{}_{nanos}", std::process::id()))
+    }
+
+    /// The run name.
+    pub fn as_str(&self) -> &str {
+        &self.0
+    }
+
+    /// Removes what iceoryx2 leaves in `/dev/shm` for this prefix after all its nodes are gone
+    /// (a small management file per prefix survives even a clean exit). Only call it once no
+    /// process of the run is alive; returns how many files were removed.
+    pub fn remove_leftovers(&self) -> std::io::Result<usize> {
+        let start = format!("pour_{}_", self.0);
+        let mut removed = 0;
+        for entry in std::fs::read_dir("/dev/shm")? {
+            let entry = entry?;
+            if entry.file_name().to_string_lossy().starts_with(&start) {
+                std::fs::remove_file(entry.path())?;
+                removed += 1;
+            }
+        }
+        Ok(removed)
+    }
+
+    /// The iceoryx2 configuration of this run: the defaults with the run's file prefix.
+    pub fn config(&self) -> Result<Config, PrefixError> {
+        let mut config = Config::default();
+        let prefix = format!("pour_{}_", self.0);
+        config.global.prefix =
+            FileName::new(prefix.as_bytes()).map_err(|source| PrefixError::FileName {
+                prefix: self.0.clone(),
+                source,
+            })?;
+        Ok(config)
+    }
+}
+
+/// Creates this process's node in the run. `name` appears in `iox2 node list` and in logs.
+pub fn node(prefix: &RunPrefix, name: &str) -> Result<Node<Ipc>, NodeError> {
+    let node_name = NodeName::new(name).map_err(|source| NodeError::Name {
+        name: name.to_owned(),
+        source,
+    })?;
+    NodeBuilder::new()
+        .name(&node_name)
+        .config(&prefix.config()?)
+        .create::<Ipc>()
+        .map_err(|source| NodeError::Create {
+            name: name.to_owned(),
+            source,
+        })
+}
+
+/// Runs `f` with a node in a run of its own, then removes the run's leftovers (tests).
+#[cfg(test)]
+pub(crate) fn in_fresh_run(tag: &str, f: impl FnOnce(&RunPrefix, &Node<Ipc>)) {
+    let prefix = RunPrefix::unique(tag);
+    {
+        let node = node(&prefix, tag).unwrap();
+        f(&prefix, &node);
+    }
+    prefix.remove_leftovers().unwrap();
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn run_prefixes_are_validated() {
+        assert!(RunPrefix::new("run-1_a").is_ok());
+        for bad in ["", "a/b", "a b", "ü", &"x".repeat(49)] {
+            assert!(
+                matches!(RunPrefix::new(bad), Err(PrefixError::Invalid(_))),
+                "{bad:?} accepted"
+            );
+        }
+        let u = RunPrefix::unique("t/e s");
+        assert!(RunPrefix::new(u.as_str()).is_ok(), "{u:?}");
+        assert_ne!(RunPrefix::unique("t"), RunPrefix::unique("t"));
+    }
+}
