@@ -10,10 +10,13 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use pour_common::config::ConfigError;
-use pour_common::iox::run::{self, BatchHeader, BatchRequest, LEARNER_WAKE, PriorityHeader};
-use pour_common::iox::slices::{SliceReceiver, SliceSender};
+use pour_common::iox::run::{self, BatchHeader, BatchRequest, PriorityHeader};
+use pour_common::iox::service::{Receiver, Sender};
 use pour_common::iox::weights::WeightsPublisher;
-use pour_common::iox::{self, IoxError, Role, RunPrefix, StatsRecord, StreamSender, Waiter};
+use pour_common::iox::{
+    self, NodeError, OpenError, PortError, ProcessState, ReceiveError, Role, RunPrefix, SendError,
+    StatsRecord, WaitError,
+};
 use pour_common::{Batch, RunConfig, WeightSink, Weights};
 
 use crate::trainer::{BatchSource, BoxError, StopReason, Trainer, TrainerError};
@@ -24,9 +27,24 @@ pub const EXIT_EARLY_STOPPING: u8 = 3;
 /// Errors of the learner process.
 #[derive(Debug, thiserror::Error)]
 pub enum ServiceError {
-    /// Shared memory.
+    /// Joining the run's shared memory.
     #[error(transparent)]
-    Iox(#[from] IoxError),
+    Node(#[from] NodeError),
+    /// Opening a service.
+    #[error(transparent)]
+    Open(#[from] OpenError),
+    /// Creating a port.
+    #[error(transparent)]
+    Port(#[from] PortError),
+    /// Sending (requests, priorities, weights, stats).
+    #[error(transparent)]
+    Send(#[from] SendError),
+    /// Receiving batches.
+    #[error(transparent)]
+    Receive(#[from] ReceiveError),
+    /// Sleeping until woken.
+    #[error(transparent)]
+    Wait(#[from] WaitError),
     /// The learner loop.
     #[error(transparent)]
     Trainer(#[from] TrainerError),
@@ -38,9 +56,9 @@ pub enum ServiceError {
 /// The replay service as a batch source: keeps `in_flight` requests open, decodes the batches
 /// that arrive, sends priorities back.
 struct ReplayClient {
-    batches: SliceReceiver<BatchHeader>,
-    requests: StreamSender<BatchRequest>,
-    priorities: SliceSender<PriorityHeader>,
+    batches: Receiver<[f32], BatchHeader>,
+    requests: Sender<BatchRequest>,
+    priorities: Sender<[f32], PriorityHeader>,
     arrived: VecDeque<(BatchHeader, Vec<f32>)>,
     seq: u64,
     size: u32,
@@ -50,7 +68,7 @@ struct ReplayClient {
 }
 
 impl ReplayClient {
-    fn request(&mut self) -> Result<(), IoxError> {
+    fn request(&mut self) -> Result<(), SendError> {
         self.requests.send(BatchRequest {
             seq: self.seq,
             size: self.size,
@@ -66,7 +84,7 @@ impl BatchSource for ReplayClient {
         if self.arrived.is_empty() {
             let arrived = &mut self.arrived;
             self.batches
-                .drain(|h, data| arrived.push_back((*h, data.to_vec())))?;
+                .drain_with(|h, data| arrived.push_back((*h, data.to_vec())))?;
         }
         while let Some((h, data)) = self.arrived.pop_front() {
             // Every batch taken (good or refused) frees a request slot: ask for the next one.
@@ -84,7 +102,7 @@ impl BatchSource for ReplayClient {
         self.payload
             .extend(batch.indices.iter().map(|i| f32::from_bits(*i as u32)));
         self.payload.extend_from_slice(td_errors);
-        self.priorities.send(
+        self.priorities.send_with(
             PriorityHeader {
                 count: batch.size as u32,
                 _pad: 0,
@@ -99,8 +117,8 @@ impl BatchSource for ReplayClient {
 struct IoxWeights(WeightsPublisher);
 
 impl WeightSink for IoxWeights {
-    type Error = IoxError;
-    fn publish(&mut self, w: Weights) -> Result<(), IoxError> {
+    type Error = SendError;
+    fn publish(&mut self, w: Weights) -> Result<(), SendError> {
         self.0.publish(&w)
     }
 }
@@ -126,7 +144,6 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
 
     let node = iox::node(prefix, "learner")?;
     let _ = node.wait(Duration::ZERO);
-    let waiter = Waiter::new(&node, LEARNER_WAKE)?;
     let mut replay = ReplayClient {
         batches: run::batches(&node)?.receiver()?,
         requests: run::batch_requests(&node)?.sender()?,
@@ -185,14 +202,12 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
                 trainer.finish()?;
             }
             stats.publish(StatsRecord {
-                role: Role::Learner as u32,
-                state: if stopping { 2 } else { 1 },
                 updates,
-                policy_version: trainer.state().policy_version,
-                dropped: replay.refused,
-                rate,
-                value: trainer.last_losses().map_or(f64::NAN, |l| l.critic as f64),
-                ..Default::default()
+                batches_refused: replay.refused,
+                policy_published: trainer.state().policy_version,
+                updates_per_s: rate,
+                critic_loss: trainer.last_losses().map_or(f64::NAN, |l| l.critic as f64),
+                ..StatsRecord::new(Role::Learner, 0, ProcessState::stopping(stopping))
             })?;
         }
         if stopping {
@@ -203,6 +218,6 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
                 early_stopped,
             });
         }
-        waiter.wait(Duration::from_millis(50))?;
+        replay.batches.wait(Duration::from_millis(50))?;
     }
 }

@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use pour_common::cli::verdict;
-use pour_common::iox::{self, ProbeSettings, RunPrefix};
+use pour_common::iox::{self, RunPrefix};
 
 /// What `selfcheck` is given.
 #[derive(Args)]
@@ -19,11 +19,6 @@ pub struct SelfcheckArgs {
 /// Records the iceoryx2 check streams: far more than the subscriber buffer, so the publisher
 /// runs into backpressure many times.
 const IOX_RECORDS: u64 = 100_000;
-const IOX_SETTINGS: ProbeSettings = ProbeSettings {
-    subscriber_buffer: 64,
-    backpressure_timeout: Duration::from_secs(30),
-    max_publishers: 8,
-};
 /// How long any one check may take before the watchdog kills it.
 const CHECK_TIMEOUT: Duration = Duration::from_secs(120);
 
@@ -104,7 +99,7 @@ fn wait_with_watchdog(mut child: Child, timeout: Duration, what: &str) -> Result
 fn iox_check(exe: &Path) -> Result<bool> {
     let prefix = RunPrefix::unique("selfcheck");
     let node = iox::node(&prefix, "selfcheck-subscriber")?;
-    let service = iox::probe_service(&node, "selfcheck", IOX_SETTINGS)?;
+    let service = iox::probe_service(&node, "selfcheck")?;
     let receiver = service.receiver()?;
     let child = Process::new(exe)
         .args(["selfcheck", "--iox-publisher", prefix.as_str()])
@@ -132,7 +127,7 @@ fn iox_check(exe: &Path) -> Result<bool> {
         report.intact.min(report.in_order),
         IOX_RECORDS,
         child_pid,
-        IOX_SETTINGS.subscriber_buffer,
+        iox::qos::PROBE.subscriber_buffer,
         report.received as f64 / elapsed.as_secs_f64(),
         verdict(ok)
     );
@@ -143,7 +138,7 @@ fn iox_check(exe: &Path) -> Result<bool> {
 fn iox_publisher(prefix: &str) -> Result<bool> {
     let prefix = RunPrefix::new(prefix)?;
     let node = iox::node(&prefix, "selfcheck-publisher")?;
-    let service = iox::probe_service(&node, "selfcheck", IOX_SETTINGS)?;
+    let service = iox::probe_service(&node, "selfcheck")?;
     let sender = service.sender()?;
     sender.send_sequence(IOX_RECORDS)?;
     sender.wait_for_ack(CHECK_TIMEOUT)?;

@@ -116,7 +116,7 @@ pub fn distributed(a: &StartArgs) -> ExitCode {
             } else {
                 let f = &o.figures;
                 println!(
-                    "run ended ({}) after {:.0} s: {} episodes, {} env steps, {} updates; transitions {} published, {} received, {} dropped; policy v{}; {} actor restarts; recent outliers {:.2}",
+                    "run ended ({}) after {:.0} s: {} episodes, {} env steps, {} updates; transitions {} published, {} received, {} dropped, {} lost; policy v{}; {} actor restarts; recent outliers {:.2}",
                     o.ending.name(),
                     o.wall_s,
                     f.episodes,
@@ -125,6 +125,7 @@ pub fn distributed(a: &StartArgs) -> ExitCode {
                     f.transitions_published,
                     f.transitions_received,
                     f.transitions_dropped,
+                    f.transitions_lost.map_or("?".into(), |n| n.to_string()),
                     f.policy_version,
                     f.actor_restarts,
                     f.mean_outliers_recent

@@ -22,7 +22,7 @@ pub fn run(a: StatusArgs) -> Result<bool> {
         println!("{v}");
     } else {
         println!(
-            "{}: {} | episodes {} | env steps {} | updates {} | transitions {} published, {} received, {} dropped | policy v{} | restarts {} | recent outliers {}",
+            "{}: {} | episodes {} | env steps {} | updates {} | transitions {} published, {} received, {} dropped, {} lost | policy v{} | restarts {} | recent outliers {}",
             dir.display(),
             if v["running"].as_bool() == Some(true) {
                 "running"
@@ -35,6 +35,7 @@ pub fn run(a: StatusArgs) -> Result<bool> {
             v["transitions_published"],
             v["transitions_received"],
             v["transitions_dropped"],
+            v["transitions_lost"],
             v["policy_version"],
             v["actor_restarts"],
             v["mean_outliers_recent"]

@@ -23,13 +23,14 @@ pub fn run(a: RunArgs) -> ExitCode {
         |p| pour_replay::service::serve(&a.run_dir, p),
         |c| {
             format!(
-                "replay: stopped; {} transitions received ({} refused, {} missing from actor streams), {} prefilled, {} batches served, {} priority updates; {} logged ({} not logged); dump {}",
+                "replay: stopped; {} transitions received ({} refused, {} missing from actor streams), {} prefilled, {} batches served, {} priority updates ({} refused); {} logged ({} not logged); dump {}",
                 c.received,
                 c.refused,
                 c.gaps,
                 c.prefilled,
                 c.batches,
                 c.priority_updates,
+                c.priorities_refused,
                 c.logged,
                 c.log_dropped,
                 c.dump
