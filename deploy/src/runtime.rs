@@ -16,6 +16,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result, bail};
 use iceoryx2::prelude::*;
 use pour_common::iox::{self, ProcessState, Role, RunPrefix, StatsRecord};
+use pour_learner::service::EXIT_EARLY_STOPPING;
 
 use crate::runconfig::RunConfig;
 
@@ -58,6 +59,8 @@ pub enum Ending {
     StopRequest,
     /// A process kept crashing.
     GaveUp,
+    /// The learner stopped early: no better windowed reward for `train.patience` episodes.
+    EarlyStopping,
 }
 
 impl Ending {
@@ -68,6 +71,7 @@ impl Ending {
             Ending::Duration => "duration",
             Ending::Signal => "signal",
             Ending::StopRequest => "stop_request",
+            Ending::EarlyStopping => "early_stopping",
             Ending::GaveUp => "gave_up_after_crashes",
         }
     }
@@ -96,6 +100,8 @@ struct Proc {
     crashes: Vec<Instant>,
     restart_at: Option<Instant>,
     restarts: u64,
+    /// Set when it ended the run by itself (the learner's early stopping): not restarted.
+    finished: Option<std::process::ExitStatus>,
 }
 
 impl Proc {
@@ -454,6 +460,7 @@ pub fn start(opts: &StartOptions) -> Result<Outcome> {
             crashes: Vec::new(),
             restart_at: None,
             restarts: 0,
+            finished: None,
         })
         .collect();
     let started = Instant::now();
@@ -531,8 +538,19 @@ pub fn start(opts: &StartOptions) -> Result<Outcome> {
             absorb(&mut procs)?;
         }
         let mut gave_up = None;
+        let mut early_stopped = false;
         for (i, p) in procs.iter_mut().enumerate() {
             if let Some(&(_, status)) = exited.iter().find(|(e, _)| *e == i) {
+                if p.role == Role::Learner && status.code() == Some(i32::from(EXIT_EARLY_STOPPING))
+                {
+                    eprintln!(
+                        "learner: early stopping (no better windowed reward for train.patience episodes); ending the run"
+                    );
+                    p.child = None;
+                    p.finished = Some(status);
+                    early_stopped = true;
+                    continue;
+                }
                 let now = Instant::now();
                 p.child = None;
                 p.retire();
@@ -561,6 +579,9 @@ pub fn start(opts: &StartOptions) -> Result<Outcome> {
                 p.child = Some(child);
                 p.restarts += 1;
             }
+        }
+        if early_stopped {
+            break Ending::EarlyStopping;
         }
         if let Some(name) = gave_up {
             eprintln!("error: {name} kept crashing; giving up and shutting the run down");
@@ -602,7 +623,9 @@ pub fn start(opts: &StartOptions) -> Result<Outcome> {
         for &i in &idx {
             let name = procs[i].name();
             let Some(mut child) = procs[i].child.take() else {
-                clean_exits.insert(name, false);
+                // A process that ended the run by itself exited cleanly; a crashed one did not.
+                let ok = procs[i].finished.is_some() && procs[i].stopped();
+                clean_exits.insert(name, ok);
                 continue;
             };
             let status = loop {

@@ -41,7 +41,7 @@ mod tests {
         let w = vs.root().var("w", &[2, 3], tch::nn::Init::Const(0.0));
         tch::no_grad(|| {
             let mut w = w;
-            let _ = w.copy_(
+            w.copy_(
                 &(tch::Tensor::from_slice(&[1.0f32, 1.0, 1.0, 2.0, 2.0, 2.0]).view([2, 3]) * value),
             );
         });
