@@ -11,8 +11,8 @@ use pour_common::RunConfig;
 use pour_common::config::ConfigError;
 use pour_common::iox::run::{self, Ack};
 use pour_common::iox::{
-    self, NodeError, OpenError, PortError, ProcessState, ReceiveError, Receiver, Role, RunPrefix,
-    SendError, Sender, StatsPublisher, StatsRecord, qos,
+    self, IoxError, ProcessState, ReceiveError, Receiver, Role, RunPrefix, Sender, StatsPublisher,
+    StatsRecord, qos,
 };
 use pour_common::wire::TransitionRecord;
 use pour_common::{SinkError, Transition, TransitionSink};
@@ -22,21 +22,10 @@ use crate::worker::{ActorWorker, WorkerError};
 /// Errors of the actor process.
 #[derive(Debug, thiserror::Error)]
 pub enum ProcessError {
-    /// Joining the run's shared memory.
+    /// Shared memory (iceoryx2): joining the run, a service, a port, a send, a receive, a
+    /// wait.
     #[error(transparent)]
-    Node(#[from] NodeError),
-    /// Opening a service.
-    #[error(transparent)]
-    Open(#[from] OpenError),
-    /// Creating a port.
-    #[error(transparent)]
-    Port(#[from] PortError),
-    /// Sending (episodes, stats).
-    #[error(transparent)]
-    Send(#[from] SendError),
-    /// Receiving (weights, acks).
-    #[error(transparent)]
-    Receive(#[from] ReceiveError),
+    Iox(#[from] IoxError),
     /// The environment or policy.
     #[error(transparent)]
     Worker(#[from] WorkerError),
@@ -47,6 +36,8 @@ pub enum ProcessError {
     #[error("no weights from the learner after {0:?}")]
     NoWeights(Duration),
 }
+
+pour_common::iox_error_conversions!(ProcessError, ProcessError::Iox);
 
 /// Hands transitions to the replay over iceoryx2; a full replay makes it wait (reporting every
 /// few seconds), so nothing is lost while both live. Before each hand-over it publishes the

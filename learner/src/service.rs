@@ -13,10 +13,7 @@ use pour_common::config::ConfigError;
 use pour_common::iox::run::{self, BatchHeader, BatchRequest, PriorityHeader};
 use pour_common::iox::service::{Receiver, Sender};
 use pour_common::iox::weights::WeightsPublisher;
-use pour_common::iox::{
-    self, NodeError, OpenError, PortError, ProcessState, ReceiveError, Role, RunPrefix, SendError,
-    StatsRecord, WaitError,
-};
+use pour_common::iox::{self, IoxError, ProcessState, Role, RunPrefix, SendError, StatsRecord};
 use pour_common::{Batch, RunConfig, WeightSink, Weights};
 
 use crate::trainer::{BatchSource, BoxError, StopReason, Trainer, TrainerError};
@@ -27,24 +24,10 @@ pub const EXIT_EARLY_STOPPING: u8 = 3;
 /// Errors of the learner process.
 #[derive(Debug, thiserror::Error)]
 pub enum ServiceError {
-    /// Joining the run's shared memory.
+    /// Shared memory (iceoryx2): joining the run, a service, a port, a send, a receive, a
+    /// wait.
     #[error(transparent)]
-    Node(#[from] NodeError),
-    /// Opening a service.
-    #[error(transparent)]
-    Open(#[from] OpenError),
-    /// Creating a port.
-    #[error(transparent)]
-    Port(#[from] PortError),
-    /// Sending (requests, priorities, weights, stats).
-    #[error(transparent)]
-    Send(#[from] SendError),
-    /// Receiving batches.
-    #[error(transparent)]
-    Receive(#[from] ReceiveError),
-    /// Sleeping until woken.
-    #[error(transparent)]
-    Wait(#[from] WaitError),
+    Iox(#[from] IoxError),
     /// The learner loop.
     #[error(transparent)]
     Trainer(#[from] TrainerError),
@@ -52,6 +35,8 @@ pub enum ServiceError {
     #[error(transparent)]
     Config(#[from] ConfigError),
 }
+
+pour_common::iox_error_conversions!(ServiceError, ServiceError::Iox);
 
 /// The replay service as a batch source: keeps `in_flight` requests open, decodes the batches
 /// that arrive, sends priorities back.

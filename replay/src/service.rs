@@ -10,8 +10,7 @@ use std::time::{Duration, Instant};
 use pour_common::config::ConfigError;
 use pour_common::iox::run::{self, Ack, BatchHeader};
 use pour_common::iox::{
-    self, NodeError, OpenError, PortError, ProcessState, ReceiveError, Role, RunPrefix, SendError,
-    SenderId, StatsRecord, WaitError,
+    self, IoxError, ProcessState, ReceiveError, Role, RunPrefix, SenderId, StatsRecord,
 };
 use pour_common::{Batch, RunConfig};
 use rand::SeedableRng;
@@ -25,24 +24,10 @@ use crate::logger::Logger;
 /// Errors of the replay process.
 #[derive(Debug, thiserror::Error)]
 pub enum ServiceError {
-    /// Joining the run's shared memory.
+    /// Shared memory (iceoryx2): joining the run, a service, a port, a send, a receive, a
+    /// wait.
     #[error(transparent)]
-    Node(#[from] NodeError),
-    /// Opening a service.
-    #[error(transparent)]
-    Open(#[from] OpenError),
-    /// Creating a port.
-    #[error(transparent)]
-    Port(#[from] PortError),
-    /// Sending (acks, stats).
-    #[error(transparent)]
-    Send(#[from] SendError),
-    /// Receiving (transitions, requests, priorities, episodes).
-    #[error(transparent)]
-    Receive(#[from] ReceiveError),
-    /// Sleeping until woken.
-    #[error(transparent)]
-    Wait(#[from] WaitError),
+    Iox(#[from] IoxError),
     /// The buffer.
     #[error(transparent)]
     Replay(#[from] ReplayError),
@@ -61,6 +46,8 @@ pub enum ServiceError {
         message: String,
     },
 }
+
+pour_common::iox_error_conversions!(ServiceError, ServiceError::Iox);
 
 /// What the replay counted.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]

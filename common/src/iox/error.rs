@@ -235,3 +235,47 @@ pub enum WaitError {
         waited: Duration,
     },
 }
+
+/// Any operation of the iceoryx2 layer failed: what a process of a run wraps, whichever
+/// operation it was. [`iox_error_conversions!`](crate::iox_error_conversions) lets `?` lift
+/// each operation's error into a process's own error enum through this one.
+#[derive(Debug, thiserror::Error)]
+pub enum IoxError {
+    /// Joining the run's shared memory.
+    #[error(transparent)]
+    Node(#[from] NodeError),
+    /// Opening a service.
+    #[error(transparent)]
+    Open(#[from] OpenError),
+    /// Creating a port.
+    #[error(transparent)]
+    Port(#[from] PortError),
+    /// Sending.
+    #[error(transparent)]
+    Send(#[from] SendError),
+    /// Receiving.
+    #[error(transparent)]
+    Receive(#[from] ReceiveError),
+    /// Sleeping until woken.
+    #[error(transparent)]
+    Wait(#[from] WaitError),
+}
+
+/// Implements `From<E>` for every per-operation error `E` of the iceoryx2 layer on an error
+/// enum whose variant `$variant` wraps an [`IoxError`], so `?` works on each operation.
+#[macro_export]
+macro_rules! iox_error_conversions {
+    ($ty:ty, $variant:path) => {
+        $crate::iox_error_conversions!(@each $ty, $variant,
+            NodeError, OpenError, PortError, SendError, ReceiveError, WaitError);
+    };
+    (@each $ty:ty, $variant:path, $($e:ident),+) => {
+        $(
+            impl From<$crate::iox::$e> for $ty {
+                fn from(e: $crate::iox::$e) -> Self {
+                    $variant($crate::iox::IoxError::from(e))
+                }
+            }
+        )+
+    };
+}

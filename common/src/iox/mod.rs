@@ -26,7 +26,9 @@ pub mod service;
 pub mod stats;
 pub mod weights;
 
-pub use error::{NodeError, OpenError, PortError, PrefixError, ReceiveError, SendError, WaitError};
+pub use error::{
+    IoxError, NodeError, OpenError, PortError, PrefixError, ReceiveError, SendError, WaitError,
+};
 pub use prefix::{RunPrefix, node};
 pub use probe::{ProbeReceiver, ProbeReport, ProbeSender, ProbeService, probe_service};
 pub use service::{Event, EventPort, Receiver, Sender, SenderId, Service, Signal, Waiter};
