@@ -1,0 +1,145 @@
+//! The distributed runtime (`supervisor start --actors N`): cleans up after dead runs, starts
+//! the replay, the learner and N actors as child processes under a fresh iceoryx2 prefix, waits
+//! until each is ready, shows progress from their own counters, restarts a crashed child with
+//! backoff (giving up loudly after repeated crashes), and shuts down in order on Ctrl-C, SIGTERM,
+//! `supervisor stop` or a limit: actors first (each waits until the replay has taken all it
+//! sent), then the learner (it checkpoints), then the replay.
+//!
+//! The run directory gets `config.toml`, `prefix`, `supervisor.pid`, `status.json` (rewritten
+//! every second: what `supervisor status` shows) and `logs/<process>.log`.
+use std::collections::BTreeMap;
+use std::fs;
+use std::path::PathBuf;
+use std::time::Duration;
+
+use anyhow::{Context, Result, bail};
+use pour_common::iox;
+
+use crate::runconfig::RunConfig;
+
+mod cleanup;
+mod procs;
+mod status;
+mod supervisor;
+
+pub use cleanup::{clean_stale_runs, pid_alive};
+pub use procs::Figures;
+pub use status::{dump, status, stop};
+
+use cleanup::new_prefix;
+use supervisor::Supervisor;
+
+/// How a run is started.
+#[derive(Debug, Clone)]
+pub struct StartOptions {
+    /// The resolved config.
+    pub config: RunConfig,
+    /// The run directory.
+    pub run_dir: PathBuf,
+    /// Actor processes.
+    pub actors: u32,
+    /// Stop after this many episodes in all.
+    pub episodes: Option<u64>,
+    /// Stop after this long.
+    pub duration: Option<Duration>,
+    /// Folder of the `actor`, `replay` and `learner` binaries.
+    pub bin_dir: PathBuf,
+    /// Crashes of one process within [`CRASH_WINDOW`] after which the run gives up.
+    pub max_crashes: usize,
+    /// Print progress lines.
+    pub progress: bool,
+}
+
+/// Window in which repeated crashes count toward giving up.
+pub const CRASH_WINDOW: Duration = Duration::from_secs(120);
+/// How long a process may take to become ready.
+pub const READY_TIMEOUT: Duration = Duration::from_secs(120);
+
+/// Why a run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Ending {
+    /// `--episodes` reached.
+    Episodes,
+    /// `--duration` elapsed.
+    Duration,
+    /// Ctrl-C or SIGTERM.
+    Signal,
+    /// `supervisor stop`.
+    StopRequest,
+    /// A process kept crashing.
+    GaveUp,
+    /// The learner stopped early: no better windowed reward for `train.patience` episodes.
+    EarlyStopping,
+}
+
+impl Ending {
+    /// Its name in summaries.
+    pub fn name(self) -> &'static str {
+        match self {
+            Ending::Episodes => "episodes",
+            Ending::Duration => "duration",
+            Ending::Signal => "signal",
+            Ending::StopRequest => "stop_request",
+            Ending::EarlyStopping => "early_stopping",
+            Ending::GaveUp => "gave_up_after_crashes",
+        }
+    }
+
+    /// The supervisor's exit code for it.
+    pub fn exit_code(self) -> u8 {
+        match self {
+            Ending::GaveUp => 2,
+            Ending::Signal => 130,
+            _ => 0,
+        }
+    }
+}
+
+/// What a run ended with.
+#[derive(Debug, Clone)]
+pub struct Outcome {
+    /// Final figures.
+    pub figures: Figures,
+    /// Why it ended.
+    pub ending: Ending,
+    /// Wall time, s.
+    pub wall_s: f64,
+    /// Per process: whether it stopped in order (its last record [`iox::ProcessState::Stopped`])
+    /// and exited cleanly.
+    pub clean_exits: BTreeMap<String, bool>,
+}
+
+/// Starts and supervises a run until it ends; see the module docs.
+pub fn start(opts: &StartOptions) -> Result<Outcome> {
+    if opts.actors == 0 {
+        bail!("--actors must be at least 1");
+    }
+    if opts.actors as usize > iox::qos::MAX_ACTORS {
+        bail!("--actors must be at most {}", iox::qos::MAX_ACTORS);
+    }
+    for bin in ["actor", "replay", "learner"] {
+        if !opts.bin_dir.join(bin).exists() {
+            bail!(
+                "{} is missing: build the workspace (`cargo build --release`)",
+                opts.bin_dir.join(bin).display()
+            );
+        }
+    }
+    let cleaned = clean_stale_runs()?;
+    if cleaned > 0 && opts.progress {
+        eprintln!("cleaned the shared memory of {cleaned} dead run(s)");
+    }
+    let dir = &opts.run_dir;
+    fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let _ = fs::remove_file(dir.join("stop"));
+    fs::write(dir.join("config.toml"), opts.config.to_toml())?;
+    let prefix = new_prefix()?;
+    fs::write(dir.join("prefix"), prefix.as_str())?;
+    fs::write(dir.join("supervisor.pid"), std::process::id().to_string())?;
+
+    let mut supervisor = Supervisor::new(opts, prefix)?;
+    supervisor.spawn_all()?;
+    let ending = supervisor.monitor()?;
+    let clean_exits = supervisor.shutdown()?;
+    supervisor.finish(ending, clean_exits)
+}

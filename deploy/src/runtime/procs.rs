@@ -1,0 +1,223 @@
+//! One child process of a run ([`Proc`]), what it reported over its incarnations, and the
+//! run's [`Figures`] summed from them.
+use std::process::{Child, ExitStatus};
+use std::time::Instant;
+
+use pour_common::iox::{ProcessState, Role, StatsRecord};
+
+/// One child process and what it reported.
+pub(super) struct Proc {
+    pub(super) role: Role,
+    pub(super) id: u32,
+    pub(super) child: Option<Child>,
+    /// Process id of the current (or last) incarnation: only its records count.
+    pub(super) pid: u32,
+    /// The latest record from the current incarnation.
+    pub(super) last: Option<StatsRecord>,
+    /// Sums of the counters of earlier incarnations (restarted actors start from zero).
+    pub(super) base: StatsRecord,
+    pub(super) crashes: Vec<Instant>,
+    pub(super) restart_at: Option<Instant>,
+    pub(super) restarts: u64,
+    /// Set when it ended the run by itself (the learner's early stopping): not restarted.
+    pub(super) finished: Option<ExitStatus>,
+}
+
+impl Proc {
+    /// Not started yet: `role` (`id` among the actors) with no record and no crashes.
+    pub(super) fn new(role: Role, id: u32) -> Proc {
+        Proc {
+            role,
+            id,
+            child: None,
+            pid: 0,
+            last: None,
+            base: StatsRecord::default(),
+            crashes: Vec::new(),
+            restart_at: None,
+            restarts: 0,
+            finished: None,
+        }
+    }
+
+    /// Its name in messages, logs and `status.json`.
+    pub(super) fn name(&self) -> String {
+        match self.role {
+            Role::Replay => "replay".into(),
+            Role::Learner => "learner".into(),
+            Role::Actor => format!("actor-{}", self.id),
+        }
+    }
+
+    /// The counters of all incarnations, with the gauges of the current one.
+    pub(super) fn total(&self) -> StatsRecord {
+        match &self.last {
+            Some(l) => {
+                let mut t = *l;
+                add_cumulative(&mut t, &self.base);
+                t
+            }
+            None => self.base,
+        }
+    }
+
+    /// Whether the current incarnation's latest record says it stopped in order.
+    pub(super) fn stopped(&self) -> bool {
+        self.last
+            .is_some_and(|l| l.state() == Ok(ProcessState::Stopped))
+    }
+
+    /// Folds the current incarnation into `base` (it died or is being replaced); records of
+    /// its process id no longer count.
+    pub(super) fn retire(&mut self) {
+        if let Some(l) = self.last.take() {
+            add_cumulative(&mut self.base, &l);
+        }
+        self.pid = 0;
+    }
+}
+
+/// Adds to `sum` the counters of `r` that add up over a process's incarnations (a restarted
+/// process counts from zero again; a restarted learner resumes its update count from its
+/// checkpoint, so that one is a maximum).
+fn add_cumulative(sum: &mut StatsRecord, r: &StatsRecord) {
+    sum.episodes += r.episodes;
+    sum.env_steps += r.env_steps;
+    sum.transitions_published += r.transitions_published;
+    sum.sink_waits += r.sink_waits;
+    sum.transitions_received += r.transitions_received;
+    sum.transitions_refused += r.transitions_refused;
+    sum.sequence_gaps += r.sequence_gaps;
+    sum.batches_served += r.batches_served;
+    sum.priorities_refused += r.priorities_refused;
+    sum.batches_refused += r.batches_refused;
+    sum.updates = sum.updates.max(r.updates);
+}
+
+/// Figures of a run (the DESIGN.md keys).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Figures {
+    /// Episodes finished by all actors.
+    pub episodes: u64,
+    /// Environment steps.
+    pub env_steps: u64,
+    /// Learner updates.
+    pub updates: u64,
+    /// Transitions the actors published.
+    pub transitions_published: u64,
+    /// Transitions the replay received.
+    pub transitions_received: u64,
+    /// Transitions the replay refused (bad record, layout or NaN) or found missing inside an
+    /// actor's stream.
+    pub transitions_dropped: u64,
+    /// Transitions published that neither reached the replay nor were dropped: lost in a
+    /// crash, so that `published = received + dropped + lost` exactly. Known once the run has
+    /// stopped (`None` while it runs, when it would count what is in flight).
+    pub transitions_lost: Option<i64>,
+    /// Times the actors waited for the replay (a full stream or the rate limiter's window).
+    pub sink_waits: u64,
+    /// The learner's last critic loss (NaN before its first update).
+    pub critic_loss: f64,
+    /// Latest policy version published by the learner.
+    pub policy_version: u64,
+    /// Smallest policy version applied by a live actor.
+    pub actor_policy_min: u64,
+    /// Actor restarts.
+    pub actor_restarts: u64,
+    /// Mean outliers over the actors' recent episodes.
+    pub mean_outliers_recent: f64,
+    /// Env steps per second (sum over actors).
+    pub env_steps_per_s: f64,
+    /// Updates per second.
+    pub updates_per_s: f64,
+    /// Transitions in the replay.
+    pub replay_size: u64,
+}
+
+impl Figures {
+    /// The figures of `procs`; `stopped`: every process has stopped, so the counts are final.
+    pub(super) fn of(procs: &[Proc], stopped: bool) -> Figures {
+        let mut f = Figures {
+            actor_policy_min: u64::MAX,
+            critic_loss: f64::NAN,
+            ..Default::default()
+        };
+        // The actors' counters summed (as a restarted actor's incarnations are).
+        let mut actors = StatsRecord::default();
+        for p in procs {
+            let t = p.total();
+            match p.role {
+                Role::Actor => {
+                    add_cumulative(&mut actors, &t);
+                    actors.recent_outliers += t.recent_outliers;
+                    actors.recent_episodes += t.recent_episodes;
+                    actors.env_steps_per_s += t.env_steps_per_s;
+                    f.actor_restarts += p.restarts;
+                    f.actor_policy_min = f.actor_policy_min.min(t.policy_applied);
+                }
+                Role::Learner => {
+                    f.updates = t.updates;
+                    f.policy_version = t.policy_published;
+                    f.updates_per_s = t.updates_per_s;
+                    f.critic_loss = t.critic_loss;
+                }
+                Role::Replay => {
+                    f.transitions_received = t.transitions_received;
+                    f.transitions_dropped = t.transitions_refused + t.sequence_gaps;
+                    f.replay_size = t.replay_len;
+                }
+            }
+        }
+        f.episodes = actors.episodes;
+        f.env_steps = actors.env_steps;
+        f.transitions_published = actors.transitions_published;
+        f.sink_waits = actors.sink_waits;
+        f.env_steps_per_s = actors.env_steps_per_s;
+        let (out_sum, out_n) = (actors.recent_outliers, actors.recent_episodes);
+        if stopped {
+            f.transitions_lost = Some(
+                f.transitions_published as i64
+                    - f.transitions_received as i64
+                    - f.transitions_dropped as i64,
+            );
+        }
+        if f.actor_policy_min == u64::MAX {
+            f.actor_policy_min = 0;
+        }
+        f.mean_outliers_recent = if out_n > 0 {
+            out_sum as f64 / out_n as f64
+        } else {
+            f64::NAN
+        };
+        f
+    }
+
+    /// As JSON (the summary and `supervisor status`).
+    pub fn to_json(&self) -> serde_json::Value {
+        let finite = |x: f64| {
+            if x.is_finite() {
+                serde_json::json!(x)
+            } else {
+                serde_json::Value::Null
+            }
+        };
+        serde_json::json!({
+            "episodes": self.episodes,
+            "env_steps": self.env_steps,
+            "updates": self.updates,
+            "transitions_published": self.transitions_published,
+            "transitions_received": self.transitions_received,
+            "transitions_dropped": self.transitions_dropped,
+            "transitions_lost": self.transitions_lost,
+            "policy_version": self.policy_version,
+            "actor_policy_min": self.actor_policy_min,
+            "actor_restarts": self.actor_restarts,
+            "mean_outliers_recent": finite(self.mean_outliers_recent),
+            "env_steps_per_s": self.env_steps_per_s,
+            "updates_per_s": self.updates_per_s,
+            "replay_size": self.replay_size,
+            "sink_waits": self.sink_waits,
+            "critic_loss": finite(self.critic_loss),
+        })
+    }
+}

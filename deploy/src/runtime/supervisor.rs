@@ -1,0 +1,399 @@
+//! The [`Supervisor`] of one run: it spawns the children under the run's prefix and waits
+//! until each is ready, monitors them (their stats records, their exits, `status.json`,
+//! progress lines), restarts a crashed one with backoff (giving up after repeated crashes) and
+//! shuts them down in order.
+use std::collections::BTreeMap;
+use std::fs;
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+use iceoryx2::prelude::*;
+use pour_common::iox::{self, Role, RunPrefix, StatsSubscriber};
+use pour_learner::service::EXIT_EARLY_STOPPING;
+
+use super::procs::{Figures, Proc};
+use super::status::write_status;
+use super::{CRASH_WINDOW, Ending, Outcome, READY_TIMEOUT, StartOptions};
+
+/// The children of a run and what the supervisor knows of them.
+pub(super) struct Supervisor<'a> {
+    opts: &'a StartOptions,
+    /// Declared before `node`: dropped before it.
+    stats: StatsSubscriber,
+    node: Node<ipc::Service>,
+    prefix: RunPrefix,
+    /// The replay, the learner, then the actors by id.
+    procs: Vec<Proc>,
+    started: Instant,
+    /// Ctrl-C or SIGTERM arrived while the children were starting.
+    signalled: bool,
+}
+
+impl<'a> Supervisor<'a> {
+    /// The supervisor's node and stats subscriber under `prefix`; no child is started yet.
+    pub(super) fn new(opts: &'a StartOptions, prefix: RunPrefix) -> Result<Supervisor<'a>> {
+        let node = iox::node(&prefix, "supervisor")?;
+        let _ = node.wait(Duration::ZERO);
+        let stats = iox::stats_service(&node)?.subscriber()?;
+        let procs = vec![(Role::Replay, 0), (Role::Learner, 0)]
+            .into_iter()
+            .chain((0..opts.actors).map(|i| (Role::Actor, i)))
+            .map(|(role, id)| Proc::new(role, id))
+            .collect();
+        Ok(Supervisor {
+            opts,
+            stats,
+            node,
+            prefix,
+            procs,
+            started: Instant::now(),
+            signalled: false,
+        })
+    }
+
+    /// Takes the stats records that have arrived: each one counts for its process if it comes
+    /// from the current incarnation and is newer than the last one taken.
+    fn absorb(&mut self) -> Result<()> {
+        for r in self.stats.drain()? {
+            // A record with an unknown role or state is refused.
+            let (Ok(role), Ok(_)) = (r.role(), r.state()) else {
+                continue;
+            };
+            if let Some(p) = self
+                .procs
+                .iter_mut()
+                .find(|p| p.role == role && (role != Role::Actor || p.id == r.id))
+                && p.pid == r.pid
+                && p.last.is_none_or(|l| l.seq < r.seq)
+            {
+                p.last = Some(r);
+            }
+        }
+        Ok(())
+    }
+
+    /// Starts the replay, then the learner, each once the one before is ready, then all the
+    /// actors together, and waits until they are ready.
+    pub(super) fn spawn_all(&mut self) -> Result<()> {
+        for i in 0..self.procs.len() {
+            launch(self.opts, &self.prefix, &mut self.procs[i])?;
+            if self.procs[i].role == Role::Actor {
+                continue; // actors start together, checked below
+            }
+            self.wait_ready(&[i])?;
+        }
+        let actor_idx: Vec<usize> = (2..self.procs.len()).collect();
+        self.wait_ready(&actor_idx)?;
+        if self.opts.progress {
+            eprintln!(
+                "run {} started: replay, learner and {} actors ready in {:.1} s (prefix {})",
+                self.opts.run_dir.display(),
+                self.opts.actors,
+                self.started.elapsed().as_secs_f64(),
+                self.prefix.as_str()
+            );
+        }
+        Ok(())
+    }
+
+    /// Waits until each process in `which` has sent a record. A signal ends the wait early
+    /// (the run then ends with [`Ending::Signal`]); a process that exits while starting, or
+    /// one not ready within [`READY_TIMEOUT`], kills every child and fails the run.
+    fn wait_ready(&mut self, which: &[usize]) -> Result<()> {
+        let start = Instant::now();
+        loop {
+            self.absorb()?;
+            if which.iter().all(|i| self.procs[*i].last.is_some()) {
+                return Ok(());
+            }
+            for &i in which {
+                if let Some(c) = self.procs[i].child.as_mut()
+                    && let Some(status) = c.try_wait()?
+                {
+                    let name = self.procs[i].name();
+                    self.kill_all();
+                    bail!(
+                        "{name} exited while starting ({status}); see its log in the run directory's logs/"
+                    );
+                }
+            }
+            if self.node.wait(Duration::from_millis(50)).is_err() {
+                self.signalled = true;
+                return Ok(());
+            }
+            if start.elapsed() > READY_TIMEOUT {
+                let late: Vec<String> = which
+                    .iter()
+                    .filter(|i| self.procs[**i].last.is_none())
+                    .map(|i| self.procs[*i].name())
+                    .collect();
+                self.kill_all();
+                bail!("{} not ready after {READY_TIMEOUT:?}", late.join(", "));
+            }
+        }
+    }
+
+    /// Kills and reaps every child (a start that failed).
+    fn kill_all(&mut self) {
+        for p in self.procs.iter_mut() {
+            if let Some(mut c) = p.child.take() {
+                let _ = c.kill();
+                let _ = c.wait();
+            }
+        }
+    }
+
+    /// Watches the run until it should end, and says why: a signal, a stop request, a limit,
+    /// the learner's early stopping or a process that kept crashing. Meanwhile it restarts
+    /// crashed processes, rewrites `status.json` every second and prints progress every 2 s.
+    pub(super) fn monitor(&mut self) -> Result<Ending> {
+        let opts = self.opts;
+        let dir = &opts.run_dir;
+        let mut last_print = Instant::now();
+        let mut last_status = Instant::now() - Duration::from_secs(10);
+        loop {
+            std::thread::sleep(Duration::from_millis(100));
+            self.absorb()?;
+            if self.signalled || self.node.wait(Duration::ZERO).is_err() {
+                return Ok(Ending::Signal);
+            }
+            if dir.join("stop").exists() {
+                return Ok(Ending::StopRequest);
+            }
+            let f = Figures::of(&self.procs, false);
+            if opts.episodes.is_some_and(|n| f.episodes >= n) {
+                return Ok(Ending::Episodes);
+            }
+            if opts.duration.is_some_and(|d| self.started.elapsed() >= d) {
+                return Ok(Ending::Duration);
+            }
+            let exited = self.exited()?;
+            if let Some(ending) = self.restart(&exited)? {
+                return Ok(ending);
+            }
+            if last_status.elapsed() >= Duration::from_secs(1) {
+                last_status = Instant::now();
+                write_status(dir, &f, &self.procs, self.started, true)?;
+            }
+            if opts.progress && last_print.elapsed() >= Duration::from_secs(2) {
+                last_print = Instant::now();
+                eprintln!(
+                    "{:>6.0} s | episodes {:>5} | recent outliers {:>5.2} | env {:>6.1} steps/s | {:>6.1} updates/s | replay {:>7} | policy v{} (actors ≥ v{}) | restarts {}",
+                    self.started.elapsed().as_secs_f64(),
+                    f.episodes,
+                    f.mean_outliers_recent,
+                    f.env_steps_per_s,
+                    f.updates_per_s,
+                    f.replay_size,
+                    f.policy_version,
+                    f.actor_policy_min,
+                    f.actor_restarts
+                );
+            }
+        }
+    }
+
+    /// The processes that have exited since the last look (by index), with their status.
+    /// Everything a dead process published is queued by now: it is taken here, before
+    /// [`Supervisor::restart`] folds its counters away (nothing of it arrives later).
+    fn exited(&mut self) -> Result<Vec<(usize, ExitStatus)>> {
+        let mut exited = Vec::new();
+        for (i, p) in self.procs.iter_mut().enumerate() {
+            if let Some(child) = p.child.as_mut()
+                && let Some(status) = child.try_wait()?
+            {
+                exited.push((i, status));
+            }
+        }
+        if !exited.is_empty() {
+            self.absorb()?;
+        }
+        Ok(exited)
+    }
+
+    /// Crash bookkeeping for the processes that `exited`, then restarts those whose backoff
+    /// has passed. The learner's [`EXIT_EARLY_STOPPING`] is no crash: it ends the run
+    /// ([`Ending::EarlyStopping`]). Any other exit is a crash, restarted after a backoff that
+    /// doubles with each crash within [`CRASH_WINDOW`] (at most 32 s); a process that crashed
+    /// more than `max_crashes` times in it ends the run ([`Ending::GaveUp`]).
+    fn restart(&mut self, exited: &[(usize, ExitStatus)]) -> Result<Option<Ending>> {
+        let opts = self.opts;
+        let mut gave_up = None;
+        let mut early_stopped = false;
+        for (i, p) in self.procs.iter_mut().enumerate() {
+            if let Some(&(_, status)) = exited.iter().find(|(e, _)| *e == i) {
+                if p.role == Role::Learner && status.code() == Some(i32::from(EXIT_EARLY_STOPPING))
+                {
+                    eprintln!(
+                        "learner: early stopping (no better windowed reward for train.patience episodes); ending the run"
+                    );
+                    p.child = None;
+                    p.finished = Some(status);
+                    early_stopped = true;
+                    continue;
+                }
+                let now = Instant::now();
+                p.child = None;
+                p.retire();
+                p.crashes.retain(|t| now.duration_since(*t) < CRASH_WINDOW);
+                p.crashes.push(now);
+                let backoff = Duration::from_secs(1 << (p.crashes.len() - 1).min(5));
+                eprintln!(
+                    "{} exited unexpectedly ({status}); crash {} of {} allowed within {:?}; restarting in {:?} (log: logs/{}.log)",
+                    p.name(),
+                    p.crashes.len(),
+                    opts.max_crashes,
+                    CRASH_WINDOW,
+                    backoff,
+                    p.name()
+                );
+                if p.crashes.len() > opts.max_crashes {
+                    gave_up = Some(p.name());
+                    break;
+                }
+                p.restart_at = Some(now + backoff);
+            }
+            if p.child.is_none() && p.restart_at.is_some_and(|t| Instant::now() >= t) {
+                p.restart_at = None;
+                launch(opts, &self.prefix, p)?;
+                p.restarts += 1;
+            }
+        }
+        if early_stopped {
+            return Ok(Some(Ending::EarlyStopping));
+        }
+        if let Some(name) = gave_up {
+            eprintln!("error: {name} kept crashing; giving up and shutting the run down");
+            return Ok(Some(Ending::GaveUp));
+        }
+        Ok(None)
+    }
+
+    /// Stops the run in order: the actors (each waits until the replay has taken all it
+    /// sent), then the learner (it checkpoints), then the replay; each group gets SIGTERM and
+    /// 60 s before it is killed. Says per process whether it exited cleanly: its last record
+    /// says stopped and it exited with success, or it had ended the run by itself.
+    pub(super) fn shutdown(&mut self) -> Result<BTreeMap<String, bool>> {
+        let mut clean_exits = BTreeMap::new();
+        for role in [Role::Actor, Role::Learner, Role::Replay] {
+            let idx: Vec<usize> = (0..self.procs.len())
+                .filter(|i| self.procs[*i].role == role)
+                .collect();
+            for &i in &idx {
+                if let Some(c) = &self.procs[i].child {
+                    signal(c, libc::SIGTERM);
+                }
+            }
+            let deadline = Instant::now() + Duration::from_secs(60);
+            for &i in &idx {
+                let name = self.procs[i].name();
+                let Some(mut child) = self.procs[i].child.take() else {
+                    // A process that ended the run by itself exited cleanly; a crashed one did not.
+                    let ok = self.procs[i].finished.is_some() && self.procs[i].stopped();
+                    clean_exits.insert(name, ok);
+                    continue;
+                };
+                let status = loop {
+                    if let Some(s) = child.try_wait()? {
+                        break Some(s);
+                    }
+                    if Instant::now() >= deadline {
+                        eprintln!("{name} did not stop within 60 s; killing it");
+                        let _ = child.kill();
+                        let _ = child.wait();
+                        break None;
+                    }
+                    std::thread::sleep(Duration::from_millis(20));
+                };
+                // Its final record (stopped) was published before it exited.
+                let wait_final = Instant::now();
+                loop {
+                    self.absorb()?;
+                    if self.procs[i].stopped() || wait_final.elapsed() > Duration::from_secs(1) {
+                        break;
+                    }
+                    std::thread::sleep(Duration::from_millis(10));
+                }
+                let ok = status.is_some_and(|s| s.success()) && self.procs[i].stopped();
+                clean_exits.insert(name, ok);
+            }
+        }
+        Ok(clean_exits)
+    }
+
+    /// After [`Supervisor::shutdown`]: the final figures (written to `status.json`, no longer
+    /// running), then the run's shared memory and `supervisor.pid` are removed.
+    pub(super) fn finish(
+        mut self,
+        ending: Ending,
+        clean_exits: BTreeMap<String, bool>,
+    ) -> Result<Outcome> {
+        let opts = self.opts;
+        let dir = &opts.run_dir;
+        self.absorb()?;
+        let figures = Figures::of(&self.procs, true);
+        write_status(dir, &figures, &self.procs, self.started, false)?;
+        let Supervisor {
+            stats,
+            node,
+            prefix,
+            started,
+            ..
+        } = self;
+        drop(stats);
+        drop(node);
+        let _ = prefix.remove_leftovers();
+        let _ = fs::remove_file(dir.join("supervisor.pid"));
+        Ok(Outcome {
+            figures,
+            ending,
+            wall_s: started.elapsed().as_secs_f64(),
+            clean_exits,
+        })
+    }
+}
+
+/// Starts `p` (a new incarnation) under `prefix`, its output appended to `logs/<name>.log`.
+fn launch(opts: &StartOptions, prefix: &RunPrefix, p: &mut Proc) -> Result<()> {
+    let logs = opts.run_dir.join("logs");
+    fs::create_dir_all(&logs)?;
+    let name = p.name();
+    let log = fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(logs.join(format!("{name}.log")))?;
+    let mut cmd = match p.role {
+        Role::Replay => {
+            let mut c = Command::new(opts.bin_dir.join("replay"));
+            c.arg("run");
+            c
+        }
+        Role::Learner => Command::new(opts.bin_dir.join("learner")),
+        Role::Actor => {
+            let mut c = Command::new(opts.bin_dir.join("actor"));
+            c.args(["run", "--id", &p.id.to_string()]);
+            c
+        }
+    };
+    cmd.arg("--run-dir")
+        .arg(&opts.run_dir)
+        .args(["--prefix", prefix.as_str()])
+        .stdin(Stdio::null())
+        .stdout(log.try_clone()?)
+        .stderr(log);
+    let child = cmd
+        .spawn()
+        .with_context(|| format!("starting {name} ({})", opts.bin_dir.display()))?;
+    p.pid = child.id();
+    p.child = Some(child);
+    Ok(())
+}
+
+/// Sends `sig` to `child`.
+fn signal(child: &Child, sig: i32) {
+    // SAFETY: kill(2) on a pid we spawned and have not reaped; no memory is involved.
+    unsafe {
+        libc::kill(child.id() as i32, sig);
+    }
+}
