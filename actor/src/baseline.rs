@@ -1,8 +1,11 @@
 //! Scripted policies: `stay` pours where the arm starts; `grid` pours from each of a grid of
 //! fixed ready positions in the movement plane and maps the outliers — the ceiling for a
 //! non-visual policy, which can only choose where to pour.
+use std::num::NonZeroUsize;
+
 use crate::env::actions::MAX_DISPLACEMENT;
 use crate::env::{Action, EnvError, PourEnv};
+use crate::jobs::parallel_map;
 
 /// The outcome of one episode.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -102,6 +105,33 @@ pub fn stay(env: &mut PourEnv, seed: u64) -> Result<EpisodeResult, EnvError> {
 /// Pours from the fixed ready position (y, z) (world, m); see [`scripted`].
 pub fn pour_at(env: &mut PourEnv, seed: u64, y: f32, z: f32) -> Result<EpisodeResult, EnvError> {
     run_episode(env, seed, scripted(Some([y, z])))
+}
+
+/// One scripted episode: its seed, and the ready position it pours from (None: `stay`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pour {
+    /// The seed the episode is reset with.
+    pub seed: u64,
+    /// The ready position (y, z) (world, m) of [`pour_at`]; None for [`stay`].
+    pub at: Option<[f32; 2]>,
+}
+
+/// Runs `pours` on up to `jobs` threads, each with its own environment from `make_env`;
+/// returns their results in the order of `pours`, which `progress` sees them in too. The
+/// results do not depend on `jobs`.
+pub fn run_pours<E: From<EnvError> + Send>(
+    pours: &[Pour],
+    jobs: NonZeroUsize,
+    make_env: impl Fn() -> Result<PourEnv, E> + Sync,
+    progress: impl FnMut(usize, &EpisodeResult),
+) -> Result<Vec<EpisodeResult>, E> {
+    parallel_map(
+        pours.len(),
+        jobs,
+        make_env,
+        |env, k| Ok(run_episode(env, pours[k].seed, scripted(pours[k].at))?),
+        progress,
+    )
 }
 
 /// The scripted policy (observation, cup centre → action) of `stay` (`at` = None: never moves)

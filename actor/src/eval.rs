@@ -2,25 +2,43 @@
 //! setting, outliers μ and σ, total successes (no outlier), acceptable successes (outliers under
 //! 5 % of the objects), mean reward. Episode `i` is reset with seed `seed + i`, so every agent
 //! evaluated with the same seed meets the same piles and start poses (paired comparison).
+use std::num::NonZeroUsize;
+
 use pour_agent::Policy;
 
 use crate::baseline::{EpisodeResult, Summary};
 use crate::env::{EnvConfig, PourEnv};
+use crate::jobs::parallel_map;
 use crate::worker::{Chooser, WorkerError};
 
-/// Runs `episodes` greedy episodes of `policy` on `env_config`; `progress` sees each result.
+/// Runs `episodes` greedy episodes on `env_config` on up to `jobs` threads, each with its own
+/// environment and its own policy from `make_policy` (libtorch limited to one thread per
+/// worker); `progress` sees each result in episode order. The results do not depend on `jobs`.
 pub fn evaluate(
-    policy: Policy,
+    make_policy: impl Fn() -> Result<Policy, WorkerError> + Sync,
     env_config: EnvConfig,
     episodes: u32,
     seed: u64,
+    jobs: NonZeroUsize,
     progress: impl FnMut(usize, &EpisodeResult),
 ) -> Result<Vec<EpisodeResult>, WorkerError> {
-    evaluate_observed(policy, env_config, episodes, seed, progress, |_, _, _| {})
+    let init = || {
+        tch::set_num_threads(1);
+        let policy = make_policy()?;
+        check_modes(&env_config, &policy)?;
+        Ok((PourEnv::new(env_config.clone())?, Chooser::greedy(policy)))
+    };
+    parallel_map(
+        episodes as usize,
+        jobs,
+        init,
+        |(env, chooser), i| greedy_episode(env, chooser, i, seed, &mut |_, _, _| {}),
+        progress,
+    )
 }
 
-/// Like [`evaluate`]; `observe(episode, step, env)` also sees the environment after each reset
-/// (step 0) and each step (recording scenes, for instance).
+/// Like [`evaluate`] on one thread, with `policy`; `observe(episode, step, env)` also sees the
+/// environment after each reset (step 0) and each step (recording scenes, for instance).
 pub fn evaluate_observed(
     policy: Policy,
     env_config: EnvConfig,
@@ -29,35 +47,50 @@ pub fn evaluate_observed(
     mut progress: impl FnMut(usize, &EpisodeResult),
     mut observe: impl FnMut(usize, u32, &PourEnv),
 ) -> Result<Vec<EpisodeResult>, WorkerError> {
+    check_modes(&env_config, &policy)?;
+    let mut env = PourEnv::new(env_config)?;
+    let mut chooser = Chooser::greedy(policy);
+    let mut results = Vec::with_capacity(episodes as usize);
+    for i in 0..episodes as usize {
+        let r = greedy_episode(&mut env, &mut chooser, i, seed, &mut observe)?;
+        progress(i, &r);
+        results.push(r);
+    }
+    Ok(results)
+}
+
+fn check_modes(env_config: &EnvConfig, policy: &Policy) -> Result<(), WorkerError> {
     if env_config.obs != policy.config().obs {
         return Err(WorkerError::Mode {
             env: env_config.obs,
             agent: policy.config().obs,
         });
     }
-    let mut env = PourEnv::new(env_config)?;
-    let mut chooser = Chooser::greedy(policy);
-    let mut results = Vec::with_capacity(episodes as usize);
-    for i in 0..episodes as u64 {
-        let episode_seed = seed.wrapping_add(i);
-        let mut obs = env.reset(episode_seed)?;
-        observe(i as usize, 0, &env);
-        let mut reward = 0.0;
-        loop {
-            let (action, _) = chooser.choose(&obs, u64::MAX)?;
-            let step = env.step(action)?;
-            observe(i as usize, step.info.steps, &env);
-            reward += step.reward;
-            if step.terminated || step.truncated {
-                let r = EpisodeResult::from_last_step(episode_seed, reward, &step);
-                progress(i as usize, &r);
-                results.push(r);
-                break;
-            }
-            obs = step.observation;
+    Ok(())
+}
+
+/// Episode `i` of an evaluation seeded `seed` (reset with `seed + i`), with no exploration.
+fn greedy_episode(
+    env: &mut PourEnv,
+    chooser: &mut Chooser,
+    i: usize,
+    seed: u64,
+    observe: &mut impl FnMut(usize, u32, &PourEnv),
+) -> Result<EpisodeResult, WorkerError> {
+    let episode_seed = seed.wrapping_add(i as u64);
+    let mut obs = env.reset(episode_seed)?;
+    observe(i, 0, env);
+    let mut reward = 0.0;
+    loop {
+        let (action, _) = chooser.choose(&obs, u64::MAX)?;
+        let step = env.step(action)?;
+        observe(i, step.info.steps, env);
+        reward += step.reward;
+        if step.terminated || step.truncated {
+            return Ok(EpisodeResult::from_last_step(episode_seed, reward, &step));
         }
+        obs = step.observation;
     }
-    Ok(results)
 }
 
 /// A table in the layout of the thesis's Tables 4.3–4.5: one column per agent, rows μ, σ,

@@ -1,7 +1,7 @@
 //! The actor side of pour: the pouring environment ([`env`]), pictures of episodes
 //! ([`render`]), exploration ([`explore`]), the actor component that steps an environment with
 //! the latest weights ([`worker`]), the evaluation protocol ([`eval`]) and scripted baselines
-//! ([`baseline`]).
+//! ([`baseline`]), both run on several threads by [`jobs`].
 //!
 //! [`selfcheck`] proves the physics is wired (used by a test and by `actor selfcheck`).
 pub mod baseline;
@@ -9,6 +9,7 @@ pub mod env;
 pub mod eval;
 pub mod explore;
 pub mod foxglove;
+pub mod jobs;
 pub mod process;
 pub mod render;
 pub mod selfcheck;

@@ -3,9 +3,9 @@ use std::time::Instant;
 
 use anyhow::{Result, bail};
 use clap::Args;
-use pour_actor::baseline::{self, EpisodeResult, Summary};
+use pour_actor::baseline::{self, Pour, Summary};
 
-use super::{Square, env_with, summary_json};
+use super::{Jobs, Square, env_with, summary_json};
 
 /// What `baseline` is given.
 #[derive(Args)]
@@ -34,6 +34,9 @@ pub struct BaselineArgs {
     /// Print one JSON object on the last line.
     #[arg(long)]
     json: bool,
+    /// `grid` runs its cells' episodes on these threads too.
+    #[command(flatten)]
+    jobs: Jobs,
 }
 
 /// `actor baseline --policy stay|at|grid`.
@@ -47,8 +50,10 @@ pub fn run(a: BaselineArgs) -> Result<()> {
         square,
         seed,
         json,
+        jobs,
     } = a;
-    let mut env = env_with(&setting, &square)?;
+    let env = env_with(&setting, &square)?;
+    let make_env = || env_with(&setting, &square);
     if episodes == 0 {
         bail!("--episodes must be at least 1");
     }
@@ -57,12 +62,11 @@ pub fn run(a: BaselineArgs) -> Result<()> {
     }
     match policy.as_str() {
         "stay" | "at" => {
-            let mut results = Vec::new();
-            for i in 0..episodes as u64 {
-                let r = match &at {
-                    Some(p) => baseline::pour_at(&mut env, seed + i, p[0], p[1])?,
-                    None => baseline::stay(&mut env, seed + i)?,
-                };
+            let at = at.map(|p| [p[0], p[1]]);
+            let pours: Vec<Pour> = (0..episodes as u64)
+                .map(|i| Pour { seed: seed + i, at })
+                .collect();
+            let results = baseline::run_pours(&pours, jobs.get(), make_env, |i, r| {
                 eprintln!(
                     "episode {:>3}: {:>2} of {:>2} outside ({} in box), {} steps",
                     i + 1,
@@ -71,8 +75,7 @@ pub fn run(a: BaselineArgs) -> Result<()> {
                     r.in_box,
                     r.steps
                 );
-                results.push(r);
-            }
+            })?;
             let s = Summary::of(&results);
             print_summary(&policy, &s);
             if json {
@@ -86,22 +89,39 @@ pub fn run(a: BaselineArgs) -> Result<()> {
             // `points` along y; z gets the same spacing over its (possibly longer) side.
             let [[y0, y1], [z0, z1]] = env.square();
             let (ny, nz) = grid_shape(points, y1 - y0, z1 - z0);
-            let mut cells: Vec<(f32, f32, Option<Summary>)> = Vec::new();
-            let start = Instant::now();
+            // The cells in grid order, with whether the cup can pour there.
+            let mut plane: Vec<(f32, f32, bool)> = Vec::new();
             for iz in (0..nz).rev() {
                 for iy in 0..ny {
                     let y = y0 + (y1 - y0) * iy as f32 / (ny - 1) as f32;
                     let z = z0 + (z1 - z0) * iz as f32 / (nz - 1) as f32;
                     // Cells where the upright cup would cut into the scene are not ready
                     // positions: the arm never goes there (see `PourEnv::lowest_target`).
-                    let s = if env.reachable(y, z) {
-                        let results: Vec<EpisodeResult> = (0..episodes as u64)
-                            .map(|i| baseline::pour_at(&mut env, seed + i, y, z))
-                            .collect::<Result<_, _>>()?;
-                        Some(Summary::of(&results))
-                    } else {
-                        None
-                    };
+                    plane.push((y, z, env.reachable(y, z)));
+                }
+            }
+            // Every reachable cell's episodes, cell after cell, as one list.
+            let pours: Vec<Pour> = plane
+                .iter()
+                .filter(|c| c.2)
+                .flat_map(|&(y, z, _)| {
+                    (0..episodes as u64).map(move |i| Pour {
+                        seed: seed + i,
+                        at: Some([y, z]),
+                    })
+                })
+                .collect();
+            let mut cells: Vec<(f32, f32, Option<Summary>)> = Vec::new();
+            let start = Instant::now();
+            // Records the next cell, measured as `s` (if given), and the unreachable cells
+            // after it, each with a progress line, in grid order.
+            let mut advance = |s: Option<Summary>| {
+                let mut next = s;
+                while let Some(&(y, z, reachable)) = plane.get(cells.len()) {
+                    if reachable && next.is_none() {
+                        break;
+                    }
+                    let s = next.take();
                     eprintln!(
                         "y {y:.3} z {z:.3}: {} ({} of {} cells, {:.0} s)",
                         s.map_or("not reachable".to_string(), |s| format!(
@@ -114,7 +134,16 @@ pub fn run(a: BaselineArgs) -> Result<()> {
                     );
                     cells.push((y, z, s));
                 }
-            }
+            };
+            advance(None);
+            let mut cell_results = Vec::new();
+            baseline::run_pours(&pours, jobs.get(), make_env, |_, r| {
+                cell_results.push(*r);
+                if cell_results.len() == episodes as usize {
+                    advance(Some(Summary::of(&cell_results)));
+                    cell_results.clear();
+                }
+            })?;
             let measured = || cells.iter().filter_map(|c| c.2.map(|s| (c.0, c.1, s)));
             let Some(best) =
                 measured().min_by(|a, b| a.2.outlier_fraction.total_cmp(&b.2.outlier_fraction))
@@ -140,10 +169,9 @@ pub fn run(a: BaselineArgs) -> Result<()> {
                 }
                 println!();
             }
-            let box_y = env.scene().map_or(0.21, |s| s.box_base.y);
-            let box_z = env
-                .scene()
-                .map_or(0.0, |s| s.box_base.z + s.config.box_height / 2.0);
+            // As the scene of any episode puts the box (this env has run none).
+            let box_y = env.box_base().y;
+            let box_z = env.box_base().z + env.config().scene.box_height / 2.0;
             let edge = [y0, y1].iter().any(|v| (best.0 - v).abs() < 1e-4)
                 || [z0, z1].iter().any(|v| (best.1 - v).abs() < 1e-4)
                 || !env.reachable(best.0, best.1 - (z1 - z0) / (nz - 1) as f32);

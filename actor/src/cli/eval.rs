@@ -4,10 +4,11 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use pour_actor::baseline::Summary;
+use pour_actor::baseline::{EpisodeResult, Summary};
 use pour_actor::env::{EnvConfig, PourEnv, Setting};
+use pour_actor::worker::WorkerError;
 
-use super::summary_json;
+use super::{Jobs, summary_json};
 
 /// What `eval` is given.
 #[derive(Args)]
@@ -38,12 +39,16 @@ pub struct EvalArgs {
     /// Episodes to record with --record.
     #[arg(long, default_value_t = 3)]
     record_episodes: u32,
+    /// With --record, every episode runs on one thread (the recorder takes the scenes in
+    /// order): --jobs is then 1 by default, and more is refused.
+    #[command(flatten)]
+    jobs: Jobs,
 }
 
 /// `actor eval`: the thesis's protocol on a checkpoint.
 pub fn run(a: EvalArgs) -> Result<()> {
     use pour_actor::env::Shape;
-    use pour_actor::eval::{evaluate_observed, thesis_table};
+    use pour_actor::eval::{evaluate, evaluate_observed, thesis_table};
     use pour_actor::foxglove::{EPISODE_SPACING_S, SceneRecorder};
     let EvalArgs {
         checkpoint,
@@ -54,7 +59,11 @@ pub fn run(a: EvalArgs) -> Result<()> {
         json,
         record,
         record_episodes,
+        jobs,
     } = a;
+    if record.is_some() && jobs.jobs.is_some_and(|j| j.get() > 1) {
+        bail!("--record runs on one thread: give --jobs 1 or leave --jobs out");
+    }
     let mut recorder = match &record {
         Some(p) => Some(SceneRecorder::create(p)?),
         None => None,
@@ -93,32 +102,33 @@ pub fn run(a: EvalArgs) -> Result<()> {
             record_error = Some(e);
         }
     };
-    let results = evaluate_observed(
-        policy,
-        config,
-        episodes,
-        seed,
-        |i, r| {
-            let line = serde_json::json!({
-                "episode": i, "seed": r.seed, "objects": r.total, "side": r.side, "in_box": r.in_box,
-                "in_cup": r.in_cup, "outliers": r.outliers, "reward": r.reward, "steps": r.steps,
-                "truncated": r.truncated, "end_dy": r.end[0], "end_dz": r.end[1],
-            });
-            if json {
-                println!("{line}");
-            }
-            if (i + 1) % 20 == 0 || i + 1 == episodes as usize {
-                eprintln!(
-                    "eval {:>3}/{episodes}: last episode {} of {} outside, {:.1} episodes/s",
-                    i + 1,
-                    r.outliers,
-                    r.total,
-                    (i + 1) as f64 / start.elapsed().as_secs_f64()
-                );
-            }
-        },
-        observe,
-    )?;
+    let mut progress = |i: usize, r: &EpisodeResult| {
+        let line = serde_json::json!({
+            "episode": i, "seed": r.seed, "objects": r.total, "side": r.side, "in_box": r.in_box,
+            "in_cup": r.in_cup, "outliers": r.outliers, "reward": r.reward, "steps": r.steps,
+            "truncated": r.truncated, "end_dy": r.end[0], "end_dz": r.end[1],
+        });
+        if json {
+            println!("{line}");
+        }
+        if (i + 1).is_multiple_of(20) || i + 1 == episodes as usize {
+            eprintln!(
+                "eval {:>3}/{episodes}: last episode {} of {} outside, {:.1} episodes/s",
+                i + 1,
+                r.outliers,
+                r.total,
+                (i + 1) as f64 / start.elapsed().as_secs_f64()
+            );
+        }
+    };
+    let results = if record.is_some() {
+        evaluate_observed(policy, config, episodes, seed, &mut progress, observe)?
+    } else {
+        // Each worker loads its own copy of the checkpoint.
+        drop(policy);
+        let load = || Ok::<_, WorkerError>(pour_agent::checkpoint::load_policy(&checkpoint)?);
+        evaluate(load, config, episodes, seed, jobs.get(), &mut progress)?
+    };
     if let Some(e) = record_error {
         return Err(e.into());
     }

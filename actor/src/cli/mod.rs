@@ -1,5 +1,7 @@
 //! The `actor` subcommands, one file each, and what several of them share: the environment
 //! built from `--setting` and a movement square, `--grasp`, the summary as JSON.
+use std::num::NonZeroUsize;
+
 use anyhow::{Result, bail};
 use clap::Args;
 use pour_actor::baseline::Summary;
@@ -52,6 +54,29 @@ pub struct Square {
     square_half: Option<Vec<f32>>,
     #[command(flatten)]
     grasp: Grasp,
+}
+
+/// `--jobs N`, of `eval` and `baseline`.
+#[derive(Args, Debug, Default)]
+pub struct Jobs {
+    /// Threads to run the episodes on, each with its own environment (and policy); the output
+    /// is the same for any number. Default: the available cores.
+    #[arg(long, value_name = "N", value_parser = parse_jobs)]
+    jobs: Option<NonZeroUsize>,
+}
+
+impl Jobs {
+    /// The jobs asked for, or the available cores.
+    pub fn get(&self) -> NonZeroUsize {
+        self.jobs.unwrap_or_else(pour_actor::jobs::available_jobs)
+    }
+}
+
+fn parse_jobs(s: &str) -> Result<NonZeroUsize, String> {
+    let n: usize = s
+        .parse()
+        .map_err(|e| format!("--jobs takes a number of threads: {e}"))?;
+    NonZeroUsize::new(n).ok_or_else(|| "--jobs must be at least 1".into())
 }
 
 fn env_for(setting: &str) -> Result<PourEnv> {

@@ -55,6 +55,7 @@ pub struct PourEnv {
     square: [[f32; 2]; 2],
     reach: Option<Reach>,
     target: [f32; 3],
+    box_base: Vector,
 }
 
 impl PourEnv {
@@ -113,6 +114,7 @@ impl PourEnv {
             pile: None,
             done: true,
             target,
+            box_base,
         })
     }
 
@@ -336,6 +338,11 @@ impl PourEnv {
     /// measured to.
     pub fn target(&self) -> [f32; 3] {
         self.target
+    }
+
+    /// Where every episode's scene puts the box ([`Scene::box_base`]), known before any reset.
+    pub fn box_base(&self) -> Vector {
+        self.box_base
     }
 
     /// The current observation, in the layout of the config's mode

@@ -1,0 +1,105 @@
+//! Contract: `--jobs` changes only the speed. Evaluation and the scripted baseline give the
+//! same episodes, in the same order, and so the same summary, on one thread as on two.
+use std::num::NonZeroUsize;
+use std::process::Command;
+
+use pour_actor::baseline::Summary;
+use pour_actor::env::EnvConfig;
+use pour_actor::eval::evaluate;
+use pour_actor::worker::WorkerError;
+use pour_agent::{AgentConfig, Policy};
+
+/// `actor` with these arguments; its stdout (it must succeed).
+fn actor(args: &[&str]) -> String {
+    let out = Command::new(env!("CARGO_BIN_EXE_actor"))
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "actor {args:?} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).unwrap()
+}
+
+#[test]
+fn baseline_prints_the_same_on_one_and_on_two_jobs() {
+    let run = |jobs| {
+        actor(&[
+            "baseline",
+            "--policy",
+            "stay",
+            "--episodes",
+            "4",
+            "--seed",
+            "7",
+            "--json",
+            "--jobs",
+            jobs,
+        ])
+    };
+    let (one, two) = (run("1"), run("2"));
+    assert_eq!(one, two);
+    let summary: serde_json::Value = serde_json::from_str(one.lines().last().unwrap()).unwrap();
+    assert_eq!(summary["episodes"], 4);
+}
+
+#[test]
+fn the_grid_map_is_the_same_on_one_and_on_two_jobs() {
+    let run = |jobs| {
+        actor(&[
+            "baseline",
+            "--policy",
+            "grid",
+            "--points",
+            "2",
+            "--episodes",
+            "2",
+            "--json",
+            "--jobs",
+            jobs,
+        ])
+    };
+    let (one, two) = (run("1"), run("2"));
+    assert_eq!(one, two);
+    let map: serde_json::Value = serde_json::from_str(one.lines().last().unwrap()).unwrap();
+    assert!(map["grid"].as_array().unwrap().len() >= 4);
+}
+
+#[test]
+fn evaluation_gives_the_same_episodes_on_one_and_on_two_jobs() {
+    let agent = AgentConfig::default();
+    let config = EnvConfig {
+        obs: agent.obs,
+        ..EnvConfig::default()
+    };
+    let run = |jobs| {
+        let mut order = Vec::new();
+        let results = evaluate(
+            || Ok::<_, WorkerError>(Policy::new(&agent)?),
+            config.clone(),
+            3,
+            11,
+            NonZeroUsize::new(jobs).unwrap(),
+            |i, r| order.push((i, r.seed)),
+        )
+        .unwrap();
+        assert_eq!(order, vec![(0, 11), (1, 12), (2, 13)]);
+        results
+    };
+    let (one, two) = (run(1), run(2));
+    assert_eq!(one, two);
+    assert_eq!(Summary::of(&one), Summary::of(&two));
+}
+
+#[test]
+fn no_jobs_is_refused() {
+    let out = Command::new(env!("CARGO_BIN_EXE_actor"))
+        .args(["baseline", "--policy", "stay", "--jobs", "0"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--jobs must be at least 1"), "{err}");
+}
