@@ -3,8 +3,10 @@
 //! the latest weights ([`worker`]), the evaluation protocol ([`eval`]) and scripted baselines
 //! ([`baseline`]).
 //!
-//! [`selfcheck`] proves the physics is wired (used by a test and by `actor selfcheck`).
+//! [`containment`] measures whether the cup holds its objects (the yardstick of physics
+//! changes). [`selfcheck`] proves the physics is wired (used by a test and by `actor selfcheck`).
 pub mod baseline;
+pub mod containment;
 pub mod env;
 pub mod eval;
 pub mod explore;

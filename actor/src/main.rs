@@ -4,7 +4,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod cli;
-use cli::{baseline, bench, eval, render, run, selfcheck};
+use cli::{baseline, bench, containment, eval, render, run, selfcheck};
 
 /// Steps rapier3d pouring environments (UR5 arm, cup, objects, cameras) and publishes
 /// transitions; evaluates checkpoints with the thesis's protocol; runs scripted baselines.
@@ -27,6 +27,9 @@ enum Command {
     Render(render::RenderArgs),
     /// Measure environment steps per second.
     Bench(bench::BenchArgs),
+    /// Measure containment: objects that left the cup other than over its rim, and the deepest
+    /// penetration into the cup, per scripted policy.
+    Containment(containment::ContainmentArgs),
     /// Check that the physics engine works here: drop an ice cube on a floor.
     Selfcheck,
 }
@@ -37,6 +40,7 @@ fn main() -> ExitCode {
         Command::Eval(a) => report(eval::run(a)),
         Command::Baseline(a) => report(baseline::run(a)),
         Command::Bench(a) => report(bench::run(a)),
+        Command::Containment(a) => report(containment::run(a)),
         Command::Render(a) => report(render::run(a)),
         Command::Selfcheck => selfcheck::run(),
     }

@@ -7,6 +7,7 @@ use pour_actor::env::{EnvConfig, PourEnv, Setting};
 
 pub mod baseline;
 pub mod bench;
+pub mod containment;
 pub mod eval;
 pub mod render;
 pub mod run;

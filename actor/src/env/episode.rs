@@ -239,6 +239,18 @@ impl PourEnv {
     /// Takes one step. Continuous policies pass [`Action::continuous`], Double-DQN
     /// [`super::actions::discrete`]; for non-visual modes Δω is ignored (ω stays fixed).
     pub fn step(&mut self, action: Action) -> Result<Step, EnvError> {
+        self.step_observed(action, &mut |_| {})
+    }
+
+    /// [`PourEnv::step`], calling `observe` with the scene after every physics step of the step
+    /// (each substep of a moving frame and each frame of the end-of-episode settling), for tools
+    /// that measure what happens within a step (`crate::containment`). The observer only reads
+    /// the scene: the episode is the same as without it.
+    pub fn step_observed(
+        &mut self,
+        action: Action,
+        observe: &mut dyn FnMut(&Scene),
+    ) -> Result<Step, EnvError> {
         if self.done || self.scene.is_none() {
             return Err(EnvError::NotRunning);
         }
@@ -275,6 +287,7 @@ impl PourEnv {
             self.theta_sign,
             self.omega,
             dt,
+            observe,
         );
         self.steps += 1;
         let after = self.arm.plane_pose(&self.q);
@@ -301,7 +314,7 @@ impl PourEnv {
         };
         if terminated || truncated {
             // Hold the cup still until every object, poured or still sliding out, is at rest.
-            frames += step::settle(scene, c, &self.arm, &self.q);
+            frames += step::settle(scene, c, &self.arm, &self.q, observe);
             counts_out = scene.count();
             reward += c.rewards.settlement(&Settlement {
                 inside: counts_out.in_box,

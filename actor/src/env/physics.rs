@@ -81,6 +81,12 @@ impl World {
         );
     }
 
+    /// The narrow phase: the contact pairs and their manifolds found by the last step (read
+    /// by `crate::containment` for penetration depths).
+    pub fn narrow_phase(&self) -> &NarrowPhase {
+        &self.narrow_phase
+    }
+
     /// Advances the simulation by one frame of `params.dt`.
     pub fn step(&mut self) {
         self.pipeline.step(

@@ -3,7 +3,9 @@
 //! runs the step's frames (the arm moves the cup to the target, then the wrist rotates at ω), and
 //! `settle` holds the cup still at the end of an episode until the objects come to rest, so they
 //! can be counted. Each frame is simulated in substeps that keep the cup's wall from jumping past
-//! the objects (`advance_frame`).
+//! the objects (`advance_frame`). Every function that steps the world takes an observer, called
+//! with the scene after each physics step (substeps included), which only reads it
+//! ([`super::PourEnv::step_observed`]).
 use rapier3d::prelude::*;
 
 use super::actions::Action;
@@ -119,7 +121,8 @@ pub(super) fn aim(
 
 /// Phase 2: the step's `frames_per_step` frames. The arm moves the joints `q` toward `target`
 /// (joint speeds ≤ the speed limit, no rotation while it moves); once there, the wrist rotates at
-/// `omega`, keeping θ within [θ_min, 0] (`theta_sign`: the sign of dθ/dq₆).
+/// `omega`, keeping θ within [θ_min, 0] (`theta_sign`: the sign of dθ/dq₆). `observe` sees the
+/// scene after every physics step.
 #[expect(
     clippy::too_many_arguments,
     reason = "the phase's inputs, each named at the call"
@@ -133,6 +136,7 @@ pub(super) fn move_then_rotate(
     theta_sign: f64,
     omega: f32,
     dt: f32,
+    observe: &mut dyn FnMut(&Scene),
 ) {
     let mut arrived = false;
     for _ in 0..c.frames_per_step {
@@ -147,14 +151,21 @@ pub(super) fn move_then_rotate(
             let next = (theta + omega * dt).clamp(c.theta_min, 0.0);
             q[5] += theta_sign * (next - theta) as f64;
         }
-        advance_frame(scene, arm, &q_from, q, c.max_wall_travel, dt);
+        advance_frame(scene, arm, &q_from, q, c.max_wall_travel, dt, observe);
     }
     scene.let_poured_objects_sleep();
 }
 
 /// Phase 3, at the end of an episode: holds the cup still at `q` until every object, poured or
 /// still sliding out, is at rest, or `settle_max_s` has passed. Returns the frames simulated.
-pub(super) fn settle(scene: &mut Scene, c: &EnvConfig, arm: &ArmConfig, q: &[f64; 6]) -> u32 {
+/// `observe` sees the scene after every physics step.
+pub(super) fn settle(
+    scene: &mut Scene,
+    c: &EnvConfig,
+    arm: &ArmConfig,
+    q: &[f64; 6],
+    observe: &mut dyn FnMut(&Scene),
+) -> u32 {
     let mut frames = 0;
     let max_frames = (c.settle_max_s * c.frame_rate) as usize;
     for frame in 0..max_frames {
@@ -163,6 +174,7 @@ pub(super) fn settle(scene: &mut Scene, c: &EnvConfig, arm: &ArmConfig, q: &[f64
         }
         drive_cup(scene, cup_pose(arm, q));
         scene.world.step();
+        observe(scene);
         frames += 1;
         if frame % 10 == 9 {
             scene.let_poured_objects_sleep();
@@ -182,6 +194,7 @@ fn advance_frame(
     q_to: &[f64; 6],
     max_travel: f32,
     dt: f32,
+    observe: &mut dyn FnMut(&Scene),
 ) {
     let a = arm.plane_pose(q_from);
     let b = arm.plane_pose(q_to);
@@ -195,6 +208,7 @@ fn advance_frame(
         let q: [f64; 6] = std::array::from_fn(|j| q_from[j] + (q_to[j] - q_from[j]) * t);
         drive_cup(scene, cup_pose(arm, &q));
         scene.world.step();
+        observe(scene);
     }
     scene.world.params.dt = dt;
 }
