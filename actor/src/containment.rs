@@ -84,7 +84,7 @@ impl Policy {
                 Action::continuous(&[0.1 * k.sin(), 0.1 * (1.3 * k).cos()])
             }
             Policy::Shake => {
-                let dy = if step % 2 == 0 {
+                let dy = if step.is_multiple_of(2) {
                     MAX_DISPLACEMENT
                 } else {
                     -MAX_DISPLACEMENT
