@@ -10,7 +10,7 @@ use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 
 use crate::baseline::EpisodeResult;
-use crate::env::{Action, EnvConfig, EnvError, PourEnv, actions};
+use crate::env::{Action, EnvError, PourEnv, actions};
 use crate::explore::Exploration;
 
 /// Errors of the actor component.
@@ -44,11 +44,6 @@ pub fn episode_seed(run_seed: u64, actor: u32, episode: u64) -> u64 {
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
     z ^ (z >> 31)
-}
-
-/// The environment config of a run: its `[env]`, observing the agent's mode.
-pub fn env_config(config: &RunConfig) -> EnvConfig {
-    config.env_config()
 }
 
 /// Chooses an action: the policy's, explored (training) or not (evaluation).
@@ -142,26 +137,11 @@ pub struct ActorWorker {
 }
 
 impl ActorWorker {
-    /// Actor `id` of the run `config` (its seed is `train.seed`, its environment
-    /// [`env_config`] of the run).
+    /// Actor `id` of the run `config`: its seed is `train.seed`, its environment the run's
+    /// (`RunConfig::env_config`, which observes the agent's mode).
     pub fn new(id: u32, config: &RunConfig) -> Result<ActorWorker, WorkerError> {
-        ActorWorker::with_env(id, config, env_config(config))
-    }
-
-    /// Actor `id` of the run `config` on an environment of its own; it must observe the
-    /// agent's mode.
-    pub fn with_env(
-        id: u32,
-        config: &RunConfig,
-        env_config: EnvConfig,
-    ) -> Result<ActorWorker, WorkerError> {
         let (run_seed, agent) = (config.train.seed, &config.agent);
-        if env_config.obs != agent.obs {
-            return Err(WorkerError::Mode {
-                env: env_config.obs,
-                agent: agent.obs,
-            });
-        }
+        let env_config = config.env_config();
         let seed = episode_seed(run_seed, id, u64::MAX);
         Ok(ActorWorker {
             id,

@@ -12,7 +12,7 @@ use pour_common::transition::NoActors;
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 
-use crate::source::{BufferSource, DumpError, DumpFiles};
+use crate::source::{BufferSource, DumpError, load_dumps};
 use crate::trainer::{Trainer, TrainerError};
 
 /// Errors of offline training.
@@ -60,16 +60,16 @@ pub fn train(
     mut progress: impl FnMut(u64, f64),
 ) -> Result<OfflineSummary, OfflineError> {
     let start = Instant::now();
-    let (mut dump, run) = DumpFiles::load(files, config.as_ref())?;
+    let (mut buffer, run) = load_dumps(files, config.as_ref())?;
     tch::set_num_threads(run.train.torch_threads);
     let mut trainer = Trainer::open(&run, run_dir)?;
     let path = run_dir.join("config.toml");
     std::fs::write(&path, run.to_toml()).map_err(|source| OfflineError::Io { path, source })?;
     // Sampling draws from the agent's seed, as the learner's own noise does.
     let mut rng = StdRng::seed_from_u64(run.agent.seed);
-    let transitions = dump.buffer.len() as u64;
+    let transitions = buffer.len() as u64;
     let mut source = BufferSource {
-        buffer: &mut dump.buffer,
+        buffer: &mut buffer,
         rng: &mut rng,
         min_len: run.agent.batch_size,
     };
