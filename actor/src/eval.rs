@@ -59,6 +59,53 @@ pub fn evaluate_observed(
     Ok(results)
 }
 
+/// Greedy validation during training: one environment and one policy kept between runs, each
+/// run loading the newest weights and playing the same episodes (seeds `seed + i`) without
+/// exploration, from the nominal start.
+pub struct ValidationRunner {
+    env: PourEnv,
+    chooser: Chooser,
+    episodes: u32,
+    seed: u64,
+}
+
+impl ValidationRunner {
+    /// A runner of `episodes` episodes of `env_config` seeded `seed` for policies of `agent`.
+    pub fn new(
+        agent: &pour_agent::AgentConfig,
+        env_config: EnvConfig,
+        episodes: u32,
+        seed: u64,
+    ) -> Result<ValidationRunner, WorkerError> {
+        let policy = Policy::new(agent)?;
+        check_modes(&env_config, &policy)?;
+        Ok(ValidationRunner {
+            env: PourEnv::new(env_config)?,
+            chooser: Chooser::greedy(policy),
+            episodes,
+            seed,
+        })
+    }
+
+    /// Plays the validation episodes with `weights`: their summary and the mean number of
+    /// objects left in the cup (a cup that never pours has no outliers).
+    pub fn run(&mut self, weights: &pour_common::Weights) -> Result<(Summary, f64), WorkerError> {
+        self.chooser.policy.load_weights(weights)?;
+        let mut results = Vec::with_capacity(self.episodes as usize);
+        for i in 0..self.episodes as usize {
+            results.push(greedy_episode(
+                &mut self.env,
+                &mut self.chooser,
+                i,
+                self.seed,
+                &mut |_, _, _| {},
+            )?);
+        }
+        let in_cup = results.iter().map(|r| r.in_cup as f64).sum::<f64>();
+        Ok((Summary::of(&results), in_cup / results.len().max(1) as f64))
+    }
+}
+
 fn check_modes(env_config: &EnvConfig, policy: &Policy) -> Result<(), WorkerError> {
     if env_config.obs != policy.config().obs {
         return Err(WorkerError::Mode {

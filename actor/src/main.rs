@@ -4,7 +4,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod cli;
-use cli::{baseline, bench, containment, eval, render, run, selfcheck};
+use cli::{baseline, bench, containment, eval, render, run, selfcheck, validate};
 
 /// Steps rapier3d pouring environments (UR5 arm, cup, objects, cameras) and publishes
 /// transitions; evaluates checkpoints with the thesis's protocol; runs scripted baselines.
@@ -21,6 +21,9 @@ enum Command {
     Run(run::RunArgs),
     /// Evaluate a checkpoint: 200 episodes, outliers μ and σ, total and acceptable successes.
     Eval(eval::EvalArgs),
+    /// Validate a checkpoint greedily as its run does during training (the run's environment,
+    /// its validation episodes).
+    Validate(validate::ValidateArgs),
     /// Run a scripted policy: `stay` pours where the arm starts, `grid` searches pour positions.
     Baseline(baseline::BaselineArgs),
     /// Draw an episode as a PNG strip of side views (one frame every few steps).
@@ -38,6 +41,7 @@ fn main() -> ExitCode {
     match Cli::parse().command {
         Command::Run(a) => run::run(a),
         Command::Eval(a) => report(eval::run(a)),
+        Command::Validate(a) => report(validate::run(a)),
         Command::Baseline(a) => report(baseline::run(a)),
         Command::Bench(a) => report(bench::run(a)),
         Command::Containment(a) => report(containment::run(a)),

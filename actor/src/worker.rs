@@ -134,6 +134,7 @@ pub struct ActorWorker {
     episode_reward: f32,
     episode_seed: u64,
     steps: u64,
+    random_starts: f32,
 }
 
 impl ActorWorker {
@@ -154,6 +155,7 @@ impl ActorWorker {
             episode_reward: 0.0,
             episode_seed: 0,
             steps: 0,
+            random_starts: config.explore.random_starts,
         })
     }
 
@@ -195,6 +197,20 @@ impl ActorWorker {
         self.obs = None;
     }
 
+    /// Resets the environment for the episode seeded `episode_seed`: an exploring start for a
+    /// `random_starts` share of episodes (drawn from a stream of the episode's seed, so the
+    /// chooser's stream and every other episode stay as they were), the nominal start otherwise.
+    fn reset_env(&mut self) -> Result<Vec<f32>, WorkerError> {
+        if self.random_starts > 0.0 {
+            let mut rng = StdRng::seed_from_u64(self.episode_seed ^ 0x5354_4152_5453);
+            if rng.random::<f32>() < self.random_starts {
+                let start = self.env.random_start(&mut rng);
+                return Ok(self.env.reset_at(self.episode_seed, start)?);
+            }
+        }
+        Ok(self.env.reset(self.episode_seed)?)
+    }
+
     /// One step (resetting first when no episode runs); the transition goes to `sink`. Returns
     /// the episode's result when this step ended it.
     pub fn step(
@@ -208,7 +224,7 @@ impl ActorWorker {
                 self.episode_step = 0;
                 self.episode_reward = 0.0;
                 self.chooser.exploration.reset();
-                self.env.reset(self.episode_seed)?
+                self.reset_env()?
             }
         };
         let (action, stored) = self.chooser.choose(&obs, self.steps)?;

@@ -32,6 +32,11 @@ pub struct TrainState {
     pub best_score: Option<f64>,
     /// Episodes since the best score improved (early stopping counts these).
     pub episodes_since_best: u64,
+    /// Best greedy validation so far, (objects per episode not in the box, mean reward), when
+    /// the run validates.
+    pub best_validation: Option<[f64; 2]>,
+    /// Validations run.
+    pub validations: u64,
 }
 
 fn err(path: &Path, e: impl std::fmt::Display) -> AgentError {

@@ -15,7 +15,10 @@
 //! bounds. Critics read the action divided by its bound, so every input is of order one.
 //!
 //! Weights are drawn from U(±1/√fan_in) with the agent's own seeded generator (not libtorch's
-//! global one), so an agent's initial weights depend on its seed only, whatever else runs.
+//! global one), so an agent's initial weights depend on its seed only, whatever else runs. The
+//! output layers (the heads and the κ branch's last layer) are drawn from U(±`output_init`)
+//! when the config sets it (DDPG's paper: 3e-3), so a new actor starts near the zero action
+//! in every state instead of a seed-specific drift of centimetres per step.
 // Sums are written `h = h + x` on purpose: `+=` on a Tensor is libtorch's in-place add, and
 // out-of-place ops keep the autograd graph simple to reason about.
 #![allow(clippy::assign_op_pattern)]
@@ -28,7 +31,19 @@ use crate::NetConfig;
 
 /// A linear layer initialised U(±1/√fan_in) from `rng`.
 pub fn uniform_linear(p: nn::Path, input: usize, output: usize, rng: &mut StdRng) -> nn::Linear {
-    let bound = 1.0 / (input as f32).sqrt();
+    uniform_linear_within(p, input, output, None, rng)
+}
+
+/// A linear layer initialised U(±bound) from `rng`, U(±1/√fan_in) when `bound` is `None`. The
+/// draws are as many either way, so the layers drawn after it do not change with `bound`.
+pub fn uniform_linear_within(
+    p: nn::Path,
+    input: usize,
+    output: usize,
+    bound: Option<f32>,
+    rng: &mut StdRng,
+) -> nn::Linear {
+    let bound = bound.unwrap_or(1.0 / (input as f32).sqrt());
     let mut draw =
         |n: usize| -> Vec<f32> { (0..n).map(|_| rng.random_range(-bound..=bound)).collect() };
     let (i, o) = (input as i64, output as i64);
@@ -140,7 +155,7 @@ impl KappaBranch {
         layout.kappa.then(|| KappaBranch {
             offset: layout.kappa_offset() as i64,
             fc1: uniform_linear(p / "kappa1", 1, cfg.kappa_hidden, rng),
-            fc2: uniform_linear(p / "kappa2", cfg.kappa_hidden, out, rng),
+            fc2: uniform_linear_within(p / "kappa2", cfg.kappa_hidden, out, cfg.output_init, rng),
         })
     }
 
@@ -171,7 +186,7 @@ impl ActorNet {
         let n = bounds.len();
         ActorNet {
             trunk: Trunk::new(p, layout, 0, cfg, rng),
-            head: uniform_linear(p / "head", cfg.hidden[1], n, rng),
+            head: uniform_linear_within(p / "head", cfg.hidden[1], n, cfg.output_init, rng),
             kappa: KappaBranch::new(p, layout, n, cfg, rng),
             bounds: Tensor::from_slice(bounds).to_device(p.device()),
         }
@@ -207,7 +222,7 @@ impl CriticNet {
         let inv: Vec<f32> = bounds.iter().map(|b| 1.0 / b).collect();
         CriticNet {
             trunk: Trunk::new(p, layout, bounds.len(), cfg, rng),
-            head: uniform_linear(p / "head", cfg.hidden[1], 1, rng),
+            head: uniform_linear_within(p / "head", cfg.hidden[1], 1, cfg.output_init, rng),
             inv_bounds: Tensor::from_slice(&inv).to_device(p.device()),
         }
     }
@@ -240,7 +255,7 @@ impl QNet {
     ) -> Self {
         QNet {
             trunk: Trunk::new(p, layout, 0, cfg, rng),
-            head: uniform_linear(p / "head", cfg.hidden[1], n, rng),
+            head: uniform_linear_within(p / "head", cfg.hidden[1], n, cfg.output_init, rng),
             kappa: KappaBranch::new(p, layout, n, cfg, rng),
         }
     }

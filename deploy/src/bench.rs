@@ -16,6 +16,7 @@ use std::sync::Mutex;
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
+use pour_common::config::{RunConfig, Shape};
 use pour_common::{Algo, ObsMode};
 use serde_json::Value;
 
@@ -30,25 +31,88 @@ pub struct Job {
     pub obs: ObsMode,
     /// Training seed.
     pub seed: u64,
+    /// The object shapes it trains and is evaluated on (`None`: the config's).
+    pub shapes: Option<String>,
+    /// Train with the thesis's numbers (`RunConfig::thesis`, `deploy/thesis.toml`) instead of
+    /// the benchmark's config.
+    pub thesis: bool,
 }
 
-/// The protocol, headline first.
+impl Job {
+    /// The run directory's name: algorithm, observations, variant, seed.
+    pub fn dir_name(&self) -> String {
+        let mut name = format!("{}-{}", self.algo.name(), self.obs.name());
+        if let Some(s) = &self.shapes {
+            name += &format!("-{}", s.replace(',', "+"));
+        }
+        if self.thesis {
+            name += "-thesis";
+        }
+        format!("{name}-s{}", self.seed)
+    }
+}
+
+/// The protocol, headline first: TD3 non-visual κ, DDPG and Double-DQN over 5 seeds;
+/// TD3 structural, TD3 non-visual without κ, TD3 κ on cylinders and on spheres, and TD3 with
+/// the thesis's numbers over 3 seeds each.
 pub fn protocol() -> Vec<Job> {
     let mut jobs = Vec::new();
-    let mut add = |group: &str, algo, obs, seeds: u64| {
+    let mut add = |group: &str, algo, obs, seeds: u64, shapes: Option<&str>, thesis: bool| {
         for seed in 0..seeds {
             jobs.push(Job {
                 group: group.into(),
                 algo,
                 obs,
                 seed,
+                shapes: shapes.map(str::to_owned),
+                thesis,
             });
         }
     };
-    add("TD3 non-visual κ", Algo::Td3, ObsMode::NonvisualKappa, 5);
-    add("DDPG non-visual κ", Algo::Ddpg, ObsMode::NonvisualKappa, 3);
-    add("DDQN non-visual κ", Algo::Ddqn, ObsMode::NonvisualKappa, 3);
-    add("TD3 structural", Algo::Td3, ObsMode::Structural, 3);
+    let kappa = ObsMode::NonvisualKappa;
+    add("TD3 non-visual κ", Algo::Td3, kappa, 5, None, false);
+    add("DDPG non-visual κ", Algo::Ddpg, kappa, 5, None, false);
+    add("DDQN non-visual κ", Algo::Ddqn, kappa, 5, None, false);
+    add(
+        "TD3 structural",
+        Algo::Td3,
+        ObsMode::Structural,
+        3,
+        None,
+        false,
+    );
+    add(
+        "TD3 non-visual",
+        Algo::Td3,
+        ObsMode::Nonvisual,
+        3,
+        None,
+        false,
+    );
+    add(
+        "TD3 non-visual κ, cylinders",
+        Algo::Td3,
+        kappa,
+        3,
+        Some("cylinder"),
+        false,
+    );
+    add(
+        "TD3 non-visual κ, spheres",
+        Algo::Td3,
+        kappa,
+        3,
+        Some("sphere"),
+        false,
+    );
+    add(
+        "TD3 non-visual κ, thesis preset",
+        Algo::Td3,
+        kappa,
+        3,
+        None,
+        true,
+    );
     jobs
 }
 
@@ -91,14 +155,28 @@ fn last_json_line(text: &str) -> Result<Value> {
     Ok(serde_json::from_str(line)?)
 }
 
+/// The config `job` trains with: the thesis preset or the benchmark's (`--config`, else the
+/// defaults), with the job's shapes; written into its directory.
+fn job_config(dir: &Path, job: &Job, opts: &Options) -> Result<PathBuf> {
+    let mut config = if job.thesis {
+        RunConfig::thesis()
+    } else if let Some(c) = &opts.config {
+        RunConfig::load(c).with_context(|| format!("reading {}", c.display()))?
+    } else {
+        RunConfig::default()
+    };
+    if let Some(s) = &job.shapes {
+        config.env.shapes = Shape::parse_list(s).map_err(anyhow::Error::msg)?;
+    }
+    let path = dir.join("bench-config.toml");
+    fs::write(&path, config.to_toml())?;
+    Ok(path)
+}
+
 fn run_job(exe_dir: &Path, job: &Job, opts: &Options) -> Result<Outcome> {
-    let dir = opts.out.join(format!(
-        "{}-{}-s{}",
-        job.algo.name(),
-        job.obs.name(),
-        job.seed
-    ));
+    let dir = opts.out.join(job.dir_name());
     fs::create_dir_all(&dir)?;
+    let config = job_config(&dir, job, opts)?;
     let log = fs::File::create(dir.join("train.log"))?;
     let t0 = Instant::now();
     let mut cmd = Command::new(exe_dir.join("supervisor"));
@@ -109,9 +187,7 @@ fn run_job(exe_dir: &Path, job: &Job, opts: &Options) -> Result<Outcome> {
     if let Some(n) = opts.episodes {
         cmd.args(["--episodes", &n.to_string()]);
     }
-    if let Some(c) = &opts.config {
-        cmd.arg("--config").arg(c);
-    }
+    cmd.arg("--config").arg(&config);
     let out = cmd
         .stderr(Stdio::from(log))
         .output()
@@ -139,8 +215,12 @@ fn run_job(exe_dir: &Path, job: &Job, opts: &Options) -> Result<Outcome> {
     // whose summary does not depend on the number): all of them when agents run one at a time.
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let eval_jobs = (cores / opts.jobs.max(1)).max(1);
-    let out = Command::new(exe_dir.join("actor"))
-        .args(["eval", "--setting", "testing", "--json"])
+    let mut eval = Command::new(exe_dir.join("actor"));
+    eval.args(["eval", "--setting", "testing", "--json"]);
+    if let Some(s) = &job.shapes {
+        eval.args(["--shapes", s]);
+    }
+    let out = eval
         .args(["--episodes", &opts.eval_episodes.to_string()])
         .args(["--jobs", &eval_jobs.to_string()])
         .arg("--checkpoint")
@@ -166,7 +246,8 @@ fn run_job(exe_dir: &Path, job: &Job, opts: &Options) -> Result<Outcome> {
 fn outcome_json(o: &Outcome) -> Value {
     serde_json::json!({
         "group": o.job.group, "algo": o.job.algo.name(), "obs": o.job.obs.name(),
-        "seed": o.job.seed, "train": o.train, "eval": o.eval,
+        "seed": o.job.seed, "shapes": o.job.shapes, "thesis": o.job.thesis,
+        "train": o.train, "eval": o.eval,
         "train_s": o.train_s, "eval_s": o.eval_s,
     })
 }
@@ -240,6 +321,8 @@ pub fn load(out: &Path) -> Result<Vec<Outcome>> {
                     algo: name("algo")?.parse().map_err(anyhow::Error::msg)?,
                     obs: name("obs")?.parse().map_err(anyhow::Error::msg)?,
                     seed: o["seed"].as_u64().context("seed missing")?,
+                    shapes: o["shapes"].as_str().map(str::to_owned),
+                    thesis: o["thesis"].as_bool().unwrap_or(false),
                 },
                 train: o["train"].clone(),
                 eval: o["eval"].clone(),

@@ -19,10 +19,11 @@ use anyhow::{Context, Result};
 use crossbeam::channel;
 use pour_actor::baseline::EpisodeResult;
 use pour_actor::worker::ActorWorker;
+use pour_common::Weights;
 use pour_common::transition::channel::{ChannelPublisher, ChannelSink, ChannelWeights};
 use pour_learner::Losses;
 use pour_learner::source::BufferSource;
-use pour_learner::trainer::Trainer;
+use pour_learner::trainer::{BoxError, Trainer, Validation, Validator};
 use pour_replay::buffer::ReplayBuffer;
 use pour_replay::logger::TransitionLog;
 use rand::SeedableRng;
@@ -121,6 +122,37 @@ pub struct Progress<'a> {
     pub replay_len: usize,
     /// Last losses.
     pub losses: Option<&'a Losses>,
+    /// The last greedy validation.
+    pub validation: Option<&'a Validation>,
+}
+
+/// Greedy validation in the serial process: its own environment of the run's setting.
+struct SerialValidator(pour_actor::eval::ValidationRunner);
+
+impl SerialValidator {
+    fn new(config: &RunConfig) -> Result<SerialValidator> {
+        let t = &config.train;
+        Ok(SerialValidator(pour_actor::eval::ValidationRunner::new(
+            &config.agent,
+            config.env_config(),
+            t.validation_episodes,
+            t.validation_seed,
+        )?))
+    }
+}
+
+impl Validator for SerialValidator {
+    fn validate(&mut self, weights: &Weights) -> Result<Validation, BoxError> {
+        let (s, in_cup) = self.0.run(weights)?;
+        Ok(Validation {
+            episodes: s.episodes as u32,
+            mean_outliers: s.mean_outliers,
+            mean_in_cup: in_cup,
+            mean_reward: s.mean_reward,
+            acceptable: s.acceptable_successes as u32,
+            policy_version: weights.version,
+        })
+    }
 }
 
 /// Runs serial training in `run_dir` until a limit, early stopping or `train.max_episodes`.
@@ -148,6 +180,7 @@ pub fn train(
     // Replay sampling draws from its own stream, seeded by the run seed and the resume point.
     let mut sample_rng = StdRng::seed_from_u64(t.seed ^ steps0.wrapping_mul(0x9E37));
     let mut log = TransitionLog::start(config, run_dir)?;
+    let mut validator = SerialValidator::new(config)?;
 
     let (tx_t, rx_t) = channel::unbounded();
     let (tx_w, rx_w) = channel::unbounded();
@@ -209,6 +242,9 @@ pub fn train(
 
         let report = result.report(0, worker.episodes() - 1, worker.policy_version());
         log.episode(&report, config.env.setting);
+        if trainer.validation_due() {
+            trainer.validate(&mut validator)?;
+        }
         let early = trainer.end_episode(&report)?;
         let window = trainer.window();
         let elapsed = start.elapsed().as_secs_f64().max(1e-9);
@@ -222,6 +258,7 @@ pub fn train(
             updates_per_s: trainer.session_updates() as f64 / elapsed,
             replay_len: replay.len(),
             losses: trainer.last_losses(),
+            validation: trainer.last_validation(),
         });
         if let Some(reason) = early {
             break reason;

@@ -13,6 +13,7 @@ pub mod service;
 pub mod source;
 pub mod target;
 pub mod trainer;
+pub mod validator;
 
 pub use algo::{Agent, Losses};
 pub use pour_agent::{AgentConfig, AgentError, Decision, Policy, TrainState, nets, params};

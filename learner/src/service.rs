@@ -17,6 +17,7 @@ use pour_common::iox::{self, IoxError, ProcessState, Role, RunPrefix, SendError,
 use pour_common::{Batch, RunConfig, WeightSink, Weights};
 
 use crate::trainer::{BatchSource, BoxError, StopReason, Trainer, TrainerError};
+use crate::validator::ProcessValidator;
 
 /// The learner's exit status after early stopping (the run is over, not crashed).
 pub const EXIT_EARLY_STOPPING: u8 = 3;
@@ -144,6 +145,7 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
     let mut weights = IoxWeights(iox::weights_service(&node, policy_len)?.publisher()?);
     let mut stats = iox::stats_service(&node)?.publisher()?;
 
+    let mut validator = ProcessValidator::new(run_dir, config.train.validate_every_s);
     trainer.publish_next(&mut weights)?;
     for _ in 0..config.train.requests_in_flight {
         replay.request()?;
@@ -175,6 +177,16 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
                 }
             }
         }
+        if let Some(v) = validator.as_mut() {
+            if stopping {
+                v.finish(&mut trainer)?;
+            } else if let Some(done) = v.poll(&mut trainer)? {
+                eprintln!(
+                    "validation of v{}: {:.2} outliers, reward {:.1} over {} episodes",
+                    done.policy_version, done.mean_outliers, done.mean_reward, done.episodes
+                );
+            }
+        }
         let updates = trainer.agent().updates();
         if stopping || last_stats.elapsed() >= Duration::from_millis(500) {
             if window.0.elapsed() >= Duration::from_secs(1) {
@@ -192,6 +204,10 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
                 policy_published: trainer.state().policy_version,
                 updates_per_s: rate,
                 critic_loss: trainer.last_losses().map_or(f64::NAN, |l| l.critic as f64),
+                validation_outliers: trainer
+                    .last_validation()
+                    .map_or(f64::NAN, |v| v.mean_outliers),
+                validation_version: trainer.last_validation().map_or(0, |v| v.policy_version),
                 ..StatsRecord::new(Role::Learner, 0, ProcessState::stopping(stopping))
             })?;
         }

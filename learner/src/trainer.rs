@@ -5,8 +5,11 @@
 //! training (`learner --from-dump`) drive this same loop, so every mode has the same features:
 //!
 //! - `metrics.csv`, one row per finished episode (the columns of [`METRICS_HEADER`]);
-//! - early stopping on the mean training reward of the last `train.score_window` episodes, with
-//!   `checkpoints/best` written whenever that score improves (thesis Table 3.1: patience 200);
+//! - greedy validation every `train.validate_every` episodes (or, in distributed runs, every
+//!   `train.validate_every_s` seconds) through a [`Validator`]: `checkpoints/best` is the policy
+//!   with the fewest validation outliers, and early stopping counts episodes since it improved
+//!   (patience 200, thesis Table 3.1). Without validation, both use the mean training reward
+//!   of the last `train.score_window` episodes, as the thesis does;
 //! - `checkpoints/latest` every `train.checkpoint_every` episodes, every
 //!   `train.checkpoint_every_updates` updates and at the end;
 //! - weights published every `train.weights_every` updates, each with the next version.
@@ -27,7 +30,9 @@ use crate::checkpoint::{self, TrainState};
 use crate::{Agent, LearnerError, Losses, algo, params};
 
 /// The header of `metrics.csv`.
-pub const METRICS_HEADER: &str = "episode,env_steps,updates,policy_version,seed,objects,side,in_box,in_cup,outliers,reward,steps,truncated,critic_loss,actor_loss,q_mean,wall_s";
+/// `val_outliers`, `val_in_cup` and `val_reward` are the greedy validation that ran just before the row's
+/// episode was counted (empty on other rows).
+pub const METRICS_HEADER: &str = "episode,env_steps,updates,policy_version,seed,objects,side,in_box,in_cup,outliers,reward,steps,truncated,critic_loss,actor_loss,q_mean,wall_s,val_outliers,val_in_cup,val_reward";
 
 /// A boxed error of a batch source or weight sink.
 pub type BoxError = Box<dyn std::error::Error + Send + Sync + 'static>;
@@ -42,6 +47,46 @@ pub trait BatchSource {
     fn update_priorities(&mut self, batch: &Batch, td_errors: &[f32]) -> Result<(), BoxError>;
 }
 
+/// One greedy validation of a policy (no exploration, the nominal start, fixed seeds).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Validation {
+    /// Episodes run.
+    pub episodes: u32,
+    /// Mean outliers per episode.
+    pub mean_outliers: f64,
+    /// Mean objects left in the cup at the end of an episode.
+    pub mean_in_cup: f64,
+    /// Mean episode reward.
+    pub mean_reward: f64,
+    /// Episodes with outliers under 5 % of the objects.
+    pub acceptable: u32,
+    /// The policy version validated.
+    pub policy_version: u64,
+}
+
+impl Validation {
+    /// Objects per episode that did not end in the box: the outliers and those left in the cup.
+    /// Validation ranks policies by it rather than by outliers alone, because a cup that never
+    /// pours (a timeout) has no outliers.
+    pub fn not_in_box(&self) -> f64 {
+        self.mean_outliers + self.mean_in_cup
+    }
+
+    /// Whether `self` beats the best so far, `best` = (objects not in the box, reward): fewer
+    /// objects outside the box, the higher reward breaking ties.
+    pub fn beats(&self, best: Option<[f64; 2]>) -> bool {
+        let m = self.not_in_box();
+        best.is_none_or(|[o, r]| m < o || (m == o && self.mean_reward > r))
+    }
+}
+
+/// Runs greedy validations: serial training steps its own environment, distributed and
+/// offline runs an evaluator.
+pub trait Validator {
+    /// Validates the policy `weights` on the validation episodes.
+    fn validate(&mut self, weights: &Weights) -> Result<Validation, BoxError>;
+}
+
 /// Errors of the learner loop.
 #[derive(Debug, thiserror::Error)]
 pub enum TrainerError {
@@ -54,6 +99,9 @@ pub enum TrainerError {
     /// Weights could not be published.
     #[error("publishing weights")]
     Publish(#[source] BoxError),
+    /// A validation could not run.
+    #[error("validation")]
+    Validation(#[source] BoxError),
     /// The run directory could not be written.
     #[error("writing {path}")]
     Io {
@@ -134,6 +182,8 @@ pub struct Trainer {
     resumed_from: u64,
     start: Instant,
     session_updates: u64,
+    pending_validation: Option<Validation>,
+    last_validation: Option<Validation>,
 }
 
 impl Trainer {
@@ -192,6 +242,8 @@ impl Trainer {
             critic_sum: (0.0, 0),
             start: Instant::now(),
             session_updates: 0,
+            pending_validation: None,
+            last_validation: None,
         })
     }
 
@@ -208,6 +260,97 @@ impl Trainer {
     /// The agent.
     pub fn agent(&self) -> &dyn Agent {
         self.agent.as_ref()
+    }
+
+    /// Whether greedy validation decides `checkpoints/best` and early stopping (the config
+    /// validates by episodes or by seconds).
+    pub fn validates(&self) -> bool {
+        let t = &self.config.train;
+        t.validate_every > 0 || t.validate_every_s > 0.0
+    }
+
+    /// Whether a validation is due before the next finished episode is counted (every
+    /// `train.validate_every` episodes, once learning has started).
+    pub fn validation_due(&self) -> bool {
+        let every = self.config.train.validate_every;
+        every > 0 && self.agent.updates() > 0 && (self.state.episodes + 1).is_multiple_of(every)
+    }
+
+    /// Runs `validator` on the current policy and records it ([`Trainer::record_validation`]).
+    pub fn validate(&mut self, validator: &mut dyn Validator) -> Result<Validation, TrainerError> {
+        let v = validator
+            .validate(&self.weights())
+            .map_err(TrainerError::Validation)?;
+        self.record_validation(v)?;
+        Ok(v)
+    }
+
+    /// Takes a validation of the current policy: `checkpoints/best` when it beats the best so
+    /// far (and early stopping's count starts again); its figures go on the next row of
+    /// `metrics.csv`.
+    pub fn record_validation(&mut self, v: Validation) -> Result<(), TrainerError> {
+        if self.note_validation(v) {
+            self.state.updates = self.agent.updates();
+            checkpoint::save(
+                &self.best,
+                self.agent.as_ref(),
+                &self.state,
+                &self.config_text,
+            )?;
+        }
+        Ok(())
+    }
+
+    /// Writes the current agent to `dir` for an evaluator to validate while learning goes on.
+    pub fn save_snapshot(&mut self, dir: &Path) -> Result<(), TrainerError> {
+        self.state.updates = self.agent.updates();
+        checkpoint::save(dir, self.agent.as_ref(), &self.state, &self.config_text)?;
+        Ok(())
+    }
+
+    /// Takes a validation of the snapshot in `dir` ([`Trainer::save_snapshot`]): the snapshot
+    /// becomes `checkpoints/best` when it beats the best so far.
+    pub fn record_snapshot_validation(
+        &mut self,
+        v: Validation,
+        dir: &Path,
+    ) -> Result<(), TrainerError> {
+        if self.note_validation(v) {
+            let io = |path: &Path| {
+                let path = path.to_owned();
+                move |source| TrainerError::Io { path, source }
+            };
+            let old = self.best.with_extension("old");
+            if old.exists() {
+                fs::remove_dir_all(&old).map_err(io(&old))?;
+            }
+            if self.best.exists() {
+                fs::rename(&self.best, &old).map_err(io(&self.best))?;
+            }
+            fs::rename(dir, &self.best).map_err(io(dir))?;
+            if old.exists() {
+                fs::remove_dir_all(&old).map_err(io(&old))?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Counts `v`, keeps it for the next metrics row and returns whether it is the best so far.
+    fn note_validation(&mut self, v: Validation) -> bool {
+        self.state.validations += 1;
+        self.pending_validation = Some(v);
+        self.last_validation = Some(v);
+        let best = v.beats(self.state.best_validation);
+        if best {
+            self.state.best_validation = Some([v.not_in_box(), v.mean_reward]);
+            self.state.episodes_since_best = 0;
+        }
+        best
+    }
+
+    /// The last validation, if any ran this session.
+    pub fn last_validation(&self) -> Option<&Validation> {
+        self.last_validation.as_ref()
     }
 
     /// The losses of the last update.
@@ -322,7 +465,7 @@ impl Trainer {
         let s = &self.state;
         writeln!(
             self.metrics,
-            "{},{},{},{},{},{},{},{},{},{},{:.4},{},{},{:.6},{:.6},{:.4},{:.2}",
+            "{},{},{},{},{},{},{},{},{},{},{:.4},{},{},{:.6},{:.6},{:.4},{:.2},{}",
             s.episodes,
             s.env_steps,
             s.updates,
@@ -339,15 +482,26 @@ impl Trainer {
             critic_mean,
             actor_loss,
             q_mean,
-            elapsed
+            elapsed,
+            self.pending_validation
+                .take()
+                .map_or(",,".into(), |v| format!(
+                    "{:.4},{:.4},{:.4}",
+                    v.mean_outliers, v.mean_in_cup, v.mean_reward
+                ))
         )
         .map_err(|source| TrainerError::Io {
             path: self.metrics_path.clone(),
             source,
         })?;
 
-        // Early stopping on the windowed training reward, once a full window exists.
-        if self.recent.len() == window && self.agent.updates() > 0 {
+        // Early stopping: on validation when the run validates (`record_validation` restarts
+        // the count), else on the windowed training reward once a full window exists.
+        if self.validates() {
+            if self.state.best_validation.is_some() {
+                self.state.episodes_since_best += 1;
+            }
+        } else if self.recent.len() == window && self.agent.updates() > 0 {
             if self.state.best_score.is_none_or(|b| mean_reward > b) {
                 self.state.best_score = Some(mean_reward);
                 self.state.episodes_since_best = 0;

@@ -7,7 +7,7 @@ use std::path::Path;
 
 use pour_common::{Batch, EpisodeReport, RunConfig, Transition, WeightSink, Weights};
 use pour_learner::checkpoint;
-use pour_learner::trainer::{BatchSource, BoxError, StopReason, Trainer};
+use pour_learner::trainer::{BatchSource, BoxError, StopReason, Trainer, Validation, Validator};
 
 /// A source that serves the same small batch `left` times and records priority updates.
 struct Fixed {
@@ -53,6 +53,9 @@ fn config() -> RunConfig {
     c.train.score_window = 2;
     c.train.patience = 2;
     c.replay.prioritized = true;
+    // Early stopping and `checkpoints/best` on the training reward (the thesis's rule).
+    c.train.validate_every = 0;
+    c.train.validate_every_s = 0.0;
     c
 }
 
@@ -169,4 +172,78 @@ fn the_loop_learns_publishes_scores_and_stops_early() {
     let mut other = config();
     other.agent.gamma = 0.5;
     assert!(Trainer::open(&other, dir.path()).is_err());
+}
+
+/// A validator that replays scripted results, one per call.
+struct Scripted(Vec<(f64, f64, f64)>);
+
+impl Validator for Scripted {
+    fn validate(&mut self, w: &Weights) -> Result<Validation, BoxError> {
+        let (mean_outliers, mean_in_cup, mean_reward) = self.0.remove(0);
+        Ok(Validation {
+            episodes: 10,
+            mean_outliers,
+            mean_in_cup,
+            mean_reward,
+            acceptable: 0,
+            policy_version: w.version,
+        })
+    }
+}
+
+#[test]
+fn validation_decides_the_best_checkpoint_and_early_stopping() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut c = config();
+    c.train.validate_every = 2;
+    c.train.patience = 5;
+    let mut t = Trainer::open(&c, dir.path()).unwrap();
+    let mut sink = Collect::default();
+    t.publish_next(&mut sink).unwrap();
+    // No validation before the first update.
+    assert!(!t.validation_due());
+    let mut src = source(&c, 3);
+    while t.learn(&mut src, &mut sink).unwrap() {}
+    // (outliers, left in cup, reward): 2 then a cup that never pours (0 outliers, 30 left:
+    // worse), then 1 outlier (better), then a tie on objects outside the box with a lower
+    // reward (not better).
+    let mut v = Scripted(vec![
+        (2.0, 0.0, 100.0),
+        (0.0, 30.0, -200.0),
+        (1.0, 0.0, 300.0),
+        (0.5, 0.5, 250.0),
+        (3.0, 0.0, 0.0),
+    ]);
+    let mut stops = Vec::new();
+    let mut best_versions = Vec::new();
+    for e in 0..20 {
+        if t.validation_due() {
+            t.validate(&mut v).unwrap();
+            best_versions.push(t.state().best_validation);
+        }
+        // Training rewards rise all along: without validation each would be a new best.
+        let stop = t.end_episode(&episode(e as f32)).unwrap();
+        stops.push(stop);
+        if stop.is_some() {
+            break;
+        }
+        t.learn(&mut source(&c, 1), &mut sink).unwrap();
+    }
+    assert_eq!(t.state().validations, 5);
+    let (two, one) = (Some([2.0, 100.0]), Some([1.0, 300.0]));
+    assert_eq!(best_versions, [two, two, one, one, one]);
+    // The best came at the 3rd validation (before episode 6); five episodes later, at
+    // episode 10, early stopping ends the run.
+    assert_eq!(stops.len(), 10);
+    assert_eq!(stops[9], Some(StopReason::EarlyStopping));
+    assert!(stops[..9].iter().all(Option::is_none));
+    let best = checkpoint::load_state(&dir.path().join("checkpoints/best")).unwrap();
+    assert_eq!(best.episodes, 5, "saved before episode 6 was counted");
+    assert_eq!(best.best_validation, Some([1.0, 300.0]));
+    // The validation columns are on the rows of the episodes they preceded.
+    let text = std::fs::read_to_string(dir.path().join("metrics.csv")).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert!(lines[0].ends_with("val_outliers,val_in_cup,val_reward"));
+    assert!(lines[2].ends_with("2.0000,0.0000,100.0000"), "{}", lines[2]);
+    assert!(lines[1].ends_with(",,,"), "{}", lines[1]);
 }

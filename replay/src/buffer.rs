@@ -67,6 +67,8 @@ pub struct ReplayBuffer {
     rewards: Vec<f32>,
     /// `capacity`: 1.0 / 0.0, ready to copy into a batch.
     terminated: Vec<f32>,
+    /// `replay.timeouts_terminal`: timeouts are served with the bootstrap cut.
+    timeouts_terminal: bool,
     truncated: Vec<bool>,
     actor: Vec<u32>,
     episode: Vec<u64>,
@@ -119,6 +121,7 @@ impl ReplayBuffer {
             actions: vec![0.0; act_n],
             rewards: vec![0.0; cap],
             terminated: vec![0.0; cap],
+            timeouts_terminal: config.timeouts_terminal,
             truncated: vec![false; cap],
             actor: vec![0; cap],
             episode: vec![0; cap],
@@ -337,7 +340,10 @@ impl ReplayBuffer {
                 .actions
                 .extend_from_slice(&self.actions[s * ad..(s + 1) * ad]);
             batch.rewards.push(self.rewards[s]);
-            batch.terminated.push(self.terminated[s]);
+            let cut = self.timeouts_terminal && self.truncated[s];
+            batch
+                .terminated
+                .push(if cut { 1.0 } else { self.terminated[s] });
         }
         Ok(())
     }
@@ -610,6 +616,33 @@ mod tests {
                 assert!(batch.weights.iter().all(|&w| w == 1.0));
             }
         }
+    }
+
+    #[test]
+    fn timeouts_are_served_as_episode_ends_only_when_the_config_says() {
+        // k = 5 is truncated (a timeout) and not terminated; k = 3 terminated; k = 1 neither.
+        let row = |timeouts_terminal: bool, k: u32| {
+            let c = ReplayConfig {
+                timeouts_terminal,
+                ..config(1, false)
+            };
+            let mut b = ReplayBuffer::new(&c, OBS, ACT).unwrap();
+            b.push(&tr(k)).unwrap();
+            let batch = b.sample(1, &mut StdRng::seed_from_u64(0)).unwrap();
+            (
+                batch.terminated[0],
+                b.get(0).map(|t| (t.terminated, t.truncated)),
+            )
+        };
+        assert_eq!(
+            row(true, 5),
+            (1.0, Some((false, true))),
+            "cut, stored as it came"
+        );
+        assert_eq!(row(false, 5), (0.0, Some((false, true))), "bootstraps");
+        assert_eq!(row(true, 3).0, 1.0);
+        assert_eq!(row(false, 3).0, 1.0);
+        assert_eq!(row(true, 1).0, 0.0);
     }
 
     #[test]

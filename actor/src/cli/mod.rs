@@ -14,6 +14,7 @@ pub mod eval;
 pub mod render;
 pub mod run;
 pub mod selfcheck;
+pub mod validate;
 
 /// `--grasp GY GZ` and `--env KEY=VALUE`, of `baseline` and `bench`.
 #[derive(Args, Debug, Default)]

@@ -199,16 +199,38 @@ impl PourEnv {
     /// Starts an episode: draws the pile, perturbs joints 2 and 3, drops the objects into the
     /// cup and lets them settle. Everything random comes from `seed`.
     pub fn reset(&mut self, seed: u64) -> Result<Vec<f32>, EnvError> {
-        self.reset_inner(seed, None)
+        self.reset_inner(seed, None, None)
+    }
+
+    /// Like [`PourEnv::reset`], but the cup starts upright with its centre at `start` (y, z,
+    /// world, m), clipped to the movement plane and the cup's clearance, instead of at the
+    /// perturbed nominal start: training's exploring starts (`[explore] random_starts`). The
+    /// pile and the perturbation draws are the same as `reset(seed)`'s.
+    pub fn reset_at(&mut self, seed: u64, start: [f32; 2]) -> Result<Vec<f32>, EnvError> {
+        self.reset_inner(seed, None, Some(start))
+    }
+
+    /// A point drawn uniformly from the reachable movement plane (y uniform over the plane,
+    /// then z uniform between the lowest target the clearance allows there and the top).
+    pub fn random_start(&self, rng: &mut impl Rng) -> [f32; 2] {
+        let [[y0, y1], [_, z1]] = self.square;
+        let y = rng.random_range(y0..=y1);
+        let z0 = self.lowest_target(y).min(z1);
+        [y, rng.random_range(z0..=z1)]
     }
 
     /// Like [`PourEnv::reset`] but with `amount` objects whatever the setting says (benchmarks,
     /// tests); the size and shape still come from the setting and `seed`.
     pub fn reset_with_amount(&mut self, seed: u64, amount: u32) -> Result<Vec<f32>, EnvError> {
-        self.reset_inner(seed, Some(amount))
+        self.reset_inner(seed, Some(amount), None)
     }
 
-    fn reset_inner(&mut self, seed: u64, amount: Option<u32>) -> Result<Vec<f32>, EnvError> {
+    fn reset_inner(
+        &mut self,
+        seed: u64,
+        amount: Option<u32>,
+        start_at: Option<[f32; 2]>,
+    ) -> Result<Vec<f32>, EnvError> {
         let mut rng = StdRng::seed_from_u64(seed);
         let c = &self.config;
         let mut pile = Pile::draw(c.setting, &c.shapes, &mut rng);
@@ -219,6 +241,17 @@ impl PourEnv {
         let d2 = rng.random_range(-p..=p);
         let d3 = rng.random_range(-p..=p);
         self.q = self.arm.perturbed_start(d2, d3)?;
+        if let Some([y, z]) = start_at {
+            let [[y0, y1], [_, z1]] = self.square;
+            let y = y.clamp(y0, y1);
+            let z = z.clamp(self.lowest_target(y).min(z1), z1);
+            let pose = PlanePose {
+                y: y as f64,
+                z: z as f64,
+                theta: 0.0,
+            };
+            self.q = self.arm.ik(pose, &self.q)?;
+        }
         let start = self.arm.plane_pose(&self.arm.start_joints()?);
         let mut q6 = self.q;
         q6[5] += 1e-3;

@@ -50,6 +50,11 @@ pub struct ExploreConfig {
     /// Actor steps with uniformly random actions before the policy acts (count; thesis: 0;
     /// its code: 1000).
     pub warmup_steps: u64,
+    /// Share of training episodes that start at a point drawn uniformly from the reachable
+    /// movement plane instead of the (perturbed) nominal start: exploring starts (thesis: 0).
+    /// **Deviation** where set: the critic then sees pours from the whole plane, while the
+    /// greedy policy is still validated and evaluated from the nominal start.
+    pub random_starts: f32,
     /// Double-DQN: ε at the first step (thesis Table 3.4: 1.0).
     pub epsilon_start: f32,
     /// Double-DQN: smallest ε (thesis Table 3.4: 0.01).
@@ -70,6 +75,7 @@ impl Default for ExploreConfig {
                 clip: 0.05,
             },
             warmup_steps: 0,
+            random_starts: 0.0,
             epsilon_start: 1.0,
             epsilon_end: 0.01,
             epsilon_decay: 0.001,
@@ -79,6 +85,25 @@ impl Default for ExploreConfig {
 }
 
 impl ExploreConfig {
+    /// The thesis's text (§3.5.1, Table 3.4): OU noise (θ 0.15, σ 0.02 m, dt 0.01 s, clipped
+    /// at 0.05 m) reset every episode, no warm-up, no exploring starts, linear ε decay.
+    pub fn thesis() -> ExploreConfig {
+        ExploreConfig {
+            noise: NoiseConfig::Ou {
+                theta: 0.15,
+                sigma: 0.02,
+                dt: 0.01,
+                clip: 0.05,
+            },
+            warmup_steps: 0,
+            random_starts: 0.0,
+            epsilon_start: 1.0,
+            epsilon_end: 0.01,
+            epsilon_decay: 0.001,
+            epsilon_schedule: EpsilonDecay::Linear,
+        }
+    }
+
     /// The thesis's public code (REFERENCE.md §2): Gaussian noise of 0.1 of the action bound
     /// `action_bound` clipped at 0.05, 1000 warm-up steps, exponential ε decay.
     pub fn thesis_code(action_bound: f32) -> ExploreConfig {
@@ -89,7 +114,7 @@ impl ExploreConfig {
             },
             warmup_steps: 1000,
             epsilon_schedule: EpsilonDecay::Exponential,
-            ..ExploreConfig::default()
+            ..ExploreConfig::thesis()
         }
     }
 
@@ -126,6 +151,9 @@ impl ExploreConfig {
         let eps = [self.epsilon_start, self.epsilon_end];
         if eps.iter().any(|e| !(0.0..=1.0).contains(e)) || self.epsilon_end > self.epsilon_start {
             return bad("epsilon_end ≤ epsilon_start must both lie in [0, 1]");
+        }
+        if !(0.0..=1.0).contains(&self.random_starts) {
+            return bad("random_starts must lie in [0, 1]");
         }
         if !(self.epsilon_decay >= 0.0 && self.epsilon_decay.is_finite()) {
             return bad("epsilon_decay must be finite and ≥ 0");

@@ -118,6 +118,25 @@ impl RunConfig {
         RunConfig::load(&run_dir.join("config.toml"))
     }
 
+    /// The thesis's numbers as they stand (`deploy/thesis.toml`): its tables' learning numbers
+    /// with no reward scaling, OU exploration from a zero state every episode, no warm-up, no
+    /// exploring starts, the output layers initialised like the others, and `checkpoints/best`
+    /// and early stopping on the training reward (no validation). The environment is the
+    /// task's (`[env]` defaults, the same for every preset).
+    pub fn thesis() -> RunConfig {
+        let mut c = RunConfig::default();
+        c.agent = AgentConfig {
+            reward_scale: 1.0,
+            ..AgentConfig::default()
+        };
+        c.agent.net.output_init = None;
+        c.explore = ExploreConfig::thesis();
+        c.replay.timeouts_terminal = true;
+        c.train.validate_every = 0;
+        c.train.validate_every_s = 0.0;
+        c
+    }
+
     /// The thesis's public code's values where they differ from its text (REFERENCE.md §2).
     pub fn thesis_code(algo: crate::Algo, obs: crate::ObsMode) -> RunConfig {
         let agent = AgentConfig::thesis_code(algo, obs);
@@ -163,6 +182,18 @@ mod tests {
         assert_eq!(shipped, RunConfig::default());
         let back: RunConfig = toml::from_str(&shipped.to_toml()).unwrap();
         assert_eq!(back, shipped);
+    }
+
+    #[test]
+    fn the_shipped_thesis_preset_is_the_thesis_numbers() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/thesis.toml");
+        let shipped = RunConfig::load(&path).unwrap();
+        assert_eq!(shipped, RunConfig::thesis());
+        let t = RunConfig::thesis();
+        assert_eq!(t.agent.reward_scale, 1.0);
+        assert_eq!((t.agent.td3.actor_lr, t.agent.td3.tau), (2.5e-5, 0.01));
+        assert_eq!((t.explore.warmup_steps, t.explore.random_starts), (0, 0.0));
+        assert_eq!(t.train.validate_every, 0);
     }
 
     #[test]

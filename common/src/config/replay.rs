@@ -31,6 +31,14 @@ pub struct ReplayConfig {
     /// Added to `|δ|` to make a priority, `p = |δ| + ε` (same unit as the TD error, > 0);
     /// default 1e-6, so a transition with zero TD error can still be drawn.
     pub epsilon: f64,
+    /// Whether a timeout's last transition is served as the episode's end (bootstrap cut), as
+    /// the thesis's "done" includes the timeout. Default true. The environment pays the
+    /// settlement (the counts, −200) at a timeout and the episode is over, so bootstrapping
+    /// from its next state would add a second settlement that never comes; and the time left
+    /// is not in the observation, so no state can tell a timeout is near. The stored
+    /// transition keeps `terminated` false and `truncated` true (logs, dumps); only the
+    /// batches differ.
+    pub timeouts_terminal: bool,
 }
 
 impl Default for ReplayConfig {
@@ -42,6 +50,7 @@ impl Default for ReplayConfig {
             beta0: 0.4,
             beta_updates: 100_000,
             epsilon: 1e-6,
+            timeouts_terminal: true,
         }
     }
 }

@@ -16,6 +16,21 @@ pub struct TrainConfig {
     /// Episodes averaged into the early-stopping score (mean training reward); ours: 100. (With
     /// 20 the score is so noisy that a lucky early window stops runs after 350–400 episodes.)
     pub score_window: usize,
+    /// Greedy validation: episodes between validations in serial and offline training (0: no
+    /// validation; then `checkpoints/best` and early stopping use the training reward as the
+    /// thesis does). Ours: 25. Each validation runs the current policy without exploration on
+    /// the same `validation_episodes` episodes of the run's setting (seeds `validation_seed` +
+    /// i, never the testing seeds) from the nominal start; `checkpoints/best` is the policy
+    /// with the fewest validation outliers (the higher reward breaks ties), and early stopping
+    /// counts episodes since that improved.
+    pub validate_every: u64,
+    /// Distributed runs: seconds between validations (ours: 30; 0: none).
+    pub validate_every_s: f64,
+    /// Episodes per validation (ours: 10).
+    pub validation_episodes: u32,
+    /// Seed of the first validation episode (ours: 2,000,000; the benchmark's testing episodes
+    /// use 1,000,000 + i and training episodes a splitmix hash of (seed, actor, episode)).
+    pub validation_seed: u64,
     /// Transitions in the replay before the first update ("enough samples", Algorithm 3.1,
     /// line 11); ours: one batch, 64.
     pub learning_starts: usize,
@@ -44,6 +59,10 @@ impl Default for TrainConfig {
             max_episodes: 1000,
             patience: 200,
             score_window: 100,
+            validate_every: 0,
+            validate_every_s: 0.0,
+            validation_episodes: 10,
+            validation_seed: 2_000_000,
             learning_starts: 64,
             updates_per_step: 1,
             weights_every: 1,
@@ -78,6 +97,19 @@ impl TrainConfig {
                     "learning_starts ({}) must be at least the batch size ({batch_size})",
                     self.learning_starts
                 ),
+            ));
+        }
+        if !(self.validate_every_s >= 0.0 && self.validate_every_s.is_finite()) {
+            return Err(ConfigError::invalid(
+                "train",
+                "validate_every_s must be finite and ≥ 0",
+            ));
+        }
+        if (self.validate_every > 0 || self.validate_every_s > 0.0) && self.validation_episodes == 0
+        {
+            return Err(ConfigError::invalid(
+                "train",
+                "validation_episodes must be at least 1 when validation is on",
             ));
         }
         if self.torch_threads < 1 {

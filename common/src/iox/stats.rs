@@ -94,7 +94,7 @@ fn from_wire<E: Copy>(
 /// A process's counters, cumulative since it started. Every field means one thing; a field
 /// that is not about the record's role stays 0.
 #[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("pour::StatsRecord.v2")]
+#[type_name("pour::StatsRecord.v3")]
 #[repr(C)]
 pub struct StatsRecord {
     /// [`Role`] as u32.
@@ -149,6 +149,10 @@ pub struct StatsRecord {
     pub updates_per_s: f64,
     /// Learner: the last update's critic loss (NaN before the first).
     pub critic_loss: f64,
+    /// Learner: mean outliers of the last greedy validation (NaN before the first).
+    pub validation_outliers: f64,
+    /// Learner: the policy version of the last greedy validation (0 before the first).
+    pub validation_version: u64,
 }
 
 impl StatsRecord {

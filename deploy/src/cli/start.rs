@@ -163,7 +163,7 @@ pub fn serial(a: &StartArgs) -> Result<bool> {
     let summary = serial::train(&config, &run_dir, &limits, |p| {
         if p.episodes <= 3 || p.episodes.is_multiple_of(10) || p.episodes == p.max_episodes {
             eprintln!(
-                "episode {:>4}/{}: {:>2} outliers of {:>2}, reward {:>7.1} | last {}: outliers {:>5.2}, reward {:>7.1} | {:>5.1} steps/s, {:>5.1} updates/s, replay {}{}",
+                "episode {:>4}/{}: {:>2} outliers of {:>2}, reward {:>7.1} | last {}: outliers {:>5.2}, reward {:>7.1}{} | {:>5.1} steps/s, {:>5.1} updates/s, replay {}{}",
                 p.episodes,
                 p.max_episodes,
                 p.result.outliers,
@@ -172,6 +172,10 @@ pub fn serial(a: &StartArgs) -> Result<bool> {
                 window.min(p.episodes as usize),
                 p.mean_outliers_recent,
                 p.mean_reward_recent,
+                p.validation.map_or(String::new(), |v| format!(
+                    " | validation (v{}): outliers {:.2}, left in cup {:.2}, reward {:.1}",
+                    v.policy_version, v.mean_outliers, v.mean_in_cup, v.mean_reward
+                )),
                 p.steps_per_s,
                 p.updates_per_s,
                 p.replay_len,

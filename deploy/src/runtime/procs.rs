@@ -132,6 +132,10 @@ pub struct Figures {
     pub updates_per_s: f64,
     /// Transitions in the replay.
     pub replay_size: u64,
+    /// Mean outliers of the learner's last greedy validation (NaN before the first).
+    pub validation_outliers: f64,
+    /// The policy version that validation ran on (0 before the first).
+    pub validation_version: u64,
 }
 
 impl Figures {
@@ -140,6 +144,7 @@ impl Figures {
         let mut f = Figures {
             actor_policy_min: u64::MAX,
             critic_loss: f64::NAN,
+            validation_outliers: f64::NAN,
             ..Default::default()
         };
         // The actors' counters summed (as a restarted actor's incarnations are).
@@ -160,6 +165,10 @@ impl Figures {
                     f.policy_version = t.policy_published;
                     f.updates_per_s = t.updates_per_s;
                     f.critic_loss = t.critic_loss;
+                    if t.validation_version > 0 {
+                        f.validation_outliers = t.validation_outliers;
+                        f.validation_version = t.validation_version;
+                    }
                 }
                 Role::Replay => {
                     f.transitions_received = t.transitions_received;
@@ -218,6 +227,8 @@ impl Figures {
             "replay_size": self.replay_size,
             "sink_waits": self.sink_waits,
             "critic_loss": finite(self.critic_loss),
+            "validation_outliers": finite(self.validation_outliers),
+            "validation_version": self.validation_version,
         })
     }
 }

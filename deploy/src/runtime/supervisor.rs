@@ -179,10 +179,18 @@ impl<'a> Supervisor<'a> {
             if opts.progress && last_print.elapsed() >= Duration::from_secs(2) {
                 last_print = Instant::now();
                 eprintln!(
-                    "{:>6.0} s | episodes {:>5} | recent outliers {:>5.2} | env {:>6.1} steps/s | {:>6.1} updates/s | replay {:>7} | policy v{} (actors ≥ v{}) | restarts {}",
+                    "{:>6.0} s | episodes {:>5} | recent outliers {:>5.2}{} | env {:>6.1} steps/s | {:>6.1} updates/s | replay {:>7} | policy v{} (actors ≥ v{}) | restarts {}",
                     self.started.elapsed().as_secs_f64(),
                     f.episodes,
                     f.mean_outliers_recent,
+                    if f.validation_version > 0 {
+                        format!(
+                            " | validation {:.2} (v{})",
+                            f.validation_outliers, f.validation_version
+                        )
+                    } else {
+                        String::new()
+                    },
                     f.env_steps_per_s,
                     f.updates_per_s,
                     f.replay_size,

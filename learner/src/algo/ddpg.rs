@@ -9,7 +9,7 @@ use rand::rngs::StdRng;
 use tch::nn::{self, OptimizerConfig, VarStore};
 use tch::{Device, Kind};
 
-use super::{Agent, BatchTensors, Losses, finite, td_target, to_vec, weighted_mse};
+use super::{Agent, BatchTensors, Losses, actor_loss, finite, td_target, to_vec, weighted_mse};
 use crate::AgentConfig;
 use crate::LearnerError;
 use crate::nets::{ActorNet, CriticNet};
@@ -93,10 +93,10 @@ impl Agent for Ddpg {
         let critic = finite(&critic_loss, "critic loss")?;
         self.critic_opt.backward_step(&critic_loss);
 
-        let actor_loss = -self
-            .critic
-            .forward(&b.obs, &self.actor.forward(&b.obs))
-            .mean(Kind::Float);
+        let a = self.actor.forward(&b.obs);
+        let q = self.critic.forward(&b.obs, &a);
+        let inv: Vec<f32> = self.config.bounds().iter().map(|b| 1.0 / b).collect();
+        let actor_loss = actor_loss(&q, &a, &inv, self.config.action_l2);
         let actor = finite(&actor_loss, "actor loss")?;
         self.actor_opt.backward_step(&actor_loss);
         let tau = self.config.ddpg.tau;

@@ -103,6 +103,19 @@ impl BatchTensors {
     }
 }
 
+/// The actor's loss of TD3 and DDPG: −mean Q(s, π(s)), plus `l2`·mean((π(s)/bound)²) when
+/// `agent.action_l2` is set (HER's actor regulariser, Andrychowicz et al. 2017): actions the
+/// critic does not ask for decay toward zero instead of saturating the tanh at the plane's
+/// edges.
+pub fn actor_loss(q: &Tensor, action: &Tensor, inv_bounds: &[f32], l2: f64) -> Tensor {
+    let loss = -q.mean(tch::Kind::Float);
+    if l2 == 0.0 {
+        return loss;
+    }
+    let inv = Tensor::from_slice(inv_bounds).to_device(action.device());
+    loss + (action * inv).square().mean(tch::Kind::Float) * l2
+}
+
 /// One-step TD target y = r + γ(1 − done)·q_next. Terminal transitions cut the bootstrap;
 /// truncated ones (timeouts) are not marked done and keep it.
 pub fn td_target(rewards: &Tensor, terminated: &Tensor, q_next: &Tensor, gamma: f64) -> Tensor {

@@ -12,7 +12,7 @@ use rand::rngs::StdRng;
 use tch::nn::{self, OptimizerConfig, VarStore};
 use tch::{Device, Kind, Tensor};
 
-use super::{Agent, BatchTensors, Losses, finite, td3_target, to_vec, weighted_mse};
+use super::{Agent, BatchTensors, Losses, actor_loss, finite, td3_target, to_vec, weighted_mse};
 use crate::AgentConfig;
 use crate::LearnerError;
 use crate::nets::{ActorNet, CriticNet};
@@ -35,6 +35,7 @@ pub struct Td3 {
     bounds: Tensor,
     rng: StdRng,
     updates: u64,
+    inv_bounds: Vec<f32>,
 }
 
 impl Td3 {
@@ -82,6 +83,7 @@ impl Td3 {
             .build(&critic_vs, config.td3.critic_lr)
             .expect("Adam on a CPU store");
         Td3 {
+            inv_bounds: bounds.iter().map(|b| 1.0 / b).collect(),
             bounds: Tensor::from_slice(&bounds).to_device(device),
             config,
             device,
@@ -144,8 +146,9 @@ impl Agent for Td3 {
 
         let mut actor = None;
         if self.updates.is_multiple_of(self.config.td3.policy_delay) {
-            let q = self.critics[0].forward(&b.obs, &self.actor.forward(&b.obs));
-            let actor_loss = -q.mean(Kind::Float);
+            let a = self.actor.forward(&b.obs);
+            let q = self.critics[0].forward(&b.obs, &a);
+            let actor_loss = actor_loss(&q, &a, &self.inv_bounds, self.config.action_l2);
             actor = Some(finite(&actor_loss, "actor loss")?);
             self.actor_opt.backward_step(&actor_loss);
             let tau = self.config.td3.tau;

@@ -1,0 +1,184 @@
+//! Greedy validation for the learner process and offline training, which step no environment:
+//! an evaluator process (Ape-X's), `actor validate`, on a snapshot of the policy. Every
+//! `train.validate_every_s` seconds the learner saves a snapshot checkpoint
+//! (`checkpoints/validating`), starts `actor validate --checkpoint … --json` beside itself and
+//! goes on learning; when the evaluator is done, [`Trainer::record_snapshot_validation`] keeps
+//! the snapshot as `checkpoints/best` if it beats the best so far.
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use crate::trainer::{Trainer, TrainerError, Validation};
+
+/// Why a validation run failed.
+#[derive(Debug, thiserror::Error)]
+pub enum ValidatorError {
+    /// The evaluator could not be started or waited on.
+    #[error("running the evaluator {exe}")]
+    Spawn {
+        /// The `actor` binary.
+        exe: PathBuf,
+        /// The cause.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The evaluator failed or printed no summary.
+    #[error("the evaluator failed: {0}")]
+    Failed(String),
+}
+
+/// The time-driven evaluator of a run.
+pub struct ProcessValidator {
+    exe: PathBuf,
+    snapshot: PathBuf,
+    every: Duration,
+    next: Instant,
+    running: Option<Child>,
+    /// Validations that failed (the run goes on; each is reported on stderr).
+    pub failures: u64,
+}
+
+impl ProcessValidator {
+    /// A validator of `run_dir` every `every_s` seconds (`None` when 0), running the `actor`
+    /// binary found beside the current executable.
+    pub fn new(run_dir: &Path, every_s: f64) -> Option<ProcessValidator> {
+        if every_s <= 0.0 {
+            return None;
+        }
+        let exe = std::env::current_exe()
+            .ok()
+            .and_then(|p| p.parent().map(|d| d.join("actor")))
+            .unwrap_or_else(|| PathBuf::from("actor"));
+        let every = Duration::from_secs_f64(every_s);
+        Some(ProcessValidator {
+            exe,
+            snapshot: run_dir.join("checkpoints").join("validating"),
+            every,
+            next: Instant::now() + every,
+            running: None,
+            failures: 0,
+        })
+    }
+
+    /// Takes a finished validation (recording it) and starts the next one when due (once the
+    /// trainer has updated). Never blocks on the evaluator.
+    pub fn poll(&mut self, trainer: &mut Trainer) -> Result<Option<Validation>, TrainerError> {
+        let mut done = None;
+        if let Some(child) = self.running.as_mut() {
+            match child.try_wait() {
+                Ok(None) => return Ok(None),
+                Ok(Some(_)) | Err(_) => {
+                    let child = self.running.take().expect("running");
+                    match self.collect(child) {
+                        Ok(v) => {
+                            trainer.record_snapshot_validation(v, &self.snapshot)?;
+                            done = Some(v);
+                        }
+                        Err(e) => {
+                            self.failures += 1;
+                            eprintln!("warning: validation {}: {e}", self.failures);
+                        }
+                    }
+                }
+            }
+        }
+        if Instant::now() >= self.next && trainer.agent().updates() > 0 {
+            self.next = Instant::now() + self.every;
+            trainer.save_snapshot(&self.snapshot)?;
+            match Command::new(&self.exe)
+                .arg("validate")
+                .arg("--checkpoint")
+                .arg(&self.snapshot)
+                .arg("--json")
+                .stdin(Stdio::null())
+                .stdout(Stdio::piped())
+                .stderr(Stdio::piped())
+                .spawn()
+            {
+                Ok(c) => self.running = Some(c),
+                Err(source) => {
+                    self.failures += 1;
+                    let e = ValidatorError::Spawn {
+                        exe: self.exe.clone(),
+                        source,
+                    };
+                    eprintln!("warning: validation {}: {e}", self.failures);
+                }
+            }
+        }
+        Ok(done)
+    }
+
+    /// Waits for a running validation and records it (at the end of a run).
+    pub fn finish(&mut self, trainer: &mut Trainer) -> Result<(), TrainerError> {
+        if let Some(child) = self.running.take() {
+            match self.collect(child) {
+                Ok(v) => trainer.record_snapshot_validation(v, &self.snapshot)?,
+                Err(e) => {
+                    self.failures += 1;
+                    eprintln!("warning: validation {}: {e}", self.failures);
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn collect(&self, mut child: Child) -> Result<Validation, ValidatorError> {
+        let mut out = String::new();
+        let mut err = String::new();
+        if let Some(mut s) = child.stdout.take() {
+            let _ = s.read_to_string(&mut out);
+        }
+        if let Some(mut s) = child.stderr.take() {
+            let _ = s.read_to_string(&mut err);
+        }
+        let status = child.wait().map_err(|source| ValidatorError::Spawn {
+            exe: self.exe.clone(),
+            source,
+        })?;
+        if !status.success() {
+            return Err(ValidatorError::Failed(format!("{status}: {}", err.trim())));
+        }
+        parse_summary(&out)
+    }
+}
+
+/// The `actor validate --json` summary on the last line of `out`.
+fn parse_summary(out: &str) -> Result<Validation, ValidatorError> {
+    let line = out
+        .lines()
+        .rev()
+        .find(|l| !l.trim().is_empty())
+        .unwrap_or("");
+    let v: serde_json::Value = serde_json::from_str(line)
+        .map_err(|e| ValidatorError::Failed(format!("no JSON summary ({e}): {line:?}")))?;
+    let num = |k: &str| {
+        v[k].as_f64()
+            .ok_or_else(|| ValidatorError::Failed(format!("the summary has no {k}: {line}")))
+    };
+    Ok(Validation {
+        episodes: num("episodes")? as u32,
+        mean_outliers: num("mean_outliers")?,
+        mean_in_cup: num("mean_in_cup")?,
+        mean_reward: num("mean_reward")?,
+        acceptable: num("acceptable_successes")? as u32,
+        policy_version: num("policy_version")? as u64,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_summary_is_read_from_the_last_line_and_bad_output_is_an_error() {
+        let out = "noise\n{\"episodes\":10,\"mean_outliers\":1.5,\"mean_in_cup\":0.5,\"mean_reward\":200.0,\"acceptable_successes\":7,\"policy_version\":42}\n";
+        let v = parse_summary(out).unwrap();
+        assert_eq!((v.episodes, v.acceptable, v.policy_version), (10, 7, 42));
+        assert_eq!((v.mean_outliers, v.mean_reward), (1.5, 200.0));
+        assert!(parse_summary("").is_err());
+        assert!(parse_summary("{\"episodes\":10}").is_err());
+        assert!(parse_summary("not json").is_err());
+    }
+}
