@@ -4,8 +4,9 @@
 
 # The main job: `supervisor start --actors 8` with the default config (`deploy/pour.toml`):
 # replay, learner and 8 actors over iceoryx2 train the thesis's headline agent (TD3, non-visual
-# with κ) in `runs/main` until 1000 episodes (or Ctrl-C), then its final checkpoint is evaluated
-# on the testing setting with the thesis's protocol (200 episodes). `make run EPISODES=50` caps
+# with κ) in `runs/main` until 1000 episodes (or Ctrl-C), then its best checkpoint (by greedy
+# validation; the final one if no validation ran) is evaluated on the testing setting with the
+# thesis's protocol (200 episodes). `make run EPISODES=50` caps
 # the episodes, `ACTORS=4` changes the actor count.
 RUN_DIR ?= runs/main
 EPISODES ?=
@@ -14,7 +15,7 @@ run: setup
 	cargo build --release --workspace --locked
 	target/release/supervisor selfcheck
 	target/release/supervisor start --actors $(ACTORS) --run-dir $(RUN_DIR) $(if $(EPISODES),--episodes $(EPISODES))
-	target/release/actor eval --setting testing --checkpoint $(RUN_DIR)/checkpoints/latest
+	target/release/actor eval --setting testing --checkpoint $(if $(wildcard $(RUN_DIR)/checkpoints/best),$(RUN_DIR)/checkpoints/best,$(RUN_DIR)/checkpoints/latest)
 
 # Format check, clippy with warnings as errors, and the whole test suite; prints stage timings.
 test:

@@ -29,6 +29,35 @@ fn run(env: &mut PourEnv, seed: u64, actions: &[[f32; 2]]) -> Vec<(Vec<f32>, f32
 }
 
 #[test]
+fn exploring_starts_put_the_cup_upright_anywhere_reachable_with_the_same_pile() {
+    use rand::SeedableRng;
+    let mut env = PourEnv::new(EnvConfig::default()).unwrap();
+    let nominal = env.reset(5).unwrap();
+    let nominal_cup = env.cup();
+    let mut rng = rand::rngs::StdRng::seed_from_u64(1);
+    let mut far = 0;
+    for _ in 0..6 {
+        let start = env.random_start(&mut rng);
+        assert!(env.reachable(start[0], start[1]), "{start:?}");
+        let obs = env.reset_at(5, start).unwrap();
+        let cup = env.cup();
+        assert!((cup[0] - start[0]).abs() < 1e-4 && (cup[1] - start[1]).abs() < 1e-4);
+        // Upright (θ = 0), same κ (same pile), other Δy, Δz.
+        assert!(obs[0].abs() < 1e-4, "θ {}", obs[0]);
+        assert_eq!(obs.last(), nominal.last(), "same pile");
+        let counts = env.scene().unwrap().count();
+        assert_eq!(counts.in_cup, counts.total(), "the pile settles in the cup");
+        let d = ((cup[0] - nominal_cup[0]).powi(2) + (cup[1] - nominal_cup[1]).powi(2)).sqrt();
+        far += usize::from(d > 0.05);
+    }
+    assert!(far >= 3, "starts spread over the plane");
+    // A start outside the plane is clipped into it.
+    env.reset_at(5, [5.0, 5.0]).unwrap();
+    let [y, z] = env.cup();
+    assert!(env.reachable(y, z));
+}
+
+#[test]
 fn same_seed_same_episode() {
     let config = EnvConfig {
         obs: ObsMode::Cam1Cam2,

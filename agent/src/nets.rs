@@ -155,7 +155,13 @@ impl KappaBranch {
         layout.kappa.then(|| KappaBranch {
             offset: layout.kappa_offset() as i64,
             fc1: uniform_linear(p / "kappa1", 1, cfg.kappa_hidden, rng),
-            fc2: uniform_linear_within(p / "kappa2", cfg.kappa_hidden, out, cfg.output_init, rng),
+            fc2: uniform_linear_within(
+                p / "kappa2",
+                cfg.kappa_hidden,
+                out,
+                (cfg.output_init > 0.0).then_some(cfg.output_init),
+                rng,
+            ),
         })
     }
 
@@ -186,7 +192,13 @@ impl ActorNet {
         let n = bounds.len();
         ActorNet {
             trunk: Trunk::new(p, layout, 0, cfg, rng),
-            head: uniform_linear_within(p / "head", cfg.hidden[1], n, cfg.output_init, rng),
+            head: uniform_linear_within(
+                p / "head",
+                cfg.hidden[1],
+                n,
+                (cfg.output_init > 0.0).then_some(cfg.output_init),
+                rng,
+            ),
             kappa: KappaBranch::new(p, layout, n, cfg, rng),
             bounds: Tensor::from_slice(bounds).to_device(p.device()),
         }
@@ -222,7 +234,13 @@ impl CriticNet {
         let inv: Vec<f32> = bounds.iter().map(|b| 1.0 / b).collect();
         CriticNet {
             trunk: Trunk::new(p, layout, bounds.len(), cfg, rng),
-            head: uniform_linear_within(p / "head", cfg.hidden[1], 1, cfg.output_init, rng),
+            head: uniform_linear_within(
+                p / "head",
+                cfg.hidden[1],
+                1,
+                (cfg.output_init > 0.0).then_some(cfg.output_init),
+                rng,
+            ),
             inv_bounds: Tensor::from_slice(&inv).to_device(p.device()),
         }
     }
@@ -255,7 +273,13 @@ impl QNet {
     ) -> Self {
         QNet {
             trunk: Trunk::new(p, layout, 0, cfg, rng),
-            head: uniform_linear_within(p / "head", cfg.hidden[1], n, cfg.output_init, rng),
+            head: uniform_linear_within(
+                p / "head",
+                cfg.hidden[1],
+                n,
+                (cfg.output_init > 0.0).then_some(cfg.output_init),
+                rng,
+            ),
             kappa: KappaBranch::new(p, layout, n, cfg, rng),
         }
     }
@@ -267,5 +291,48 @@ impl QNet {
             q = q - k.forward(obs);
         }
         q
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    /// The largest |action| / bound of a fresh actor over a spread of observations.
+    fn largest_initial_action(output_init: f32) -> f64 {
+        let layout = pour_common::ObsMode::NonvisualKappa.layout();
+        let cfg = NetConfig {
+            output_init,
+            ..NetConfig::default()
+        };
+        let vs = nn::VarStore::new(tch::Device::Cpu);
+        let actor = ActorNet::new(
+            &vs.root(),
+            layout,
+            &[0.1, 0.1],
+            &cfg,
+            &mut StdRng::seed_from_u64(0),
+        );
+        let obs = Tensor::rand(
+            [256, layout.dim() as i64],
+            (tch::Kind::Float, tch::Device::Cpu),
+        ) * 0.4
+            - 0.2;
+        (actor.forward(&obs).abs().max().double_value(&[])) / 0.1
+    }
+
+    #[test]
+    fn a_small_output_init_starts_the_actor_near_the_zero_action() {
+        let small = largest_initial_action(3e-3);
+        let fan_in = largest_initial_action(0.0);
+        assert!(
+            small < 0.05,
+            "U(±3e-3): at most 5 % of the bound, got {small}"
+        );
+        assert!(
+            fan_in > 0.2,
+            "U(±1/√fan_in): a drift of a fifth of the bound or more, got {fan_in}"
+        );
     }
 }

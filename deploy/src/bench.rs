@@ -388,3 +388,39 @@ pub fn table(outcomes: &[Outcome]) -> String {
     }
     out
 }
+
+/// One PNG of learning curves per group (`<out>/curves-<group>.png`, every seed's training and
+/// validation outliers and reward); returns the files written.
+pub fn curves(outcomes: &[Outcome], out: &Path) -> Result<Vec<PathBuf>> {
+    let mut groups: Vec<&str> = Vec::new();
+    for o in outcomes {
+        if !groups.contains(&o.job.group.as_str()) {
+            groups.push(&o.job.group);
+        }
+    }
+    let mut written = Vec::new();
+    for g in groups {
+        let mut runs = Vec::new();
+        for o in outcomes.iter().filter(|o| o.job.group == g) {
+            let metrics = out.join(o.job.dir_name()).join("metrics.csv");
+            runs.push((
+                format!("seed {}", o.job.seed),
+                crate::plot::read_metrics(&metrics)?,
+            ));
+        }
+        let slug: String = g
+            .chars()
+            .map(|c| {
+                if c.is_ascii_alphanumeric() {
+                    c.to_ascii_lowercase()
+                } else {
+                    '-'
+                }
+            })
+            .collect();
+        let path = out.join(format!("curves-{}.png", slug.trim_matches('-')));
+        crate::plot::learning_curves(&path, g, &runs, None)?;
+        written.push(path);
+    }
+    Ok(written)
+}

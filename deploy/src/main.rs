@@ -4,7 +4,9 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod cli;
-use cli::{bench_learning, bench_scaling, bench_transport, dump, selfcheck, start, status, stop};
+use cli::{
+    bench_learning, bench_scaling, bench_transport, curves, dump, selfcheck, start, status, stop,
+};
 
 /// Starts a pour run (replay, learner and N actors over iceoryx2 shared memory), shows its
 /// progress, restarts crashed processes and shuts the run down in order.
@@ -34,6 +36,9 @@ enum Command {
     /// The transport benchmark: transitions over iceoryx2 between two processes against an
     /// in-process crossbeam channel, throughput (saturated) and latency p50/p99 (paced).
     BenchTransport(bench_transport::BenchTransportArgs),
+    /// Draw learning curves (training and validation outliers and reward per episode) of one
+    /// or more runs into a PNG.
+    Curves(curves::CurvesArgs),
     /// Check that everything a run needs works on this machine: libtorch (learner), rapier3d
     /// (actor), MCAP (replay) and iceoryx2 shared memory between two processes.
     Selfcheck(selfcheck::SelfcheckArgs),
@@ -50,6 +55,7 @@ fn main() -> ExitCode {
         Command::BenchScaling(a) => bench_scaling::run(a),
         Command::BenchTransport(a) => bench_transport::run(a),
         Command::Selfcheck(a) => selfcheck::run(a),
+        Command::Curves(a) => curves::run(a),
     };
     match result {
         Ok(true) => ExitCode::SUCCESS,

@@ -179,7 +179,7 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
         }
         if let Some(v) = validator.as_mut() {
             if stopping {
-                v.finish(&mut trainer)?;
+                v.finish();
             } else if let Some(done) = v.poll(&mut trainer)? {
                 eprintln!(
                     "validation of v{}: {:.2} outliers, reward {:.1} over {} episodes",

@@ -110,18 +110,18 @@ impl ProcessValidator {
         Ok(done)
     }
 
-    /// Waits for a running validation and records it (at the end of a run).
-    pub fn finish(&mut self, trainer: &mut Trainer) -> Result<(), TrainerError> {
-        if let Some(child) = self.running.take() {
-            match self.collect(child) {
-                Ok(v) => trainer.record_snapshot_validation(v, &self.snapshot)?,
-                Err(e) => {
-                    self.failures += 1;
-                    eprintln!("warning: validation {}: {e}", self.failures);
-                }
-            }
-        }
-        Ok(())
+    /// Ends validation at the end of a run: a validation still running is stopped and not
+    /// counted (the run's shutdown does not wait for it; the message says so), its snapshot
+    /// removed. Returns whether one was stopped.
+    pub fn finish(&mut self) -> bool {
+        let Some(mut child) = self.running.take() else {
+            return false;
+        };
+        let _ = child.kill();
+        let _ = child.wait();
+        let _ = std::fs::remove_dir_all(&self.snapshot);
+        eprintln!("a validation was still running at shutdown: stopped, not counted");
+        true
     }
 
     fn collect(&self, mut child: Child) -> Result<Validation, ValidatorError> {

@@ -19,10 +19,11 @@ pub struct NetConfig {
     /// LayerNorm on every hidden layer (thesis §3.5.1: yes).
     pub layer_norm: bool,
     /// Bound of the uniform initialisation of the output layers (actor, critic and Q heads, the
-    /// κ branch's last layer); unset: U(±1/√fan_in) like every layer (the thesis's code). The
+    /// κ branch's last layer); 0: U(±1/√fan_in) like every layer (the thesis's code). Ours:
+    /// 3e-3 (**deviation**). The
     /// DDPG paper's 3e-3 starts the actor near the zero action everywhere: with 1/√300 its
     /// pre-tanh output has sd ≈ 0.5, a seed-specific drift of ±5 cm per step.
-    pub output_init: Option<f32>,
+    pub output_init: f32,
 }
 
 impl Default for NetConfig {
@@ -31,7 +32,7 @@ impl Default for NetConfig {
             hidden: [400, 300],
             kappa_hidden: 32,
             layer_norm: true,
-            output_init: None,
+            output_init: 3e-3,
         }
     }
 }
@@ -133,7 +134,8 @@ pub struct AgentConfig {
     /// window), 2.8 with 0.01 (and a 100-episode window); see `docs/results.md`.
     pub reward_scale: f32,
     /// Weight of the actor's action regulariser in TD3 and DDPG: the actor's loss adds
-    /// `action_l2`·mean((π(s)/bound)²) (HER's `action_l2`; thesis: 0). Every nonzero move
+    /// `action_l2`·mean((π(s)/bound)²) (HER's `action_l2`, there 1.0; thesis: 0; ours: 0.1,
+    /// **deviation**). Every nonzero move
     /// costs the pour time (the wrist turns only in the frames a move leaves) and a policy
     /// pressed against the plane's edge pays −2 per step, yet the critic's gradient through a
     /// saturated tanh is near zero; the regulariser lets such actions decay.
@@ -162,7 +164,7 @@ impl Default for AgentConfig {
             gamma: 0.99,
             batch_size: 64,
             reward_scale: 0.01,
-            action_l2: 0.0,
+            action_l2: 0.1,
             action_bound: 0.1,
             omega_bound: 0.1,
             net: NetConfig::default(),
@@ -234,12 +236,8 @@ impl AgentConfig {
         if self.net.hidden.contains(&0) || self.net.kappa_hidden == 0 {
             return bad("layer sizes must be positive");
         }
-        if self
-            .net
-            .output_init
-            .is_some_and(|b| b.is_nan() || b <= 0.0 || b.is_infinite())
-        {
-            return bad("net.output_init must be positive and finite");
+        if !(self.net.output_init >= 0.0 && self.net.output_init.is_finite()) {
+            return bad("net.output_init must be finite and ≥ 0");
         }
         for (name, tau) in [("td3.tau", self.td3.tau), ("ddpg.tau", self.ddpg.tau)] {
             if !(tau > 0.0 && tau <= 1.0) {

@@ -53,7 +53,7 @@ pub struct ExploreConfig {
     /// Share of training episodes that start at a point drawn uniformly from the reachable
     /// movement plane instead of the (perturbed) nominal start: exploring starts (thesis: 0).
     /// **Deviation** where set: the critic then sees pours from the whole plane, while the
-    /// greedy policy is still validated and evaluated from the nominal start.
+    /// greedy policy is still validated and evaluated from the nominal start. Ours: 0.5.
     pub random_starts: f32,
     /// Double-DQN: ε at the first step (thesis Table 3.4: 1.0).
     pub epsilon_start: f32,
@@ -75,7 +75,7 @@ impl Default for ExploreConfig {
                 clip: 0.05,
             },
             warmup_steps: 0,
-            random_starts: 0.0,
+            random_starts: 0.5,
             epsilon_start: 1.0,
             epsilon_end: 0.01,
             epsilon_decay: 0.001,

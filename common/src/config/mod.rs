@@ -127,9 +127,10 @@ impl RunConfig {
         let mut c = RunConfig::default();
         c.agent = AgentConfig {
             reward_scale: 1.0,
+            action_l2: 0.0,
             ..AgentConfig::default()
         };
-        c.agent.net.output_init = None;
+        c.agent.net.output_init = 0.0;
         c.explore = ExploreConfig::thesis();
         c.replay.timeouts_terminal = true;
         c.train.validate_every = 0;

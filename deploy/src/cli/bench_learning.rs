@@ -20,7 +20,8 @@ pub struct BenchLearningArgs {
     #[arg(long)]
     episodes: Option<u64>,
     /// Only these groups, by index in the protocol's order (0: TD3 non-visual κ ×5,
-    /// 1: DDPG ×3, 2: DDQN ×3, 3: TD3 structural ×3).
+    /// 1: DDPG ×5, 2: DDQN ×5, 3: TD3 structural ×3, 4: TD3 non-visual without κ ×3,
+    /// 5: TD3 κ on cylinders ×3, 6: on spheres ×3, 7: TD3 with the thesis preset ×3).
     #[arg(long, value_delimiter = ',')]
     groups: Option<Vec<usize>>,
     /// Config file for training.
@@ -78,6 +79,9 @@ fn bench_learning(opts: pour_deploy::bench::Options, groups: Option<Vec<usize>>)
     let outcomes = bench::run(jobs, &opts)?;
     let table = bench::table(&outcomes);
     std::fs::write(opts.out.join("table.md"), &table)?;
+    for png in bench::curves(&outcomes, &opts.out)? {
+        eprintln!("learning curves: {}", png.display());
+    }
     println!("{table}");
     Ok(!outcomes.is_empty())
 }

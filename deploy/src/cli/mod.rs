@@ -7,6 +7,7 @@ use clap::Args;
 pub mod bench_learning;
 pub mod bench_scaling;
 pub mod bench_transport;
+pub mod curves;
 pub mod dump;
 pub mod selfcheck;
 pub mod start;

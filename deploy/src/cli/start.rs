@@ -83,8 +83,25 @@ fn episodes_arg(e: Option<u64>) -> Result<Option<u64>> {
     Ok(e)
 }
 
+/// Draws the run's learning curves from its `metrics.csv` into `<run_dir>/curves.png` (a
+/// warning, not an error, when it cannot).
+fn write_curves(run_dir: &std::path::Path, title: &str) {
+    let metrics = run_dir.join("metrics.csv");
+    if !metrics.exists() {
+        return;
+    }
+    let png = run_dir.join("curves.png");
+    let drawn = pour_deploy::plot::read_metrics(&metrics)
+        .and_then(|c| pour_deploy::plot::learning_curves(&png, title, &[("run".into(), c)], None));
+    match drawn {
+        Ok(()) => eprintln!("learning curves: {}", png.display()),
+        Err(e) => eprintln!("warning: no learning curves: {e:#}"),
+    }
+}
+
 /// `supervisor start --actors N`: the distributed run.
 pub fn distributed(a: &StartArgs) -> ExitCode {
+    let run_dir = default_run_dir(a);
     let run = || -> Result<pour_deploy::runtime::Outcome> {
         let config = resolve_config(a)?;
         let episodes = episodes_arg(a.episodes)?;
@@ -94,7 +111,7 @@ pub fn distributed(a: &StartArgs) -> ExitCode {
         let episodes = episodes.or(Some(config.train.max_episodes));
         let opts = pour_deploy::runtime::StartOptions {
             config,
-            run_dir: default_run_dir(a),
+            run_dir: run_dir.clone(),
             actors: a.actors,
             episodes,
             duration: duration_arg(a.duration)?,
@@ -104,7 +121,12 @@ pub fn distributed(a: &StartArgs) -> ExitCode {
         };
         pour_deploy::runtime::start(&opts)
     };
-    match run() {
+    let outcome = run();
+    write_curves(
+        &run_dir,
+        &format!("{} {} ({} actors)", a.algo, a.obs, a.actors),
+    );
+    match outcome {
         Ok(o) => {
             let mut v = o.figures.to_json();
             v["ending"] = o.ending.name().into();
@@ -184,6 +206,7 @@ pub fn serial(a: &StartArgs) -> Result<bool> {
             );
         }
     })?;
+    write_curves(&run_dir, &format!("{} {} (serial)", a.algo, a.obs));
     if a.json {
         println!("{}", summary.to_json());
     } else {

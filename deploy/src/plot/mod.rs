@@ -122,8 +122,14 @@ impl Canvas {
     }
 }
 
-/// A glyph of the embedded font ('?' for characters it lacks; Greek letters spelled out).
+/// A glyph of the embedded font (κ, μ, σ drawn as k, u, s; '?' for other characters it lacks).
 fn glyph(ch: char) -> (u8, [u8; 12]) {
+    let ch = match ch {
+        'κ' => 'k',
+        'μ' => 'u',
+        'σ' => 's',
+        c => c,
+    };
     let code = ch as u32;
     if (32..=126).contains(&code) {
         glyphs::GLYPHS[(code - 32) as usize]

@@ -176,6 +176,17 @@ mod tests {
     }
 
     #[test]
+    fn the_action_regulariser_adds_the_mean_squared_normalised_action() {
+        let q = t(&[1.0, 3.0]);
+        let a = t(&[0.1, -0.05, 0.0, 0.1]).view([2, 2]);
+        let plain = actor_loss(&q, &a, &[10.0, 20.0], 0.0).double_value(&[]);
+        assert_eq!(plain, -2.0);
+        // (a/bound)² = 1, 1, 0, 4 → mean 1.5; × 0.1.
+        let reg = actor_loss(&q, &a, &[10.0, 20.0], 0.1).double_value(&[]);
+        assert!((reg - (-2.0 + 0.15)).abs() < 1e-6, "{reg}");
+    }
+
+    #[test]
     fn terminal_rows_cut_the_bootstrap() {
         let y = td_target(&t(&[1.0, 1.0]), &t(&[0.0, 1.0]), &t(&[10.0, 10.0]), 0.99);
         assert_eq!(to_vec(&y), [1.0 + 9.9, 1.0]);
