@@ -1,8 +1,10 @@
 //! Learner-only training (`learner --from-dump FILE…`): trains any of the three algorithms on
 //! the transitions of one or more logs or dumps (the MCAP format of `pour_replay::log`), with
 //! no actors and no replay process, through the same learner loop as serial and distributed
-//! runs ([`crate::trainer`]), then leaves `checkpoints/latest` that `actor eval` reads. A run
-//! directory that already holds `checkpoints/latest` resumes from it.
+//! runs ([`crate::trainer`]), then leaves `checkpoints/latest` that `actor eval` reads. Every
+//! `train.validate_every_s` seconds an `actor validate` evaluator scores a snapshot and keeps
+//! the best as `checkpoints/best`. A run directory that already holds `checkpoints/latest`
+//! resumes from it.
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -14,6 +16,7 @@ use rand::rngs::StdRng;
 
 use crate::source::{BufferSource, DumpError, load_dumps};
 use crate::trainer::{Trainer, TrainerError};
+use crate::validator::ProcessValidator;
 
 /// Errors of offline training.
 #[derive(Debug, thiserror::Error)]
@@ -74,8 +77,13 @@ pub fn train(
         min_len: run.agent.batch_size,
     };
     let mut recent = VecDeque::with_capacity(1000);
+    // Greedy validation by time, as in distributed runs (an evaluator process on a snapshot).
+    let mut validator = ProcessValidator::new(run_dir, run.train.validate_every_s);
     for u in 1..=updates {
         trainer.learn(&mut source, &mut NoActors)?;
+        if let Some(v) = validator.as_mut() {
+            v.poll(&mut trainer)?;
+        }
         if recent.len() == 1000 {
             recent.pop_front();
         }
@@ -83,6 +91,9 @@ pub fn train(
         if u % 1000 == 0 || u == updates {
             progress(u, recent.iter().sum::<f64>() / recent.len() as f64);
         }
+    }
+    if let Some(v) = validator.as_mut() {
+        v.finish();
     }
     let checkpoint = trainer.finish()?;
     Ok(OfflineSummary {

@@ -124,14 +124,16 @@ impl RunConfig {
     /// and early stopping on the training reward (no validation). The environment is the
     /// task's (`[env]` defaults, the same for every preset).
     pub fn thesis() -> RunConfig {
-        let mut c = RunConfig::default();
-        c.agent = AgentConfig {
-            reward_scale: 1.0,
-            action_l2: 0.0,
-            ..AgentConfig::default()
+        let mut c = RunConfig {
+            agent: AgentConfig {
+                reward_scale: 1.0,
+                action_l2: 0.0,
+                ..AgentConfig::default()
+            },
+            explore: ExploreConfig::thesis(),
+            ..RunConfig::default()
         };
         c.agent.net.output_init = 0.0;
-        c.explore = ExploreConfig::thesis();
         c.replay.timeouts_terminal = true;
         c.train.validate_every = 0;
         c.train.validate_every_s = 0.0;
