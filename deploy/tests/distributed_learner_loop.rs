@@ -6,13 +6,19 @@ mod support;
 
 use support::{small_config, start_ok, summary};
 
-/// The small config with a score window of 2 episodes and the given patience.
+/// The small config with a score window of 2 episodes and the given patience, scored on the
+/// training reward (no validation: the thesis's rule).
 fn config(dir: &std::path::Path, patience: u64) -> std::path::PathBuf {
     let path = small_config(dir, 1 << 20);
     let text = std::fs::read_to_string(&path)
         .unwrap()
         .replace("score_window = 100", "score_window = 2")
+        .replace("validate_every_s = 30.0", "validate_every_s = 0.0")
         .replace("patience = 200", &format!("patience = {patience}"));
+    assert!(
+        text.contains("validate_every_s = 0.0"),
+        "pour.toml names validate_every_s"
+    );
     std::fs::write(&path, text).unwrap();
     path
 }
@@ -47,6 +53,34 @@ fn a_distributed_run_writes_metrics_and_the_best_checkpoint() {
         run_dir.join("checkpoints/best/policy.safetensors").exists(),
         "a full window of 2 episodes with updates gives a best checkpoint"
     );
+}
+
+#[test]
+fn a_distributed_learner_validates_snapshots_and_keeps_the_best() {
+    let dir = tempfile::tempdir().unwrap();
+    let run_dir = dir.path().join("run");
+    let path = small_config(dir.path(), 1 << 20);
+    let text = std::fs::read_to_string(&path)
+        .unwrap()
+        .replace("validate_every_s = 30.0", "validate_every_s = 2.0")
+        .replace("validation_episodes = 10", "validation_episodes = 1");
+    assert!(text.contains("validate_every_s = 2.0") && text.contains("validation_episodes = 1"));
+    std::fs::write(&path, text).unwrap();
+    let out = start_ok(&run_dir, &path, &["--actors", "1", "--duration", "25"]);
+    let s = summary(&out);
+    assert!(s["validation_version"].as_u64().unwrap() > 0, "{s}");
+    assert!(s["validation_outliers"].is_number(), "{s}");
+    // The validated snapshot became the best checkpoint, and its figures are in metrics.csv.
+    let best = run_dir.join("checkpoints/best");
+    assert!(best.join("policy.safetensors").exists());
+    let state: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(best.join("state.json")).unwrap()).unwrap();
+    assert!(state["policy_version"].as_u64().unwrap() > 0, "{state}");
+    let validated = metric_rows(&run_dir)
+        .iter()
+        .filter(|r| !r.ends_with(",,,"))
+        .count();
+    assert!(validated >= 1, "a metrics row carries a validation");
 }
 
 #[test]

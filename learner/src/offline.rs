@@ -66,6 +66,7 @@ pub fn train(
     let (mut buffer, run) = load_dumps(files, config.as_ref())?;
     tch::set_num_threads(run.train.torch_threads);
     let mut trainer = Trainer::open(&run, run_dir)?;
+    trainer.validate_by_time();
     let path = run_dir.join("config.toml");
     std::fs::write(&path, run.to_toml()).map_err(|source| OfflineError::Io { path, source })?;
     // Sampling draws from the agent's seed, as the learner's own noise does.

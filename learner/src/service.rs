@@ -127,6 +127,7 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
     let config = RunConfig::load_run(run_dir)?;
     tch::set_num_threads(config.train.torch_threads);
     let mut trainer = Trainer::open(&config, run_dir)?;
+    trainer.validate_by_time();
 
     let node = iox::node(prefix, "learner")?;
     let _ = node.wait(Duration::ZERO);

@@ -184,6 +184,7 @@ pub struct Trainer {
     session_updates: u64,
     pending_validation: Option<Validation>,
     last_validation: Option<Validation>,
+    validates_by_time: bool,
 }
 
 impl Trainer {
@@ -244,6 +245,7 @@ impl Trainer {
             session_updates: 0,
             pending_validation: None,
             last_validation: None,
+            validates_by_time: false,
         })
     }
 
@@ -262,18 +264,31 @@ impl Trainer {
         self.agent.as_ref()
     }
 
-    /// Whether greedy validation decides `checkpoints/best` and early stopping (the config
-    /// validates by episodes or by seconds).
+    /// Validation comes by time (`train.validate_every_s`, distributed and offline runs, an
+    /// evaluator process) rather than by episodes (`train.validate_every`, serial runs).
+    pub fn validate_by_time(&mut self) {
+        self.validates_by_time = true;
+    }
+
+    /// Whether greedy validation decides `checkpoints/best` and early stopping: the config
+    /// validates on this run's clock (episodes, or seconds).
     pub fn validates(&self) -> bool {
         let t = &self.config.train;
-        t.validate_every > 0 || t.validate_every_s > 0.0
+        if self.validates_by_time {
+            t.validate_every_s > 0.0
+        } else {
+            t.validate_every > 0
+        }
     }
 
     /// Whether a validation is due before the next finished episode is counted (every
     /// `train.validate_every` episodes, once learning has started).
     pub fn validation_due(&self) -> bool {
         let every = self.config.train.validate_every;
-        every > 0 && self.agent.updates() > 0 && (self.state.episodes + 1).is_multiple_of(every)
+        !self.validates_by_time
+            && every > 0
+            && self.agent.updates() > 0
+            && (self.state.episodes + 1).is_multiple_of(every)
     }
 
     /// Runs `validator` on the current policy and records it ([`Trainer::record_validation`]).

@@ -403,12 +403,9 @@ mod tests {
     #[test]
     fn ticks_are_round_and_cover_the_range() {
         assert_eq!(ticks(0.0, 10.0, 5), vec![0.0, 2.0, 4.0, 6.0, 8.0, 10.0]);
-        let t = ticks(-0.37, 1.2, 6);
-        assert!(t.first().unwrap() >= &-0.37 && t.last().unwrap() <= &1.2);
-        assert!(
-            t.windows(2).all(|w| ((w[1] - w[0]) - 0.2).abs() < 1e-9),
-            "{t:?}"
-        );
+        // A raw step of 0.26 rounds up to 0.5.
+        assert_eq!(ticks(-0.37, 1.2, 6), vec![0.0, 0.5, 1.0]);
+        assert_eq!(ticks(-3.0, 40.0, 6), vec![0.0, 10.0, 20.0, 30.0, 40.0]);
     }
 
     #[test]
