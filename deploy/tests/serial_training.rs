@@ -163,11 +163,22 @@ fn small() -> RunConfig {
     c
 }
 
+/// `metrics.csv` without its `wall_s` column (the only one that differs between equal runs).
 fn metrics_without_time(dir: &Path) -> Vec<String> {
-    std::fs::read_to_string(dir.join("metrics.csv"))
-        .unwrap()
+    let text = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    let wall = text
         .lines()
-        .map(|l| l.rsplit_once(',').unwrap().0.to_owned())
+        .next()
+        .unwrap()
+        .split(',')
+        .position(|h| h == "wall_s")
+        .expect("a wall_s column");
+    text.lines()
+        .map(|l| {
+            let mut f: Vec<&str> = l.split(',').collect();
+            f.remove(wall);
+            f.join(",")
+        })
         .collect()
 }
 

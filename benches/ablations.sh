@@ -1,0 +1,83 @@
+#!/usr/bin/env bash
+# The learning ablations of docs/results.md ("Learning (issue 14)"): each of our changes to the
+# thesis's learning numbers reverted on its own, TD3 non-visual κ, serial training, two seeds,
+# each agent's best checkpoint evaluated on the testing setting (the benchmark's seeds).
+#
+#   benches/ablations.sh OUT [EPISODES] [EVAL_EPISODES] [SEEDS] [VARIANTS]
+#
+# Two agents train side by side (one libtorch thread each). Every variant's config is
+# deploy/pour.toml with one line changed; OUT/results.jsonl gets one line per agent, and
+# OUT/table.md the rows. Uses the release binaries (`cargo build --release` first).
+set -euo pipefail
+out=${1:?usage: benches/ablations.sh OUT [EPISODES] [EVAL_EPISODES] [SEEDS] [VARIANTS]}
+episodes=${2:-200}
+eval_episodes=${3:-200}
+seeds=${4:-"0 1"}
+variants=${5:-"default no-random-starts fan-in-init timeouts-bootstrap no-action-l2 best-by-training-reward"}
+bin=${BIN:-target/release}
+mkdir -p "$out"
+
+# variant → the line of pour.toml it replaces and the replacement.
+edit() {
+  case "$1" in
+    default) cat deploy/pour.toml ;;
+    no-random-starts) sed 's/^random_starts = 0.5 /random_starts = 0.0 /' deploy/pour.toml ;;
+    fan-in-init) sed 's/^output_init = 0.003 /output_init = 0.0 /' deploy/pour.toml ;;
+    timeouts-bootstrap) sed 's/^timeouts_terminal = true /timeouts_terminal = false /' deploy/pour.toml ;;
+    no-action-l2) sed 's/^action_l2 = 0.1 /action_l2 = 0.0 /' deploy/pour.toml ;;
+    best-by-training-reward) sed 's/^validate_every = 25 /validate_every = 0 /' deploy/pour.toml ;;
+    *) echo "unknown variant $1" >&2; exit 2 ;;
+  esac
+}
+
+one() {
+  local v=$1 s=$2 dir="$out/$1-s$2"
+  mkdir -p "$dir"
+  edit "$v" > "$dir/config.in.toml"
+  if [ "$v" != default ] && cmp -s "$dir/config.in.toml" deploy/pour.toml; then
+    echo "variant $v changed nothing in deploy/pour.toml" >&2; exit 2
+  fi
+  local t0=$SECONDS
+  "$bin/supervisor" start --serial --json --config "$dir/config.in.toml" --seed "$s" \
+    --episodes "$episodes" --run-dir "$dir" > "$dir/train.json" 2> "$dir/train.log"
+  local train_s=$((SECONDS - t0))
+  local ckpt="$dir/checkpoints/best"; [ -d "$ckpt" ] || ckpt="$dir/checkpoints/latest"
+  "$bin/actor" eval --setting testing --seed 1000000 --episodes "$eval_episodes" --jobs 1 \
+    --json --checkpoint "$ckpt" > "$dir/eval.jsonl" 2> "$dir/eval.log"
+  python3 - "$v" "$s" "$train_s" "$dir" >> "$out/results.jsonl" <<'PY'
+import json, sys
+v, s, train_s, d = sys.argv[1:]
+ev = json.loads(open(f"{d}/eval.jsonl").read().strip().splitlines()[-1])
+tr = json.loads(open(f"{d}/train.json").read().strip().splitlines()[-1])
+print(json.dumps({"variant": v, "seed": int(s), "train_s": int(train_s), "episodes": tr["episodes"],
+  "mean_outliers": ev["mean_outliers"], "acceptable_successes": ev["acceptable_successes"],
+  "mean_reward": ev["mean_reward"], "eval_episodes": ev["episodes"]}))
+PY
+  echo "done $v seed $s: $(tail -n 1 "$out/results.jsonl")" >&2
+}
+
+jobs=()
+for v in $variants; do for s in $seeds; do jobs+=("$v $s"); done; done
+i=0
+while [ $i -lt ${#jobs[@]} ]; do
+  one ${jobs[$i]} &
+  if [ $((i + 1)) -lt ${#jobs[@]} ]; then one ${jobs[$((i + 1))]} & fi
+  wait
+  i=$((i + 2))
+done
+
+python3 - "$out" > "$out/table.md" <<'PY'
+import json, sys, collections
+rows = [json.loads(l) for l in open(f"{sys.argv[1]}/results.jsonl")]
+by = collections.OrderedDict()
+for r in rows: by.setdefault(r["variant"], []).append(r)
+print("| variant | seeds | testing outliers per seed | mean | AS per seed | mean reward |")
+print("|---|---|---|---|---|---|")
+for v, rs in by.items():
+    rs.sort(key=lambda r: r["seed"])
+    print(f"| {v} | {len(rs)} | {', '.join(f'{r['mean_outliers']:.2f}' for r in rs)} | "
+          f"{sum(r['mean_outliers'] for r in rs)/len(rs):.2f} | "
+          f"{', '.join(str(r['acceptable_successes']) for r in rs)} | "
+          f"{sum(r['mean_reward'] for r in rs)/len(rs):.1f} |")
+PY
+cat "$out/table.md"
