@@ -409,6 +409,7 @@ pub fn curves(outcomes: &[Outcome], out: &Path) -> Result<Vec<PathBuf>> {
             ));
         }
         let slug: String = g
+            .replace('κ', "kappa")
             .chars()
             .map(|c| {
                 if c.is_ascii_alphanumeric() {
@@ -418,7 +419,11 @@ pub fn curves(outcomes: &[Outcome], out: &Path) -> Result<Vec<PathBuf>> {
                 }
             })
             .collect();
-        let path = out.join(format!("curves-{}.png", slug.trim_matches('-')));
+        let mut slug = slug.trim_matches('-').to_owned();
+        while slug.contains("--") {
+            slug = slug.replace("--", "-");
+        }
+        let path = out.join(format!("curves-{slug}.png"));
         crate::plot::learning_curves(&path, g, &runs, None)?;
         written.push(path);
     }

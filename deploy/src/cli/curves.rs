@@ -27,9 +27,16 @@ pub struct CurvesArgs {
 pub fn run(a: CurvesArgs) -> Result<bool> {
     let mut runs = Vec::new();
     for dir in &a.runs {
-        let name = dir
+        let name: String = dir
             .file_name()
             .map_or_else(|| dir.display().to_string(), |n| n.to_string_lossy().into());
+        // `…-s3` (the benchmark's and our run directories) reads as "seed 3".
+        let name = match name.rsplit_once("-s") {
+            Some((_, seed)) if !seed.is_empty() && seed.chars().all(|c| c.is_ascii_digit()) => {
+                format!("seed {seed}")
+            }
+            _ => name,
+        };
         runs.push((name, plot::read_metrics(&dir.join("metrics.csv"))?));
     }
     let ceiling = match a.ceiling.as_deref() {

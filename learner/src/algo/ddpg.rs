@@ -94,9 +94,9 @@ impl Agent for Ddpg {
         self.critic_opt.backward_step(&critic_loss);
 
         let a = self.actor.forward(&b.obs);
-        let q = self.critic.forward(&b.obs, &a);
+        let q_pi = self.critic.forward(&b.obs, &a);
         let inv: Vec<f32> = self.config.bounds().iter().map(|b| 1.0 / b).collect();
-        let actor_loss = actor_loss(&q, &a, &inv, self.config.action_l2);
+        let actor_loss = actor_loss(&q_pi, &a, &inv, self.config.action_l2);
         let actor = finite(&actor_loss, "actor loss")?;
         self.actor_opt.backward_step(&actor_loss);
         let tau = self.config.ddpg.tau;
