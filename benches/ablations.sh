@@ -5,6 +5,7 @@
 #
 #   benches/ablations.sh OUT [EPISODES] [EVAL_EPISODES] [SEEDS] [VARIANTS]
 #
+# critic-kappa is the other way round: a change tried on top of the default.
 # Two agents train side by side (one libtorch thread each). Every variant's config is
 # deploy/pour.toml with one line changed; OUT/results.jsonl gets one line per agent, and
 # OUT/table.md the rows. Uses the release binaries (`cargo build --release` first).
@@ -13,7 +14,7 @@ out=${1:?usage: benches/ablations.sh OUT [EPISODES] [EVAL_EPISODES] [SEEDS] [VAR
 episodes=${2:-200}
 eval_episodes=${3:-200}
 seeds=${4:-"0 1"}
-variants=${5:-"default no-random-starts fan-in-init timeouts-bootstrap no-action-l2 best-by-training-reward"}
+variants=${5:-"default no-random-starts fan-in-init timeouts-bootstrap no-action-l2 best-by-training-reward critic-kappa"}
 bin=${BIN:-target/release}
 mkdir -p "$out"
 
@@ -26,6 +27,7 @@ edit() {
     timeouts-bootstrap) sed 's/^timeouts_terminal = true /timeouts_terminal = false /' deploy/pour.toml ;;
     no-action-l2) sed 's/^action_l2 = 0.1 /action_l2 = 0.0 /' deploy/pour.toml ;;
     best-by-training-reward) sed 's/^validate_every = 25 /validate_every = 0 /' deploy/pour.toml ;;
+    critic-kappa) sed 's/^critic_kappa = false /critic_kappa = true /' deploy/pour.toml ;;
     *) echo "unknown variant $1" >&2; exit 2 ;;
   esac
 }

@@ -11,8 +11,8 @@
 //! ```
 //!
 //! The κ branch (1 → 32 → n, ReLU) is subtracted from the actor's pre-tanh output, or from the
-//! Q values of Double-DQN; critics never see κ. Actor outputs are tanh scaled to the action
-//! bounds. Critics read the action divided by its bound, so every input is of order one.
+//! Q values of Double-DQN; critics see κ only with `net.critic_kappa` (the thesis's never do).
+//! Actor outputs are tanh scaled to the action bounds. Critics read the action divided by its bound, so every input is of order one.
 //!
 //! Weights are drawn from U(±1/√fan_in) with the agent's own seeded generator (not libtorch's
 //! global one), so an agent's initial weights depend on its seed only, whatever else runs. The
@@ -214,12 +214,15 @@ impl ActorNet {
     }
 }
 
-/// A critic: (observation, action) → Q. Never sees κ.
+/// A critic: (observation, action) → Q. Sees κ (beside the action) only when
+/// `net.critic_kappa` is set; the thesis's critics never do.
 #[derive(Debug)]
 pub struct CriticNet {
     trunk: Trunk,
     head: nn::Linear,
     inv_bounds: Tensor,
+    /// Where κ is in the observation, when the critic reads it (`net.critic_kappa`).
+    kappa: Option<i64>,
 }
 
 impl CriticNet {
@@ -232,8 +235,10 @@ impl CriticNet {
         rng: &mut StdRng,
     ) -> Self {
         let inv: Vec<f32> = bounds.iter().map(|b| 1.0 / b).collect();
+        let kappa = (cfg.critic_kappa && layout.kappa).then(|| layout.kappa_offset() as i64);
+        let extra = bounds.len() + usize::from(kappa.is_some());
         CriticNet {
-            trunk: Trunk::new(p, layout, bounds.len(), cfg, rng),
+            trunk: Trunk::new(p, layout, extra, cfg, rng),
             head: uniform_linear_within(
                 p / "head",
                 cfg.hidden[1],
@@ -242,14 +247,19 @@ impl CriticNet {
                 rng,
             ),
             inv_bounds: Tensor::from_slice(&inv).to_device(p.device()),
+            kappa,
         }
     }
 
     /// `[B, obs_dim]`, `[B, n]` (physical units) → `[B]`.
     pub fn forward(&self, obs: &Tensor, action: &Tensor) -> Tensor {
         let a = action * &self.inv_bounds;
+        let extra = match self.kappa {
+            Some(k) => Tensor::cat(&[obs.narrow(1, k, 1), a], 1),
+            None => a,
+        };
         self.head
-            .forward(&self.trunk.forward(obs, Some(&a)))
+            .forward(&self.trunk.forward(obs, Some(&extra)))
             .squeeze_dim(1)
     }
 }
@@ -333,6 +343,41 @@ mod tests {
         assert!(
             fan_in > 0.2,
             "U(±1/√fan_in): a drift of a fifth of the bound or more, got {fan_in}"
+        );
+    }
+
+    #[test]
+    fn a_critic_reads_kappa_only_when_asked() {
+        let layout = pour_common::ObsMode::NonvisualKappa.layout();
+        let q_of = |critic_kappa: bool, kappa: f64| {
+            let cfg = NetConfig {
+                critic_kappa,
+                output_init: 0.0,
+                ..NetConfig::default()
+            };
+            let vs = nn::VarStore::new(tch::Device::Cpu);
+            let c = CriticNet::new(
+                &vs.root(),
+                layout,
+                &[0.1, 0.1],
+                &cfg,
+                &mut StdRng::seed_from_u64(0),
+            );
+            let mut obs = vec![0.1f32; layout.dim()];
+            obs[layout.kappa_offset()] = kappa as f32;
+            let obs = Tensor::from_slice(&obs).view([1, -1]);
+            let a = Tensor::from_slice(&[0.01f32, -0.02]).view([1, 2]);
+            c.forward(&obs, &a).double_value(&[0])
+        };
+        assert_eq!(
+            q_of(false, 0.3),
+            q_of(false, 0.6),
+            "the thesis's critic ignores κ"
+        );
+        assert_ne!(
+            q_of(true, 0.3),
+            q_of(true, 0.6),
+            "with critic_kappa it reads κ"
         );
     }
 }

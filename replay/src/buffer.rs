@@ -610,7 +610,9 @@ mod tests {
                 );
                 assert_eq!(&batch.actions[i * ACT..(i + 1) * ACT], t.action.as_slice());
                 assert_eq!(batch.rewards[i], t.reward);
-                assert_eq!(batch.terminated[i], if t.terminated { 1.0 } else { 0.0 });
+                // The default serves timeouts as episode ends (`timeouts_terminal`).
+                let cut = t.terminated || t.truncated;
+                assert_eq!(batch.terminated[i], if cut { 1.0 } else { 0.0 });
             }
             if !prioritized {
                 assert!(batch.weights.iter().all(|&w| w == 1.0));

@@ -24,6 +24,10 @@ pub struct NetConfig {
     /// DDPG paper's 3e-3 starts the actor near the zero action everywhere: with 1/√300 its
     /// pre-tanh output has sd ≈ 0.5, a seed-specific drift of ±5 cm per step.
     pub output_init: f32,
+    /// Whether TD3's and DDPG's critics read κ (beside the action, into the state branch's
+    /// first layer). Thesis: no, only the actor does, so a critic cannot tell a pile of small
+    /// objects from one of large ones and values every aim as their average.
+    pub critic_kappa: bool,
 }
 
 impl Default for NetConfig {
@@ -33,6 +37,7 @@ impl Default for NetConfig {
             kappa_hidden: 32,
             layer_norm: true,
             output_init: 3e-3,
+            critic_kappa: false,
         }
     }
 }
