@@ -168,10 +168,19 @@ pub struct Counters {
 pub const FIRST_WEIGHTS_TIMEOUT: Duration = Duration::from_secs(120);
 
 /// Runs actor `id` of `prefix` until a termination signal.
-pub fn serve(run_dir: &Path, id: u32, prefix: &RunPrefix) -> Result<Counters, ProcessError> {
+pub fn serve(
+    run_dir: &Path,
+    id: u32,
+    actors: u32,
+    prefix: &RunPrefix,
+) -> Result<Counters, ProcessError> {
     let config = RunConfig::load_run(run_dir)?;
     tch::set_num_threads(1);
-    let mut worker = ActorWorker::new(id, &config)?;
+    let mut worker = ActorWorker::of(id, actors, &config)?;
+    let scale = config.explore.actor_scale(id, actors);
+    if scale != 1.0 {
+        eprintln!("actor {id} of {actors}: exploring at {scale:.4} of the config's scale (Ape-X)");
+    }
 
     let node = iox::node(prefix, &format!("actor-{id}"))?;
     let _ = node.wait(Duration::ZERO);

@@ -141,14 +141,23 @@ impl ActorWorker {
     /// Actor `id` of the run `config`: its seed is `train.seed`, its environment the run's
     /// (`RunConfig::env_config`, which observes the agent's mode).
     pub fn new(id: u32, config: &RunConfig) -> Result<ActorWorker, WorkerError> {
+        ActorWorker::of(id, 1, config)
+    }
+
+    /// Actor `id` of a run of `actors`: exploring at its Ape-X share of the config's scale
+    /// ([`ExploreConfig::actor_scale`]).
+    pub fn of(id: u32, actors: u32, config: &RunConfig) -> Result<ActorWorker, WorkerError> {
         let (run_seed, agent) = (config.train.seed, &config.agent);
+        let explore = config
+            .explore
+            .scaled(config.explore.actor_scale(id, actors));
         let env_config = config.env_config();
         let seed = episode_seed(run_seed, id, u64::MAX);
         Ok(ActorWorker {
             id,
             run_seed,
             env: PourEnv::new(env_config)?,
-            chooser: Chooser::training(agent, &config.explore, seed)?,
+            chooser: Chooser::training(agent, &explore, seed)?,
             obs: None,
             episode: 0,
             episode_step: 0,

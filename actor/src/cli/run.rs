@@ -16,6 +16,9 @@ pub struct RunArgs {
     /// The run's iceoryx2 prefix (the supervisor's).
     #[arg(long)]
     prefix: String,
+    /// Actors in the run (for the per-actor exploration scale, `explore.actor_alpha`).
+    #[arg(long, default_value_t = 1)]
+    actors: u32,
 }
 
 /// `actor run`: serves until the supervisor stops the run.
@@ -24,11 +27,12 @@ pub fn run(a: RunArgs) -> ExitCode {
         run_dir,
         id,
         prefix,
+        actors,
     } = a;
     pour_common::cli::serve(
         &format!("actor {id}"),
         &prefix,
-        |p| pour_actor::process::serve(&run_dir, id, p),
+        |p| pour_actor::process::serve(&run_dir, id, actors, p),
         |c| {
             format!(
                 "actor {id}: stopped after {} episodes, {} steps; {} transitions published, {} taken by the replay; policy version {}",

@@ -55,6 +55,14 @@ pub struct ExploreConfig {
     /// **Deviation** where set: the critic then sees pours from the whole plane, while the
     /// greedy policy is still validated and evaluated from the nominal start. Ours: 0.5.
     pub random_starts: f32,
+    /// Ape-X's per-actor exploration (Horgan et al. 2018): in a distributed run of N actors,
+    /// actor i explores with its noise σ (TD3, DDPG) and its ε (Double-DQN) multiplied by
+    /// `actor_base`^(`actor_alpha`·i/(N − 1)), so actor 0 explores as the config says and the
+    /// others less and less. 0 (ours and the thesis's): every actor at the config's scale.
+    /// Ape-X: α 7 over ε 0.4.
+    pub actor_alpha: f32,
+    /// The base of the per-actor factor (Ape-X: 0.4).
+    pub actor_base: f32,
     /// Double-DQN: ε at the first step (thesis Table 3.4: 1.0).
     pub epsilon_start: f32,
     /// Double-DQN: smallest ε (thesis Table 3.4: 0.01).
@@ -76,6 +84,8 @@ impl Default for ExploreConfig {
             },
             warmup_steps: 0,
             random_starts: 0.5,
+            actor_alpha: 0.0,
+            actor_base: 0.4,
             epsilon_start: 1.0,
             epsilon_end: 0.01,
             epsilon_decay: 0.001,
@@ -97,6 +107,8 @@ impl ExploreConfig {
             },
             warmup_steps: 0,
             random_starts: 0.0,
+            actor_alpha: 0.0,
+            actor_base: 0.4,
             epsilon_start: 1.0,
             epsilon_end: 0.01,
             epsilon_decay: 0.001,
@@ -116,6 +128,26 @@ impl ExploreConfig {
             epsilon_schedule: EpsilonDecay::Exponential,
             ..ExploreConfig::thesis()
         }
+    }
+
+    /// The exploration factor of actor `id` of `actors` (see `actor_alpha`).
+    pub fn actor_scale(&self, id: u32, actors: u32) -> f32 {
+        if self.actor_alpha == 0.0 || actors <= 1 {
+            return 1.0;
+        }
+        let t = id.min(actors - 1) as f32 / (actors - 1) as f32;
+        self.actor_base.powf(self.actor_alpha * t)
+    }
+
+    /// This config with every noise scale and ε multiplied by `factor` (an actor's share).
+    pub fn scaled(&self, factor: f32) -> ExploreConfig {
+        let mut c = self.clone();
+        match &mut c.noise {
+            NoiseConfig::Ou { sigma, .. } | NoiseConfig::Gaussian { sigma, .. } => *sigma *= factor,
+        }
+        c.epsilon_start *= factor;
+        c.epsilon_end *= factor;
+        c
     }
 
     /// ε after `step` actor steps.
@@ -152,6 +184,11 @@ impl ExploreConfig {
         if eps.iter().any(|e| !(0.0..=1.0).contains(e)) || self.epsilon_end > self.epsilon_start {
             return bad("epsilon_end ≤ epsilon_start must both lie in [0, 1]");
         }
+        if !(self.actor_alpha >= 0.0 && self.actor_alpha.is_finite())
+            || !(self.actor_base > 0.0 && self.actor_base <= 1.0)
+        {
+            return bad("actor_alpha must be finite and ≥ 0, actor_base in (0, 1]");
+        }
         if !(0.0..=1.0).contains(&self.random_starts) {
             return bad("random_starts must lie in [0, 1]");
         }
@@ -182,6 +219,20 @@ mod tests {
             assert!(e <= prev, "ε never rises");
             prev = e;
         }
+    }
+
+    #[test]
+    fn ape_x_scales_fall_from_the_first_actor_to_the_last() {
+        let mut c = ExploreConfig::default();
+        assert_eq!(c.actor_scale(5, 8), 1.0, "off by default");
+        c.actor_alpha = 7.0;
+        assert_eq!(c.actor_scale(0, 8), 1.0);
+        assert!((c.actor_scale(7, 8) - 0.4f32.powi(7)).abs() < 1e-7);
+        assert!(c.actor_scale(3, 8) < c.actor_scale(2, 8));
+        assert_eq!(c.actor_scale(0, 1), 1.0);
+        let s = c.scaled(0.5);
+        assert!(matches!(s.noise, NoiseConfig::Ou { sigma, .. } if (sigma - 0.01).abs() < 1e-9));
+        assert_eq!((s.epsilon_start, s.epsilon_end), (0.5, 0.005));
     }
 
     #[test]

@@ -380,7 +380,8 @@ fn launch(opts: &StartOptions, prefix: &RunPrefix, p: &mut Proc) -> Result<()> {
         Role::Learner => Command::new(opts.bin_dir.join("learner")),
         Role::Actor => {
             let mut c = Command::new(opts.bin_dir.join("actor"));
-            c.args(["run", "--id", &p.id.to_string()]);
+            c.args(["run", "--id", &p.id.to_string()])
+                .args(["--actors", &opts.actors.to_string()]);
             c
         }
     };
