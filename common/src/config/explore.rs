@@ -184,9 +184,9 @@ impl ExploreConfig {
         if eps.iter().any(|e| !(0.0..=1.0).contains(e)) || self.epsilon_end > self.epsilon_start {
             return bad("epsilon_end ≤ epsilon_start must both lie in [0, 1]");
         }
-        if !(self.actor_alpha >= 0.0 && self.actor_alpha.is_finite())
-            || !(self.actor_base > 0.0 && self.actor_base <= 1.0)
-        {
+        let alpha_ok = self.actor_alpha >= 0.0 && self.actor_alpha.is_finite();
+        let base_ok = self.actor_base > 0.0 && self.actor_base <= 1.0;
+        if !(alpha_ok && base_ok) {
             return bad("actor_alpha must be finite and ≥ 0, actor_base in (0, 1]");
         }
         if !(0.0..=1.0).contains(&self.random_starts) {
