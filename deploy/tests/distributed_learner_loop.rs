@@ -81,6 +81,10 @@ fn a_distributed_learner_validates_snapshots_and_keeps_the_best() {
         .filter(|r| !r.ends_with(",,,"))
         .count();
     assert!(validated >= 1, "a metrics row carries a validation");
+    assert!(
+        !run_dir.join("checkpoints/validating").exists(),
+        "no snapshot is left behind"
+    );
 }
 
 #[test]

@@ -73,6 +73,8 @@ impl ProcessValidator {
                     match self.collect(child) {
                         Ok(v) => {
                             trainer.record_snapshot_validation(v, &self.snapshot)?;
+                            // Not the best: the snapshot is not kept.
+                            let _ = std::fs::remove_dir_all(&self.snapshot);
                             done = Some(v);
                         }
                         Err(e) => {
@@ -115,6 +117,7 @@ impl ProcessValidator {
     /// removed. Returns whether one was stopped.
     pub fn finish(&mut self) -> bool {
         let Some(mut child) = self.running.take() else {
+            let _ = std::fs::remove_dir_all(&self.snapshot);
             return false;
         };
         let _ = child.kill();

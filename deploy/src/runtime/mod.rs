@@ -68,7 +68,8 @@ pub enum Ending {
     StopRequest,
     /// A process kept crashing.
     GaveUp,
-    /// The learner stopped early: no better windowed reward for `train.patience` episodes.
+    /// The learner stopped early: no better validation (or windowed reward, without
+    /// validation) for `train.patience` episodes.
     EarlyStopping,
 }
 

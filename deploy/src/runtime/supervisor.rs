@@ -234,7 +234,7 @@ impl<'a> Supervisor<'a> {
                 if p.role == Role::Learner && status.code() == Some(i32::from(EXIT_EARLY_STOPPING))
                 {
                     eprintln!(
-                        "learner: early stopping (no better windowed reward for train.patience episodes); ending the run"
+                        "learner: early stopping (no better validation, or windowed reward without validation, for train.patience episodes); ending the run"
                     );
                     p.child = None;
                     p.finished = Some(status);
