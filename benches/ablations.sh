@@ -77,9 +77,10 @@ print("| variant | seeds | testing outliers per seed | mean | AS per seed | mean
 print("|---|---|---|---|---|---|")
 for v, rs in by.items():
     rs.sort(key=lambda r: r["seed"])
-    print(f"| {v} | {len(rs)} | {', '.join(f'{r['mean_outliers']:.2f}' for r in rs)} | "
-          f"{sum(r['mean_outliers'] for r in rs)/len(rs):.2f} | "
-          f"{', '.join(str(r['acceptable_successes']) for r in rs)} | "
-          f"{sum(r['mean_reward'] for r in rs)/len(rs):.1f} |")
+    outl = ", ".join("%.2f" % r["mean_outliers"] for r in rs)
+    acc = ", ".join(str(r["acceptable_successes"]) for r in rs)
+    mean = sum(r["mean_outliers"] for r in rs) / len(rs)
+    rew = sum(r["mean_reward"] for r in rs) / len(rs)
+    print(f"| {v} | {len(rs)} | {outl} | {mean:.2f} | {acc} | {rew:.1f} |")
 PY
 cat "$out/table.md"
