@@ -7,7 +7,8 @@
 //! - `metrics.csv`, one row per finished episode (the columns of [`METRICS_HEADER`]);
 //! - greedy validation every `train.validate_every` episodes (or, in distributed runs, every
 //!   `train.validate_every_s` seconds) through a [`Validator`]: `checkpoints/best` is the policy
-//!   with the fewest validation outliers, and early stopping counts episodes since it improved
+//!   with the fewest objects outside the box in validation (outliers plus objects left in the
+//!   cup; the reward breaks ties), and early stopping counts episodes since it improved
 //!   (patience 200, thesis Table 3.1). Without validation, both use the mean training reward
 //!   of the last `train.score_window` episodes, as the thesis does;
 //! - `checkpoints/latest` every `train.checkpoint_every` episodes, every
@@ -30,8 +31,8 @@ use crate::checkpoint::{self, TrainState};
 use crate::{Agent, LearnerError, Losses, algo, params};
 
 /// The header of `metrics.csv`.
-/// `val_outliers`, `val_in_cup` and `val_reward` are the greedy validation that ran just before the row's
-/// episode was counted (empty on other rows).
+/// `val_outliers`, `val_in_cup` and `val_reward` are the greedy validation that ran just
+/// before the row's episode was counted (empty on other rows).
 pub const METRICS_HEADER: &str = "episode,env_steps,updates,policy_version,seed,objects,side,in_box,in_cup,outliers,reward,steps,truncated,critic_loss,actor_loss,q_mean,wall_s,val_outliers,val_in_cup,val_reward";
 
 /// A boxed error of a batch source or weight sink.
