@@ -306,14 +306,20 @@ impl Trainer {
     /// `metrics.csv`.
     pub fn record_validation(&mut self, v: Validation) -> Result<(), TrainerError> {
         if self.note_validation(v) {
-            self.state.updates = self.agent.updates();
-            checkpoint::save(
-                &self.best,
-                self.agent.as_ref(),
-                &self.state,
-                &self.config_text,
-            )?;
+            self.save_best()?;
         }
+        Ok(())
+    }
+
+    /// Writes `checkpoints/best` from the current agent.
+    fn save_best(&mut self) -> Result<(), TrainerError> {
+        self.state.updates = self.agent.updates();
+        checkpoint::save(
+            &self.best,
+            self.agent.as_ref(),
+            &self.state,
+            &self.config_text,
+        )?;
         Ok(())
     }
 
@@ -521,12 +527,7 @@ impl Trainer {
             if self.state.best_score.is_none_or(|b| mean_reward > b) {
                 self.state.best_score = Some(mean_reward);
                 self.state.episodes_since_best = 0;
-                checkpoint::save(
-                    &self.best,
-                    self.agent.as_ref(),
-                    &self.state,
-                    &self.config_text,
-                )?;
+                self.save_best()?;
             } else {
                 self.state.episodes_since_best += 1;
             }

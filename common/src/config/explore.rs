@@ -74,22 +74,12 @@ pub struct ExploreConfig {
 }
 
 impl Default for ExploreConfig {
+    /// Ours (`deploy/pour.toml`): the thesis's exploration with exploring starts for half the
+    /// training episodes.
     fn default() -> Self {
         Self {
-            noise: NoiseConfig::Ou {
-                theta: 0.15,
-                sigma: 0.02,
-                dt: 0.01,
-                clip: 0.05,
-            },
-            warmup_steps: 0,
             random_starts: 0.5,
-            actor_alpha: 0.0,
-            actor_base: 0.4,
-            epsilon_start: 1.0,
-            epsilon_end: 0.01,
-            epsilon_decay: 0.001,
-            epsilon_schedule: EpsilonDecay::Linear,
+            ..ExploreConfig::thesis()
         }
     }
 }
