@@ -18,6 +18,9 @@ variants=${5:-"default no-random-starts fan-in-init timeouts-bootstrap no-action
 bin=${BIN:-target/release}
 mkdir -p "$out"
 
+# Double-DQN on the default config (the ddqn variants change its ε schedule and target period).
+ddqn() { sed 's/^algo = "td3" /algo = "ddqn" /' deploy/pour.toml; }
+
 # variant → the line of pour.toml it replaces and the replacement.
 edit() {
   case "$1" in
@@ -28,6 +31,10 @@ edit() {
     no-action-l2) sed 's/^action_l2 = 0.1 /action_l2 = 0.0 /' deploy/pour.toml ;;
     best-by-training-reward) sed 's/^validate_every = 25 /validate_every = 0 /' deploy/pour.toml ;;
     critic-kappa) sed 's/^critic_kappa = false /critic_kappa = true /' deploy/pour.toml ;;
+    ddqn) ddqn ;;
+    ddqn-slow-epsilon) ddqn | sed 's/^epsilon_decay = 0.001$/epsilon_decay = 0.0001/' ;;
+    ddqn-slow-epsilon-target100) ddqn | sed 's/^epsilon_decay = 0.001$/epsilon_decay = 0.0001/' \
+      | sed 's/^target_update_every = 2$/target_update_every = 100/' ;;
     *) echo "unknown variant $1" >&2; exit 2 ;;
   esac
 }

@@ -3,6 +3,12 @@
 //! seed + id), publishes every transition to the replay (lossless: a full replay makes it wait
 //! and report, never drop), and publishes its counters. On SIGTERM it finishes the step, waits
 //! until the replay has taken everything it sent, and exits.
+//!
+//! It keeps every transition it sent until the replay's ack says it is durable (logged and
+//! flushed), up to `limiter.actor_retain`; when a new replay's heartbeat shows the replay was
+//! restarted, it sends them all again, in order, before anything new (the replay drops those
+//! its log already holds). A restarted actor continues its predecessor's episode numbers
+//! (`--resume-episodes`), so (actor, episode, step) names one transition in the whole run.
 use std::collections::VecDeque;
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -11,8 +17,8 @@ use pour_common::RunConfig;
 use pour_common::config::ConfigError;
 use pour_common::iox::run::{self, Ack};
 use pour_common::iox::{
-    self, IoxError, ProcessState, ReceiveError, Receiver, Role, RunPrefix, Sender, StatsPublisher,
-    StatsRecord, qos,
+    self, IoxError, ProcessState, Receiver, Role, RunPrefix, Sender, StatsPublisher, StatsRecord,
+    qos,
 };
 use pour_common::wire::TransitionRecord;
 use pour_common::{SinkError, Transition, TransitionSink};
@@ -57,6 +63,21 @@ struct IoxSink<'a> {
     taken: u64,
     /// Records the replay's rate limiter has admitted.
     admitted: u64,
+    /// Records the replay has made durable: the actor no longer keeps them.
+    durable: u64,
+    /// Records sent and not yet durable (oldest first), to send again after a replay restart.
+    retained: VecDeque<TransitionRecord>,
+    /// Most records kept.
+    retain: u64,
+    /// The replay process the acks come from (0 before the first).
+    incarnation: u64,
+    /// Times the replay restarted (seen by its heartbeat).
+    replay_restarts: u64,
+    /// Records sent again after replay restarts.
+    resent: u64,
+    /// Counters of the previous incarnations of this actor (subtracted from what it reports,
+    /// the supervisor adds them up).
+    resumed: (u64, u64),
     window: u64,
     waits: u64,
     stopping: bool,
@@ -72,8 +93,8 @@ impl IoxSink<'_> {
         state: ProcessState,
     ) -> StatsRecord {
         StatsRecord {
-            episodes: worker.episodes(),
-            env_steps: worker.steps(),
+            episodes: worker.episodes() - self.resumed.0,
+            env_steps: worker.steps() - self.resumed.1,
             transitions_published: self.seq,
             sink_waits: self.waits,
             policy_applied: worker.policy_version(),
@@ -84,16 +105,82 @@ impl IoxSink<'_> {
         }
     }
 
-    fn take_acks(&mut self) -> Result<(), ReceiveError> {
+    /// Takes the replay's acks; when they come from a new replay process (restarted), first
+    /// sends it again every record not yet durable.
+    fn take_acks(&mut self) -> Result<(), SinkError> {
         let stream = self.sender.id().0;
-        let (id, taken, admitted) = (self.id, &mut self.taken, &mut self.admitted);
-        self.acks.drain(|a| {
-            if a.actor == id && a.stream == stream {
-                *taken = (*taken).max(a.taken);
-                *admitted = (*admitted).max(a.admitted);
+        let mut acks = Vec::new();
+        let id = self.id;
+        self.acks
+            .drain(|a| {
+                if a.is_heartbeat() || (a.actor == id && a.stream == stream) {
+                    acks.push(*a);
+                }
+            })
+            .map_err(|_| SinkError::Disconnected)?;
+        for a in acks {
+            if a.incarnation != self.incarnation {
+                let first = self.incarnation == 0;
+                self.incarnation = a.incarnation;
+                if !first {
+                    self.replay_restarted()?;
+                }
             }
-        })?;
+            if !a.is_heartbeat() {
+                self.taken = self.taken.max(a.taken);
+                self.admitted = self.admitted.max(a.admitted);
+                self.durable = self.durable.max(a.durable);
+            }
+        }
+        let forget = self
+            .durable
+            .saturating_sub(self.seq - self.retained.len() as u64);
+        self.retained
+            .drain(..(forget as usize).min(self.retained.len()));
         Ok(())
+    }
+
+    /// A new replay: what it has taken and admitted starts at what was durable; everything
+    /// kept goes to it again, oldest first.
+    fn replay_restarted(&mut self) -> Result<(), SinkError> {
+        self.replay_restarts += 1;
+        let base = self.seq - self.retained.len() as u64;
+        self.taken = base;
+        self.admitted = base;
+        self.durable = base;
+        eprintln!(
+            "actor {}: the replay restarted; sending again the {} transitions it had not made durable (from {})",
+            self.id,
+            self.retained.len(),
+            base
+        );
+        for record in &self.retained {
+            send(self.sender, record, self.id, &mut self.waits)?;
+            self.resent += 1;
+        }
+        Ok(())
+    }
+}
+
+/// Sends `record`, waiting (and reporting) while the replay does not take it.
+fn send(
+    sender: &Sender<TransitionRecord>,
+    record: &TransitionRecord,
+    id: u32,
+    waits: &mut u64,
+) -> Result<(), SinkError> {
+    loop {
+        match sender.send(*record) {
+            Ok(()) => return Ok(()),
+            Err(e) => {
+                *waits += 1;
+                eprintln!(
+                    "actor {id}: the replay has not taken transition {} for {:?} ({e}); still waiting",
+                    record.seq,
+                    qos::BACKPRESSURE_REPORT
+                );
+            }
+        }
     }
 }
 
@@ -105,8 +192,9 @@ impl TransitionSink for IoxSink<'_> {
         let since = Instant::now();
         let mut reported = false;
         loop {
-            self.take_acks().map_err(|_| SinkError::Disconnected)?;
-            if self.seq < self.admitted + self.window || self.stopping {
+            self.take_acks()?;
+            let kept = (self.retained.len() as u64) < self.retain;
+            if (self.seq < self.admitted + self.window && kept) || self.stopping {
                 break;
             }
             if self.node.wait(Duration::from_millis(1)).is_err() {
@@ -116,9 +204,10 @@ impl TransitionSink for IoxSink<'_> {
                 reported = true;
                 self.waits += 1;
                 eprintln!(
-                    "actor {}: the replay has admitted only {} of {} transitions for {:?}; waiting",
+                    "actor {}: the replay has admitted only {} and made durable {} of {} transitions for {:?}; waiting",
                     self.id,
                     self.admitted,
+                    self.durable,
                     self.seq,
                     qos::BACKPRESSURE_REPORT
                 );
@@ -129,23 +218,10 @@ impl TransitionSink for IoxSink<'_> {
         self.stats
             .publish(self.snapshot)
             .map_err(|_| SinkError::Disconnected)?;
-        loop {
-            match self.sender.send(record) {
-                Ok(()) => {
-                    self.seq += 1;
-                    return Ok(());
-                }
-                Err(e) => {
-                    self.waits += 1;
-                    eprintln!(
-                        "actor {}: the replay has not taken transition {} for {:?} ({e}); still waiting",
-                        t.actor,
-                        self.seq,
-                        qos::BACKPRESSURE_REPORT
-                    );
-                }
-            }
-        }
+        send(self.sender, &record, t.actor, &mut self.waits)?;
+        self.seq += 1;
+        self.retained.push_back(record);
+        Ok(())
     }
 }
 
@@ -162,6 +238,20 @@ pub struct Counters {
     pub acknowledged: u64,
     /// Latest weights version applied.
     pub policy_version: u64,
+    /// Replay restarts seen, and the transitions sent again after them.
+    pub replay_restarts: u64,
+    /// Transitions sent again after replay restarts.
+    pub resent: u64,
+}
+
+/// Where a restarted actor's predecessors left off: episodes and steps (the supervisor's
+/// counts), so episode numbers, seeds and ε carry on.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Resume {
+    /// Episode numbers used before (the next episode gets this number).
+    pub episodes: u64,
+    /// Steps taken before.
+    pub steps: u64,
 }
 
 /// How long an actor waits for the learner's first weights.
@@ -172,11 +262,19 @@ pub fn serve(
     run_dir: &Path,
     id: u32,
     actors: u32,
+    resume: Resume,
     prefix: &RunPrefix,
 ) -> Result<Counters, ProcessError> {
     let config = RunConfig::load_run(run_dir)?;
     tch::set_num_threads(1);
     let mut worker = ActorWorker::of(id, actors, &config)?;
+    if resume.episodes > 0 || resume.steps > 0 {
+        worker.resume_at(resume.episodes, resume.steps);
+        eprintln!(
+            "actor {id}: restarted; episodes continue at {}, steps at {}",
+            resume.episodes, resume.steps
+        );
+    }
     let scale = config.explore.actor_scale(id, actors);
     if scale != 1.0 {
         eprintln!("actor {id} of {actors}: exploring at {scale:.4} of the config's scale (Ape-X)");
@@ -200,6 +298,13 @@ pub fn serve(
         seq: 0,
         taken: 0,
         admitted: 0,
+        durable: 0,
+        retained: VecDeque::new(),
+        retain: config.limiter.actor_retain.max(1),
+        incarnation: 0,
+        replay_restarts: 0,
+        resent: 0,
+        resumed: (resume.episodes, resume.steps),
         window: config.limiter.actor_window.max(1),
         waits: 0,
         stopping: false,
@@ -235,13 +340,13 @@ pub fn serve(
             }
         }
         let stopping = stopping || sink.stopping;
-        sink.take_acks()?;
+        sink.take_acks().map_err(WorkerError::from)?;
         if stopping && sink.taken < sink.seq {
             // Queued samples live in this process's shared memory: wait for the replay.
             let deadline = Instant::now() + Duration::from_secs(30);
             while sink.taken < sink.seq && Instant::now() < deadline {
                 std::thread::sleep(Duration::from_millis(5));
-                sink.take_acks()?;
+                sink.take_acks().map_err(WorkerError::from)?;
             }
         }
         let acknowledged = sink.taken;
@@ -257,11 +362,13 @@ pub fn serve(
         }
         if stopping {
             return Ok(Counters {
-                episodes: worker.episodes(),
-                steps: worker.steps(),
+                episodes: worker.episodes() - resume.episodes,
+                steps: worker.steps() - resume.steps,
                 published: sink.seq,
                 acknowledged,
                 policy_version: worker.policy_version(),
+                replay_restarts: sink.replay_restarts,
+                resent: sink.resent,
             });
         }
     }

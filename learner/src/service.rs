@@ -10,7 +10,7 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use pour_common::config::ConfigError;
-use pour_common::iox::run::{self, BatchHeader, BatchRequest, PriorityHeader};
+use pour_common::iox::run::{self, Ack, BatchHeader, BatchRequest, PriorityHeader};
 use pour_common::iox::service::{Receiver, Sender};
 use pour_common::iox::weights::WeightsPublisher;
 use pour_common::iox::{self, IoxError, ProcessState, Role, RunPrefix, SendError, StatsRecord};
@@ -51,6 +51,14 @@ struct ReplayClient {
     /// Batches refused (wrong layout).
     refused: u64,
     payload: Vec<f32>,
+    /// The replay's heartbeats (and acks, ignored).
+    acks: Receiver<Ack>,
+    /// The replay process serving it (0 before its first heartbeat).
+    incarnation: u64,
+    /// Requests kept open.
+    in_flight: u64,
+    /// Replay restarts seen.
+    replay_restarts: u64,
 }
 
 impl ReplayClient {
@@ -61,6 +69,31 @@ impl ReplayClient {
             _pad: 0,
         })?;
         self.seq += 1;
+        Ok(())
+    }
+}
+
+impl ReplayClient {
+    /// Watches the replay's heartbeat: a new replay process knows none of the requests the
+    /// old one held, so they are sent again.
+    fn follow_replay(&mut self) -> Result<(), BoxError> {
+        let mut newest = None;
+        self.acks.drain(|a| newest = Some(a.incarnation))?;
+        if let Some(i) = newest
+            && i != self.incarnation
+        {
+            if self.incarnation != 0 {
+                self.replay_restarts += 1;
+                eprintln!(
+                    "learner: the replay restarted; asking it for {} batches again",
+                    self.in_flight
+                );
+                for _ in 0..self.in_flight {
+                    self.request()?;
+                }
+            }
+            self.incarnation = i;
+        }
         Ok(())
     }
 }
@@ -140,6 +173,10 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
         size: config.agent.batch_size as u32,
         refused: 0,
         payload: Vec::new(),
+        acks: run::acks(&node)?.receiver()?,
+        incarnation: 0,
+        in_flight: config.train.requests_in_flight,
+        replay_restarts: 0,
     };
     let episodes = run::episodes(&node)?.receiver()?;
     let policy_len = pour_agent::params::count(trainer.agent().policy());
@@ -157,6 +194,7 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
     let mut early_stopped = false;
     loop {
         let stopping = early_stopped || node.wait(Duration::ZERO).is_err();
+        replay.follow_replay().map_err(TrainerError::Source)?;
         if !stopping {
             // At most a few rounds of requests per wake-up, so stats and signals are seen.
             for _ in 0..4 * config.train.requests_in_flight {

@@ -41,6 +41,15 @@ impl RateLimiter {
         self
     }
 
+    /// Counts sampling as caught up with what was inserted (a restarted replay recovering its
+    /// log: its predecessor had served those batches), so neither side waits at first.
+    pub fn caught_up(mut self) -> RateLimiter {
+        let allowed =
+            (self.inserted as f64 - self.min_size as f64).max(0.0) * self.config.samples_per_insert;
+        self.sampled = allowed as u64;
+        self
+    }
+
     /// Transitions sampled minus those the ratio allows, in transitions (negative: behind).
     fn lead(&self) -> f64 {
         let allowed =

@@ -1,11 +1,16 @@
 //! The replay's transition log: a writer thread that appends every accepted transition (and
 //! every episode summary) to MCAP files in `<run-dir>/log/`, rotating by size, so the actors'
 //! path never waits on the disk. What cannot be queued (the queue is full) is counted as
-//! dropped and reported, never lost silently.
+//! dropped and reported, never lost silently. At least every `log.flush_every_s` the thread
+//! writes the chunk being filled to the file; [`Logger::durable`] then counts every
+//! transition queued before it as durable (a killed replay's successor reads it back).
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
 
-use crossbeam::channel::{Sender, TrySendError, bounded};
+use crossbeam::channel::{RecvTimeoutError, Sender, TrySendError, bounded};
 use pour_common::Transition;
 pub use pour_common::config::LogConfig;
 
@@ -31,6 +36,8 @@ pub struct LoggerReport {
 pub struct Logger {
     tx: Option<Sender<Item>>,
     handle: Option<JoinHandle<Result<LoggerReport, LogError>>>,
+    /// Transitions written and flushed to the file (by the writer thread).
+    durable: Arc<AtomicU64>,
     /// Messages dropped because the queue was full.
     pub dropped: u64,
 }
@@ -53,13 +60,30 @@ impl Logger {
         let (tx, rx) = bounded::<Item>(config.queue.max(1));
         let rotate = config.rotate_bytes.max(1);
         let chunk = config.chunk_bytes;
+        let flush_every = Duration::from_secs_f64(config.flush_every_s.clamp(1e-3, 60.0));
+        let durable = Arc::new(AtomicU64::new(0));
+        let durable_w = durable.clone();
         let handle = std::thread::Builder::new()
             .name("mcap-log".into())
             .spawn(move || -> Result<LoggerReport, LogError> {
                 let mut report = LoggerReport::default();
                 let mut index = 0;
                 let mut since_check = 0u32;
-                for item in rx {
+                let mut last_flush = Instant::now();
+                loop {
+                    // Flush what is written at least every `flush_every`, also when idle.
+                    let due = last_flush + flush_every;
+                    let item = match rx.recv_deadline(due) {
+                        Ok(item) => Some(item),
+                        Err(RecvTimeoutError::Timeout) => None,
+                        Err(RecvTimeoutError::Disconnected) => break,
+                    };
+                    if Instant::now() >= due {
+                        writer.flush()?;
+                        last_flush = Instant::now();
+                        durable_w.store(report.transitions, Ordering::Release);
+                    }
+                    let Some(item) = item else { continue };
                     match item {
                         Item::Transition(t) => {
                             writer.transition(&t)?;
@@ -79,10 +103,12 @@ impl Logger {
                             report
                                 .files
                                 .push(std::mem::replace(&mut writer, next).finish()?);
+                            durable_w.store(report.transitions, Ordering::Release);
                         }
                     }
                 }
                 report.files.push(writer.finish()?);
+                durable_w.store(report.transitions, Ordering::Release);
                 Ok(report)
             })
             .map_err(|source| LogError::Io {
@@ -92,8 +118,15 @@ impl Logger {
         Ok(Logger {
             tx: Some(tx),
             handle: Some(handle),
+            durable,
             dropped: 0,
         })
+    }
+
+    /// Transitions written to the file and flushed so far, in the order they were queued
+    /// (dropped ones not counted).
+    pub fn durable(&self) -> u64 {
+        self.durable.load(Ordering::Acquire)
     }
 
     fn send(&mut self, item: Item) {
@@ -112,9 +145,11 @@ impl Logger {
         }
     }
 
-    /// Queues a transition.
-    pub fn transition(&mut self, t: &Transition) {
+    /// Queues a transition; false when it was dropped (the queue was full).
+    pub fn transition(&mut self, t: &Transition) -> bool {
+        let before = self.dropped;
         self.send(Item::Transition(t.clone()));
+        self.dropped == before
     }
 
     /// Queues an episode summary.

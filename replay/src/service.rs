@@ -3,7 +3,15 @@
 //! [`RateLimiter`], applies priority updates, acknowledges each actor's stream, and publishes
 //! its counters. It sleeps on one event service between bursts; SIGINT/SIGTERM stop it after
 //! it has taken every transition still queued.
-use std::collections::BTreeMap;
+//!
+//! Crash recovery: every transition taken is logged; once its chunk is flushed (at least every
+//! `log.flush_every_s`) it is *durable* and the actor's ack says so; actors keep what is not
+//! durable and send it again when they see a new replay's heartbeat. A replay started with
+//! `recover` (the supervisor restarting it) first loads the run's own log files of its
+//! predecessors (`log/replay-<prefix>-*.mcap`, cut-off files included), drops the records it
+//! is sent again that the log already holds (counted as duplicates), and reports
+//! `transitions_received` over all incarnations.
+use std::collections::{BTreeMap, VecDeque};
 use std::path::Path;
 use std::time::{Duration, Instant};
 
@@ -70,14 +78,46 @@ pub struct Counters {
     pub logged: u64,
     /// Messages the log could not take (writer behind).
     pub log_dropped: u64,
+    /// Transitions recovered from the log of earlier incarnations (part of `received`).
+    pub recovered: u64,
+    /// Records sent again after a restart that the replay already held (not in `received`).
+    pub duplicates: u64,
     /// The dump written on exit.
     pub dump: Option<std::path::PathBuf>,
 }
 
+/// How often the replay sends its heartbeat (its incarnation) to the actors and the learner.
+pub const HEARTBEAT: Duration = Duration::from_millis(500);
+
+/// The log files of this run's replay incarnations (`replay-<prefix>-*.mcap` in `log_dir`),
+/// oldest first.
+pub fn own_log_files(log_dir: &Path, prefix: &RunPrefix) -> Vec<std::path::PathBuf> {
+    let start = format!("replay-{}-", prefix.as_str());
+    let mut files: Vec<_> = std::fs::read_dir(log_dir)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| {
+            p.file_name()
+                .and_then(|n| n.to_str())
+                .is_some_and(|n| n.starts_with(&start) && n.ends_with(".mcap"))
+        })
+        .collect();
+    files.sort();
+    files
+}
+
 /// Runs the replay service of `prefix` with the run directory's config until a termination
 /// signal; returns its counters.
-pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceError> {
+///
+/// With `recover`, it first loads the run's own log (see the module docs).
+pub fn serve(run_dir: &Path, prefix: &RunPrefix, recover: bool) -> Result<Counters, ServiceError> {
     let side = RunConfig::load_run(run_dir)?;
+    let incarnation = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(1, |d| d.as_nanos() as u64)
+        .max(1);
     let (obs_dim, action_dim) = (
         side.agent.obs.layout().dim(),
         side.agent.algo.stored_action_dim(side.agent.obs),
@@ -104,6 +144,12 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
         action_dim,
         config: config_text.clone(),
     };
+    // Recovery first reads what its predecessors logged (before a new log file exists).
+    let own_logs = if recover {
+        own_log_files(&run_dir.join("log"), prefix)
+    } else {
+        Vec::new()
+    };
     for file in &side.log.prefill {
         let c = log::read(file, false)?;
         if c.meta.obs_mode != side.agent.obs.name() || c.meta.action_dim != action_dim {
@@ -125,29 +171,57 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
             counters.prefilled += 1;
         }
     }
-    let started = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_secs());
+    // Per actor, the latest (episode, step) the recovered log holds: a record sent again at or
+    // before it is a duplicate (an actor's keys grow with every transition, across its
+    // restarts too: a restarted actor continues its episode numbers).
+    let mut recovered_upto: BTreeMap<u32, (u64, u32)> = BTreeMap::new();
+    for file in &own_logs {
+        let c = log::read(file, true)?;
+        for t in &c.transitions {
+            buffer.push(t)?;
+            counters.recovered += 1;
+            let key = (t.episode, t.step);
+            let upto = recovered_upto.entry(t.actor).or_insert(key);
+            *upto = (*upto).max(key);
+        }
+        eprintln!(
+            "replay: recovered {} transitions from {}{}",
+            c.transitions.len(),
+            file.display(),
+            if c.truncated { " (cut off)" } else { "" }
+        );
+    }
+    counters.received = counters.recovered;
     let mut logger = if side.log.enabled {
         Some(Logger::start(
             &run_dir.join("log"),
-            &format!("replay-{started}"),
+            &format!("replay-{}-{incarnation}", prefix.as_str()),
             meta("log"),
             &side.log,
         )?)
     } else {
         None
     };
+    let started = incarnation / 1_000_000_000;
     let episodes = run::episodes(&node)?.receiver()?;
     let mut limiter =
         RateLimiter::new(side.limiter.clone(), batch_size, side.train.learning_starts)
-            .with_counts(counters.prefilled, 0);
+            .with_counts(counters.prefilled + counters.recovered, 0);
+    if recover {
+        limiter = limiter.caught_up();
+    }
     let mut rng = StdRng::seed_from_u64(side.train.seed ^ 0x5EED_0F4E_91A7);
     // One stream per actor process (a restarted actor's is new; what its predecessor left
     // queued still arrives, told apart by its sender), waiting transitions per actor.
     let mut streams: BTreeMap<SenderId, Stream> = BTreeMap::new();
-    type Queue = std::collections::VecDeque<(SenderId, pour_common::Transition)>;
+    // Per actor, its records waiting for the limiter (`None`: refused, counted when its turn
+    // comes, so each stream's records become durable in order).
+    type Queue = VecDeque<(SenderId, u64, Option<pour_common::Transition>)>;
     let mut waiting: BTreeMap<u32, Queue> = BTreeMap::new();
+    // Records inserted (or refused) in order, waiting to be durable: (stream, seq, logged).
+    let mut undurable: VecDeque<(SenderId, u64, bool)> = VecDeque::new();
+    let mut durable_seen = 0u64;
+    let mut last_heartbeat = Instant::now() - HEARTBEAT;
     let mut next_actor = 0u32;
     let mut ack_failures = 0u64;
     let mut pending_requests = 0u64;
@@ -167,27 +241,37 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
         // most `limiter.actor_window` transitions not yet admitted (they wait on the acks).
         let mut touched: Vec<SenderId> = Vec::new();
         while let Some((from, record)) = transitions.take_from()? {
-            counters.received += 1;
-            let stream = streams.entry(from).or_insert(Stream {
-                actor: record.actor,
-                next_seq: 0,
-                queued: 0,
-            });
-            counters.gaps += record.seq.saturating_sub(stream.next_seq);
-            stream.next_seq = stream.next_seq.max(record.seq + 1);
+            let stream = streams
+                .entry(from)
+                .or_insert_with(|| Stream::new(record.actor, record.seq, recover));
             if !touched.contains(&from) {
                 touched.push(from);
             }
-            match record.decode() {
-                Ok(t) => {
-                    stream.queued += 1;
-                    waiting
-                        .entry(record.actor)
-                        .or_default()
-                        .push_back((from, t));
-                }
-                Err(e) => refuse(&mut counters, record.actor, &e.to_string()),
+            // Sent again (an actor resends what it holds after a restart): already taken by
+            // this replay, or already in the recovered log.
+            let decoded = record.decode();
+            let in_log = decoded.as_ref().is_ok_and(|t| {
+                recovered_upto
+                    .get(&t.actor)
+                    .is_some_and(|upto| (t.episode, t.step) <= *upto)
+            });
+            if !stream.take(record.seq, in_log, &mut counters.gaps) {
+                counters.duplicates += 1;
+                continue;
             }
+            counters.received += 1;
+            stream.queued += 1;
+            let t = match decoded {
+                Ok(t) => Some(t),
+                Err(e) => {
+                    refuse(&mut counters, record.actor, &e.to_string());
+                    None
+                }
+            };
+            waiting
+                .entry(record.actor)
+                .or_default()
+                .push_back((from, record.seq, t));
         }
         while stopping || limiter.can_insert() {
             // The next actor after the last one served that has something waiting.
@@ -200,7 +284,7 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
                 break;
             };
             next_actor = actor + 1;
-            let (from, t) = waiting
+            let (from, seq, t) = waiting
                 .get_mut(&actor)
                 .and_then(|q| q.pop_front())
                 .expect("non-empty");
@@ -210,14 +294,37 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
             if !touched.contains(&from) {
                 touched.push(from);
             }
-            match buffer.push(&t) {
-                Ok(_) => {
-                    limiter.inserted();
-                    if let Some(l) = logger.as_mut() {
-                        l.transition(&t);
+            // Durable once logged and flushed; without a log (or a dropped log message) at
+            // once: then only memory holds it.
+            let mut logged = false;
+            if let Some(t) = t {
+                match buffer.push(&t) {
+                    Ok(_) => {
+                        limiter.inserted();
+                        if let Some(l) = logger.as_mut() {
+                            logged = l.transition(&t);
+                        }
                     }
+                    Err(e) => refuse(&mut counters, actor, &e.to_string()),
                 }
-                Err(e) => refuse(&mut counters, actor, &e.to_string()),
+            }
+            undurable.push_back((from, seq, logged));
+        }
+        // What the log has flushed is durable: tell each stream how far.
+        let flushed = logger.as_ref().map_or(0, |l| l.durable());
+        while let Some(&(from, seq, logged)) = undurable.front() {
+            if logged {
+                if durable_seen >= flushed {
+                    break;
+                }
+                durable_seen += 1;
+            }
+            undurable.pop_front();
+            if let Some(s) = streams.get_mut(&from) {
+                s.outstanding.remove(&seq);
+                if !touched.contains(&from) {
+                    touched.push(from);
+                }
             }
         }
         for from in touched {
@@ -228,6 +335,8 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
                 _pad: [0; 3],
                 taken: s.next_seq,
                 admitted: s.next_seq.saturating_sub(s.queued),
+                durable: s.durable(),
+                incarnation,
             };
             // An ack is a hint the next one supersedes (an actor only waits longer without
             // it), so a failure is reported, not fatal: a killed actor's port may be broken.
@@ -235,6 +344,15 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
                 ack_failures += 1;
                 if ack_failures.is_power_of_two() {
                     eprintln!("replay: an ack was not sent ({e}); {ack_failures} so far");
+                }
+            }
+        }
+        if last_heartbeat.elapsed() >= HEARTBEAT {
+            last_heartbeat = Instant::now();
+            if let Err(e) = acks.send(Ack::heartbeat(incarnation)) {
+                ack_failures += 1;
+                if ack_failures.is_power_of_two() {
+                    eprintln!("replay: a heartbeat was not sent ({e}); {ack_failures} so far");
                 }
             }
         }
@@ -307,6 +425,8 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
                 batches_served: counters.batches,
                 priorities_refused: counters.priorities_refused,
                 log_dropped: logger.as_ref().map_or(0, |l| l.dropped),
+                transitions_recovered: counters.recovered,
+                transitions_duplicate: counters.duplicates,
                 ..StatsRecord::new(Role::Replay, 0, state)
             })?;
         }
@@ -346,8 +466,67 @@ fn transitions_waiting(
 struct Stream {
     /// The actor.
     actor: u32,
-    /// The next sequence number expected (records taken so far, gaps included).
+    /// The next sequence number expected (one past the highest taken).
     next_seq: u64,
     /// Of its records, those waiting for the rate limiter.
     queued: u64,
+    /// Records taken and not yet durable.
+    outstanding: std::collections::BTreeSet<u64>,
+    /// After a restart: the stream's first record here, and the records taken (the recent
+    /// ones), since resent records may come after newer ones.
+    recovering: Option<(u64, std::collections::BTreeSet<u64>)>,
+}
+
+/// Records a recovering stream remembers having taken (beyond what an actor resends).
+const RECOVERY_MEMORY: u64 = 1 << 16;
+
+impl Stream {
+    /// A stream whose first record here is `first`; `recover`: this replay restarted.
+    fn new(actor: u32, first: u64, recover: bool) -> Stream {
+        Stream {
+            actor,
+            // After a restart a stream goes on where its actor's durable records ended (the
+            // log holds what came before); a new run's streams start at 0.
+            next_seq: if recover { first } else { 0 },
+            queued: 0,
+            outstanding: Default::default(),
+            recovering: recover.then(|| (first, Default::default())),
+        }
+    }
+
+    /// Takes record `seq` (`in_log`: the recovered log holds it). Returns false for a
+    /// duplicate; counts skipped sequence numbers in `gaps` (and takes back those a resend
+    /// fills in).
+    fn take(&mut self, seq: u64, in_log: bool, gaps: &mut u64) -> bool {
+        let Some((first, seen)) = self.recovering.as_mut() else {
+            if seq < self.next_seq {
+                return false;
+            }
+            *gaps += seq - self.next_seq;
+            self.next_seq = seq + 1;
+            self.outstanding.insert(seq);
+            return true;
+        };
+        if in_log || seen.contains(&seq) {
+            return false;
+        }
+        if seq >= self.next_seq {
+            *gaps += seq - self.next_seq;
+            self.next_seq = seq + 1;
+        } else if seq >= *first {
+            *gaps = gaps.saturating_sub(1); // a hole counted above, filled
+        }
+        seen.insert(seq);
+        if seen.len() as u64 > RECOVERY_MEMORY {
+            let keep = seen.split_off(&(self.next_seq.saturating_sub(RECOVERY_MEMORY / 2)));
+            *seen = keep;
+        }
+        self.outstanding.insert(seq);
+        true
+    }
+
+    /// Records the actor may forget: everything before the oldest one not yet durable.
+    fn durable(&self) -> u64 {
+        self.outstanding.first().copied().unwrap_or(self.next_seq)
+    }
 }

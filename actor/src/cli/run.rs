@@ -19,6 +19,12 @@ pub struct RunArgs {
     /// Actors in the run (for the per-actor exploration scale, `explore.actor_alpha`).
     #[arg(long, default_value_t = 1)]
     actors: u32,
+    /// A restart: the episodes its predecessors used (numbers, seeds and ε carry on).
+    #[arg(long, default_value_t = 0)]
+    resume_episodes: u64,
+    /// A restart: the steps its predecessors took.
+    #[arg(long, default_value_t = 0)]
+    resume_steps: u64,
 }
 
 /// `actor run`: serves until the supervisor stops the run.
@@ -28,15 +34,21 @@ pub fn run(a: RunArgs) -> ExitCode {
         id,
         prefix,
         actors,
+        resume_episodes,
+        resume_steps,
     } = a;
+    let resume = pour_actor::process::Resume {
+        episodes: resume_episodes,
+        steps: resume_steps,
+    };
     pour_common::cli::serve(
         &format!("actor {id}"),
         &prefix,
-        |p| pour_actor::process::serve(&run_dir, id, actors, p),
+        |p| pour_actor::process::serve(&run_dir, id, actors, resume, p),
         |c| {
             format!(
-                "actor {id}: stopped after {} episodes, {} steps; {} transitions published, {} taken by the replay; policy version {}",
-                c.episodes, c.steps, c.published, c.acknowledged, c.policy_version
+                "actor {id}: stopped after {} episodes, {} steps; {} transitions published, {} taken by the replay; policy version {}; {} replay restarts, {} transitions sent again",
+                c.episodes, c.steps, c.published, c.acknowledged, c.policy_version, c.replay_restarts, c.resent
             )
             .into()
         },

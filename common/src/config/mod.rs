@@ -155,6 +155,8 @@ impl RunConfig {
         self.agent.validate()?;
         self.explore.validate()?;
         self.replay.validate()?;
+        self.limiter.validate()?;
+        self.log.validate()?;
         self.train.validate(self.agent.batch_size)?;
         self.env.validate()?;
         Ok(())

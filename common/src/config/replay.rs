@@ -84,6 +84,41 @@ impl ReplayConfig {
     }
 }
 
+impl LimiterConfig {
+    /// Checks the values.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        if self.actor_retain < self.actor_window.max(1) {
+            return Err(ConfigError::invalid(
+                "limiter",
+                format!(
+                    "limiter actor_retain ({}) must be at least actor_window ({})",
+                    self.actor_retain, self.actor_window
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+impl LogConfig {
+    /// Checks the values.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        if !(self.flush_every_s.is_finite()
+            && self.flush_every_s > 0.0
+            && self.flush_every_s <= 60.0)
+        {
+            return Err(ConfigError::invalid(
+                "log",
+                format!(
+                    "log flush_every_s must be in (0, 60] s, got {}",
+                    self.flush_every_s
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// Rate limiter settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -97,6 +132,11 @@ pub struct LimiterConfig {
     /// Transitions an actor may have sent that the limiter has not admitted yet; beyond this it
     /// waits (default 64: the lag of a throttled actor's data stays small).
     pub actor_window: u64,
+    /// Transitions an actor keeps until the replay has made them durable (written to its log
+    /// and flushed), to send them again if the replay restarts (default 16 384). At the bound
+    /// the actor waits for the replay, as it does for the window. With the log off, admitted
+    /// transitions count as kept: a crashed replay's memory is then lost (and counted).
+    pub actor_retain: u64,
 }
 
 impl Default for LimiterConfig {
@@ -106,6 +146,7 @@ impl Default for LimiterConfig {
             samples_per_insert: 64.0,
             tolerance_batches: 8.0,
             actor_window: 64,
+            actor_retain: 16_384,
         }
     }
 }
@@ -128,6 +169,10 @@ pub struct LogConfig {
     pub dump_on_exit: bool,
     /// Logs or dumps whose transitions the replay loads before serving (default none).
     pub prefill: Vec<PathBuf>,
+    /// Longest time a logged transition waits before its chunk is written to the file
+    /// (default 1 s). Only then does it count as durable: the replay acknowledges it, and
+    /// the actors forget it (they send what is not durable again after a replay restart).
+    pub flush_every_s: f64,
 }
 
 impl Default for LogConfig {
@@ -139,6 +184,7 @@ impl Default for LogConfig {
             queue: 65_536,
             dump_on_exit: true,
             prefill: Vec::new(),
+            flush_every_s: 1.0,
         }
     }
 }

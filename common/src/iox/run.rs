@@ -147,11 +147,15 @@ pub fn decode_batch(h: &BatchHeader, data: &[f32], batch: &mut Batch) -> Result<
 /// a restarted actor starts a new stream). `taken`: records that have left shared memory and
 /// are the replay's (a stopping actor waits for all of them). `admitted`: records the rate
 /// limiter has let into the buffer (an actor keeps at most its window beyond this).
+/// `durable`: records written to the replay's log and flushed (or refused), which the actor
+/// may forget; it sends the others again when the replay restarts. `incarnation` tells one
+/// replay process from the next. A [`Ack::heartbeat`] (no stream) carries only that: the
+/// replay sends one every half second, so its clients notice a restart.
 #[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("pour::Ack.v3")]
+#[type_name("pour::Ack.v4")]
 #[repr(C)]
 pub struct Ack {
-    /// The stream: the [`super::SenderId`] of the actor's transitions sender.
+    /// The stream: the [`super::SenderId`] of the actor's transitions sender; 0 in a heartbeat.
     pub stream: u128,
     /// The actor.
     pub actor: u32,
@@ -161,9 +165,28 @@ pub struct Ack {
     pub taken: u64,
     /// Records of the stream admitted into the buffer (or refused) so far.
     pub admitted: u64,
+    /// Records of the stream that are durable: logged and flushed, or refused.
+    pub durable: u64,
+    /// The replay process that sends it (its start time, ns since the epoch).
+    pub incarnation: u64,
 }
 
-/// Acks, replay → actors.
+impl Ack {
+    /// The replay `incarnation`'s heartbeat.
+    pub fn heartbeat(incarnation: u64) -> Ack {
+        Ack {
+            incarnation,
+            ..Ack::default()
+        }
+    }
+
+    /// Whether this is a heartbeat (names no stream).
+    pub fn is_heartbeat(&self) -> bool {
+        self.stream == 0
+    }
+}
+
+/// Acks, replay → actors (and heartbeats, replay → actors and learner).
 pub fn acks(node: &Node<Ipc>) -> Result<Service<Ack>, OpenError> {
     Service::open(node, "pour/replay/acks", &qos::ACKS, 0)
 }

@@ -94,7 +94,7 @@ fn from_wire<E: Copy>(
 /// A process's counters, cumulative since it started. Every field means one thing; a field
 /// that is not about the record's role stays 0.
 #[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("pour::StatsRecord.v3")]
+#[type_name("pour::StatsRecord.v4")]
 #[repr(C)]
 pub struct StatsRecord {
     /// [`Role`] as u32.
@@ -153,6 +153,12 @@ pub struct StatsRecord {
     pub validation_outliers: f64,
     /// Learner: the policy version of the last greedy validation (0 before the first).
     pub validation_version: u64,
+    /// Replay: transitions recovered from the run's log at a restart (counted in
+    /// `transitions_received`, which then covers every incarnation).
+    pub transitions_recovered: u64,
+    /// Replay: records sent again after a replay restart that its log already held (not
+    /// counted in `transitions_received`).
+    pub transitions_duplicate: u64,
 }
 
 impl StatsRecord {

@@ -138,7 +138,7 @@ pub fn distributed(a: &StartArgs) -> ExitCode {
             } else {
                 let f = &o.figures;
                 println!(
-                    "run ended ({}) after {:.0} s: {} episodes, {} env steps, {} updates; transitions {} published, {} received, {} dropped, {} lost; policy v{}; {} actor restarts; recent outliers {:.2}",
+                    "run ended ({}) after {:.0} s: {} episodes, {} env steps, {} updates; transitions {} published, {} received, {} dropped, {} lost; policy v{}; restarts: {} actors, {} learner, {} replay; recent outliers {:.2}{}",
                     o.ending.name(),
                     o.wall_s,
                     f.episodes,
@@ -150,7 +150,17 @@ pub fn distributed(a: &StartArgs) -> ExitCode {
                     f.transitions_lost.map_or("?".into(), |n| n.to_string()),
                     f.policy_version,
                     f.actor_restarts,
-                    f.mean_outliers_recent
+                    f.learner_restarts,
+                    f.replay_restarts,
+                    f.mean_outliers_recent,
+                    if f.stalls > 0 {
+                        format!(
+                            "; WARNING: learning stalled {} time(s) (no update for 10 s while the actors produced)",
+                            f.stalls
+                        )
+                    } else {
+                        String::new()
+                    }
                 );
             }
             ExitCode::from(o.ending.exit_code())

@@ -22,7 +22,7 @@ pub fn run(a: StatusArgs) -> Result<bool> {
         println!("{v}");
     } else {
         println!(
-            "{}: {} | episodes {} | env steps {} | updates {} | transitions {} published, {} received, {} dropped, {} lost | policy v{} | restarts {} | recent outliers {}",
+            "{}: {} | episodes {} | env steps {} | updates {} | transitions {} published, {} received, {} dropped, {} lost | policy v{} | restarts {} actors, {} learner, {} replay | recent outliers {}{}",
             dir.display(),
             if v["running"].as_bool() == Some(true) {
                 "running"
@@ -38,7 +38,13 @@ pub fn run(a: StatusArgs) -> Result<bool> {
             v["transitions_lost"],
             v["policy_version"],
             v["actor_restarts"],
-            v["mean_outliers_recent"]
+            v["learner_restarts"],
+            v["replay_restarts"],
+            v["mean_outliers_recent"],
+            match v["learning_stalled_s"].as_f64() {
+                Some(s) => format!(" | WARNING: learning stalled for {s:.0} s"),
+                None => String::new(),
+            }
         );
     }
     Ok(true)

@@ -19,6 +19,11 @@ pub(super) struct Proc {
     pub(super) crashes: Vec<Instant>,
     pub(super) restart_at: Option<Instant>,
     pub(super) restarts: u64,
+    /// Incarnations that ended unexpectedly (crashed, killed), over the whole run.
+    pub(super) crashed: u64,
+    /// An actor's episode numbers used by its earlier incarnations (a restart continues
+    /// after them).
+    pub(super) resume_episodes: u64,
     /// Set when it ended the run by itself (the learner's early stopping): not restarted.
     pub(super) finished: Option<ExitStatus>,
 }
@@ -36,6 +41,8 @@ impl Proc {
             crashes: Vec::new(),
             restart_at: None,
             restarts: 0,
+            crashed: 0,
+            resume_episodes: 0,
             finished: None,
         }
     }
@@ -55,6 +62,12 @@ impl Proc {
             Some(l) => {
                 let mut t = *l;
                 add_cumulative(&mut t, &self.base);
+                if self.role == Role::Replay {
+                    // A restarted replay recovers its predecessors' durable transitions from
+                    // the log and counts them: its count covers the whole run (what it lost
+                    // is missing from it, and shows as lost).
+                    t.transitions_received = l.transitions_received;
+                }
                 t
             }
             None => self.base,
@@ -72,6 +85,12 @@ impl Proc {
     pub(super) fn retire(&mut self) {
         if let Some(l) = self.last.take() {
             add_cumulative(&mut self.base, &l);
+            if self.role == Role::Replay {
+                self.base.transitions_received = l.transitions_received;
+            }
+            // Its last record names the episode of its last transition (numbers from
+            // `resume_episodes` on); the next incarnation starts after it.
+            self.resume_episodes += l.episodes + 1;
         }
         self.pid = 0;
     }
@@ -93,6 +112,10 @@ fn add_cumulative(sum: &mut StatsRecord, r: &StatsRecord) {
     sum.batches_refused += r.batches_refused;
     sum.updates = sum.updates.max(r.updates);
 }
+
+/// How long learning may go without an update while the actors produce before the supervisor
+/// warns that it stalls.
+pub const STALL_AFTER: std::time::Duration = std::time::Duration::from_secs(10);
 
 /// Figures of a run (the DESIGN.md keys).
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -124,6 +147,15 @@ pub struct Figures {
     pub actor_policy_min: u64,
     /// Actor restarts.
     pub actor_restarts: u64,
+    /// Learner restarts.
+    pub learner_restarts: u64,
+    /// Replay restarts.
+    pub replay_restarts: u64,
+    /// Set while learning stalls: seconds without a learner update while the actors produce
+    /// ([`STALL_AFTER`] or more). The supervisor fills it in.
+    pub stalled_s: Option<f64>,
+    /// Stalls of learning seen so far (each warned of once).
+    pub stalls: u64,
     /// Mean outliers over the actors' recent episodes.
     pub mean_outliers_recent: f64,
     /// Env steps per second (sum over actors).
@@ -161,6 +193,7 @@ impl Figures {
                     f.actor_policy_min = f.actor_policy_min.min(t.policy_applied);
                 }
                 Role::Learner => {
+                    f.learner_restarts = p.restarts;
                     f.updates = t.updates;
                     f.policy_version = t.policy_published;
                     f.updates_per_s = t.updates_per_s;
@@ -171,6 +204,7 @@ impl Figures {
                     }
                 }
                 Role::Replay => {
+                    f.replay_restarts = p.restarts;
                     f.transitions_received = t.transitions_received;
                     f.transitions_dropped = t.transitions_refused + t.sequence_gaps;
                     f.replay_size = t.replay_len;
@@ -221,6 +255,10 @@ impl Figures {
             "policy_version": self.policy_version,
             "actor_policy_min": self.actor_policy_min,
             "actor_restarts": self.actor_restarts,
+            "learner_restarts": self.learner_restarts,
+            "replay_restarts": self.replay_restarts,
+            "learning_stalled_s": self.stalled_s,
+            "learning_stalls": self.stalls,
             "mean_outliers_recent": finite(self.mean_outliers_recent),
             "env_steps_per_s": self.env_steps_per_s,
             "updates_per_s": self.updates_per_s,

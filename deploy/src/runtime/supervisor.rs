@@ -12,7 +12,7 @@ use iceoryx2::prelude::*;
 use pour_common::iox::{self, Role, RunPrefix, StatsSubscriber};
 use pour_learner::service::EXIT_EARLY_STOPPING;
 
-use super::procs::{Figures, Proc};
+use super::procs::{Figures, Proc, STALL_AFTER};
 use super::status::write_status;
 use super::{CRASH_WINDOW, Ending, Outcome, READY_TIMEOUT, StartOptions};
 
@@ -28,6 +28,59 @@ pub(super) struct Supervisor<'a> {
     started: Instant,
     /// Ctrl-C or SIGTERM arrived while the children were starting.
     signalled: bool,
+    /// Whether learning stalls.
+    stall: StallWatch,
+}
+
+/// Watches for learning that stalls: no learner update for [`STALL_AFTER`] while the actors
+/// take steps (a replay that serves nothing, a learner that waits forever).
+#[derive(Default)]
+struct StallWatch {
+    /// Updates and env steps at the last update seen, and when.
+    last: Option<(u64, u64, Instant)>,
+    /// Since when learning stalls (set once warned).
+    since: Option<Instant>,
+    /// Stalls warned of.
+    stalls: u64,
+}
+
+impl StallWatch {
+    /// Folds in the figures `f`; once learning has begun (`begun`), fills in `f.stalled_s` and
+    /// `f.stalls`, and warns once when a stall starts and when it ends.
+    fn watch(&mut self, f: &mut Figures, begun: bool) {
+        let now = Instant::now();
+        match self.last {
+            Some((updates, _, _)) if f.updates > updates => {
+                if let Some(since) = self.since.take() {
+                    eprintln!(
+                        "learning resumed after {:.0} s without an update (now {} updates)",
+                        now.duration_since(since).as_secs_f64() + STALL_AFTER.as_secs_f64(),
+                        f.updates
+                    );
+                }
+                self.last = Some((f.updates, f.env_steps, now));
+            }
+            Some((_, steps, at)) => {
+                let quiet = now.duration_since(at);
+                if begun && quiet >= STALL_AFTER && f.env_steps > steps && self.since.is_none() {
+                    self.since = Some(now);
+                    self.stalls += 1;
+                    eprintln!(
+                        "warning: learning stalls: no learner update for {:.0} s while the actors took {} steps (updates {}, replay {} transitions); see logs/learner.log and logs/replay.log",
+                        quiet.as_secs_f64(),
+                        f.env_steps - steps,
+                        f.updates,
+                        f.replay_size
+                    );
+                }
+                if self.since.is_some() {
+                    f.stalled_s = Some(quiet.as_secs_f64());
+                }
+            }
+            None => self.last = Some((f.updates, f.env_steps, now)),
+        }
+        f.stalls = self.stalls;
+    }
 }
 
 impl<'a> Supervisor<'a> {
@@ -49,6 +102,7 @@ impl<'a> Supervisor<'a> {
             procs,
             started: Instant::now(),
             signalled: false,
+            stall: StallWatch::default(),
         })
     }
 
@@ -161,7 +215,9 @@ impl<'a> Supervisor<'a> {
             if dir.join("stop").exists() {
                 return Ok(Ending::StopRequest);
             }
-            let f = Figures::of(&self.procs, false);
+            let mut f = Figures::of(&self.procs, false);
+            let begun = f.updates > 0 || f.replay_size >= opts.config.train.learning_starts as u64;
+            self.stall.watch(&mut f, begun);
             if opts.episodes.is_some_and(|n| f.episodes >= n) {
                 return Ok(Ending::Episodes);
             }
@@ -179,7 +235,7 @@ impl<'a> Supervisor<'a> {
             if opts.progress && last_print.elapsed() >= Duration::from_secs(2) {
                 last_print = Instant::now();
                 eprintln!(
-                    "{:>6.0} s | episodes {:>5} | recent outliers {:>5.2}{} | env {:>6.1} steps/s | {:>6.1} updates/s | replay {:>7} | policy v{} (actors ≥ v{}) | restarts {}",
+                    "{:>6.0} s | episodes {:>5} | recent outliers {:>5.2}{} | env {:>6.1} steps/s | {:>6.1} updates/s{} | replay {:>7} | policy v{} (actors ≥ v{}) | restarts {} actors, {} learner, {} replay",
                     self.started.elapsed().as_secs_f64(),
                     f.episodes,
                     f.mean_outliers_recent,
@@ -193,10 +249,14 @@ impl<'a> Supervisor<'a> {
                     },
                     f.env_steps_per_s,
                     f.updates_per_s,
+                    f.stalled_s
+                        .map_or(String::new(), |s| format!(" | LEARNING STALLED {s:.0} s")),
                     f.replay_size,
                     f.policy_version,
                     f.actor_policy_min,
-                    f.actor_restarts
+                    f.actor_restarts,
+                    f.learner_restarts,
+                    f.replay_restarts
                 );
             }
         }
@@ -243,6 +303,7 @@ impl<'a> Supervisor<'a> {
                 }
                 let now = Instant::now();
                 p.child = None;
+                p.crashed += 1;
                 p.retire();
                 p.crashes.retain(|t| now.duration_since(*t) < CRASH_WINDOW);
                 p.crashes.push(now);
@@ -298,7 +359,9 @@ impl<'a> Supervisor<'a> {
                 let name = self.procs[i].name();
                 let Some(mut child) = self.procs[i].child.take() else {
                     // A process that ended the run by itself exited cleanly; a crashed one did not.
-                    let ok = self.procs[i].finished.is_some() && self.procs[i].stopped();
+                    let ok = self.procs[i].finished.is_some()
+                        && self.procs[i].stopped()
+                        && self.procs[i].crashed == 0;
                     clean_exits.insert(name, ok);
                     continue;
                 };
@@ -323,7 +386,11 @@ impl<'a> Supervisor<'a> {
                     }
                     std::thread::sleep(Duration::from_millis(10));
                 }
-                let ok = status.is_some_and(|s| s.success()) && self.procs[i].stopped();
+                // A process that crashed at any time during the run did not exit cleanly, even
+                // if its last incarnation did.
+                let ok = status.is_some_and(|s| s.success())
+                    && self.procs[i].stopped()
+                    && self.procs[i].crashed == 0;
                 clean_exits.insert(name, ok);
             }
         }
@@ -340,7 +407,8 @@ impl<'a> Supervisor<'a> {
         let opts = self.opts;
         let dir = &opts.run_dir;
         self.absorb()?;
-        let figures = Figures::of(&self.procs, true);
+        let mut figures = Figures::of(&self.procs, true);
+        figures.stalls = self.stall.stalls;
         write_status(dir, &figures, &self.procs, self.started, false)?;
         let Supervisor {
             stats,
@@ -371,10 +439,17 @@ fn launch(opts: &StartOptions, prefix: &RunPrefix, p: &mut Proc) -> Result<()> {
         .create(true)
         .append(true)
         .open(logs.join(format!("{name}.log")))?;
+    // A restarted process picks up where its predecessor left off: the replay recovers its
+    // log, an actor continues its episode numbers, seeds and ε (the learner resumes from its
+    // checkpoint by itself).
+    let restart = p.crashed > 0;
     let mut cmd = match p.role {
         Role::Replay => {
             let mut c = Command::new(opts.bin_dir.join("replay"));
             c.arg("run");
+            if restart {
+                c.arg("--recover");
+            }
             c
         }
         Role::Learner => Command::new(opts.bin_dir.join("learner")),
@@ -382,6 +457,10 @@ fn launch(opts: &StartOptions, prefix: &RunPrefix, p: &mut Proc) -> Result<()> {
             let mut c = Command::new(opts.bin_dir.join("actor"));
             c.args(["run", "--id", &p.id.to_string()])
                 .args(["--actors", &opts.actors.to_string()]);
+            if restart {
+                c.args(["--resume-episodes", &p.resume_episodes.to_string()])
+                    .args(["--resume-steps", &p.base.env_steps.to_string()]);
+            }
             c
         }
     };

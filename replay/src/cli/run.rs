@@ -13,6 +13,10 @@ pub struct RunArgs {
     /// The run's iceoryx2 prefix (the supervisor's).
     #[arg(long)]
     prefix: String,
+    /// A restart after a crash: first load what this run's earlier replay processes logged
+    /// (the supervisor passes it when it restarts the replay).
+    #[arg(long)]
+    recover: bool,
 }
 
 /// `replay run`: serves until the supervisor stops the run.
@@ -20,13 +24,15 @@ pub fn run(a: RunArgs) -> ExitCode {
     pour_common::cli::serve(
         "replay",
         &a.prefix,
-        |p| pour_replay::service::serve(&a.run_dir, p),
+        |p| pour_replay::service::serve(&a.run_dir, p, a.recover),
         |c| {
             format!(
-                "replay: stopped; {} transitions received ({} refused, {} missing from actor streams), {} prefilled, {} batches served, {} priority updates ({} refused); {} logged ({} not logged); dump {}",
+                "replay: stopped; {} transitions received ({} recovered from the log, {} refused, {} missing from actor streams; {} duplicates sent again not counted), {} prefilled, {} batches served, {} priority updates ({} refused); {} logged ({} not logged); dump {}",
                 c.received,
+                c.recovered,
                 c.refused,
                 c.gaps,
+                c.duplicates,
                 c.prefilled,
                 c.batches,
                 c.priority_updates,

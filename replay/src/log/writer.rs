@@ -132,6 +132,14 @@ impl LogWriter {
         Ok(())
     }
 
+    /// Writes the chunk being filled to the file (a later crash keeps it).
+    pub fn flush(&mut self) -> Result<(), LogError> {
+        self.writer.flush().map_err(|e| LogError::Write {
+            path: self.path.clone(),
+            detail: e.to_string(),
+        })
+    }
+
     /// Bytes on disk so far (finished chunks).
     pub fn bytes_on_disk(&self) -> u64 {
         std::fs::metadata(&self.path).map_or(0, |m| m.len())
