@@ -3,9 +3,10 @@
 //! (`agent.toml`), the training counters (`state.json`) and the run's resolved config
 //! (`run.toml`, the whole [`pour_common::RunConfig`]).
 //!
-//! A checkpoint is written into `<dir>.tmp` and renamed over `<dir>`, so a crash mid-write never
-//! leaves a half checkpoint where a good one was. Adam's moment estimates are not saved: a
-//! resumed run restarts them (documented; the networks and counters resume exactly).
+//! A checkpoint is written into `<dir>.tmp`; then the old `<dir>` is renamed to `<dir>.old`,
+//! the new one to `<dir>`, and `<dir>.old` is removed. So a crash at any point leaves a whole
+//! checkpoint at `<dir>` or, between the two renames, at `<dir>.old`, which [`resolve`] finds.
+//! The learner adds its optimisers' state (`<name>.adam.safetensors`) through [`save_with`].
 //!
 //! This crate reads and writes the format; the learner decides which stores an agent has.
 use std::fs;
@@ -55,6 +56,32 @@ pub fn save(
     state: &TrainState,
     run_config: &str,
 ) -> Result<(), AgentError> {
+    save_with(dir, stores, agent, state, run_config, |_| Ok(()))
+}
+
+/// Where the checkpoint `dir` is: `dir` itself, or `<dir>.old` when a crash came between the
+/// two renames of [`save_with`]; `None` when there is none.
+pub fn resolve(dir: &Path) -> Option<PathBuf> {
+    let old = PathBuf::from(format!("{}.old", dir.display()));
+    if dir.join("state.json").exists() {
+        Some(dir.to_owned())
+    } else if old.join("state.json").exists() {
+        Some(old)
+    } else {
+        None
+    }
+}
+
+/// [`save`], with `extra` writing more files into the checkpoint before it replaces the old
+/// one (the learner's optimiser state).
+pub fn save_with(
+    dir: &Path,
+    stores: &[(&str, &VarStore)],
+    agent: &AgentConfig,
+    state: &TrainState,
+    run_config: &str,
+    extra: impl FnOnce(&Path) -> Result<(), AgentError>,
+) -> Result<(), AgentError> {
     let tmp = PathBuf::from(format!("{}.tmp", dir.display()));
     if tmp.exists() {
         fs::remove_dir_all(&tmp).map_err(|e| err(&tmp, e))?;
@@ -69,10 +96,19 @@ pub fn save(
     let json = serde_json::to_string_pretty(state).map_err(|e| err(&tmp, e))?;
     fs::write(tmp.join("state.json"), json).map_err(|e| err(&tmp, e))?;
     fs::write(tmp.join("run.toml"), run_config).map_err(|e| err(&tmp, e))?;
-    if dir.exists() {
-        fs::remove_dir_all(dir).map_err(|e| err(dir, e))?;
+    extra(&tmp)?;
+    let old = PathBuf::from(format!("{}.old", dir.display()));
+    if old.exists() {
+        fs::remove_dir_all(&old).map_err(|e| err(&old, e))?;
     }
-    fs::rename(&tmp, dir).map_err(|e| err(dir, e))
+    if dir.exists() {
+        fs::rename(dir, &old).map_err(|e| err(dir, e))?;
+    }
+    fs::rename(&tmp, dir).map_err(|e| err(dir, e))?;
+    if old.exists() {
+        fs::remove_dir_all(&old).map_err(|e| err(&old, e))?;
+    }
+    Ok(())
 }
 
 /// Loads each store from `<dir>/<stem>.safetensors`.

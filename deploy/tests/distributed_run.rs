@@ -205,7 +205,9 @@ fn a_killed_actor_is_restarted_and_a_second_run_is_not_disturbed() {
         lost <= 1,
         "more lost than the one in the killed actor's hands: {s1}"
     );
-    for name in ["actor-0", "actor-1", "learner", "replay"] {
+    // The killed actor did not exit cleanly (its successor did); the others did.
+    assert_eq!(s1["clean_exits"]["actor-0"], false, "{s1}");
+    for name in ["actor-1", "learner", "replay"] {
         assert_eq!(s1["clean_exits"][name], true, "{name}: {s1}");
     }
 }

@@ -20,24 +20,47 @@ pub fn save(
     let mut state = state.clone();
     state.updates = agent.updates();
     let stores = agent.stores();
-    Ok(format::save(
+    let optimizers = agent.optimizers();
+    Ok(format::save_with(
         dir,
         &stores,
         agent.config(),
         &state,
         run_config,
+        |tmp| {
+            for (name, opt) in &optimizers {
+                let file = tmp.join(format!("{name}.adam.safetensors"));
+                opt.save(&file)
+                    .map_err(|e| pour_agent::AgentError::Checkpoint {
+                        path: file.clone(),
+                        message: e.to_string(),
+                    })?;
+            }
+            Ok(())
+        },
     )?)
 }
 
-/// Rebuilds the agent of a checkpoint, every network loaded, to resume training.
+/// Rebuilds the agent of a checkpoint, every network loaded and, where the checkpoint holds
+/// them (written since optimiser state is saved), its optimisers' state, to resume training.
+/// Returns the agent, its counters and whether the optimisers' state was there.
 pub fn load_agent(
     dir: &Path,
     device: Device,
-) -> Result<(Box<dyn Agent>, TrainState), LearnerError> {
+) -> Result<(Box<dyn Agent>, TrainState, bool), LearnerError> {
     let config = load_config(dir)?;
     let state = load_state(dir)?;
     let mut agent = algo::build(&config, device)?;
     format::load_stores(dir, agent.stores_mut())?;
+    let mut all = true;
+    for (name, opt) in agent.optimizers_mut() {
+        let file = dir.join(format!("{name}.adam.safetensors"));
+        if file.exists() {
+            opt.load(&file)?;
+        } else {
+            all = false;
+        }
+    }
     agent.set_updates(state.updates);
-    Ok((agent, state))
+    Ok((agent, state, all))
 }

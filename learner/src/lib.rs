@@ -5,6 +5,7 @@
 //! config are `pour_agent`'s.
 //!
 //! [`selfcheck`] proves that libtorch is wired: tch builds, links and trains.
+pub mod adam;
 pub mod algo;
 pub mod checkpoint;
 pub mod offline;
@@ -33,6 +34,9 @@ pub enum LearnerError {
     /// NaN or infinity where a number must be finite.
     #[error("non-finite {0}")]
     NonFinite(&'static str),
+    /// An optimiser's saved state.
+    #[error(transparent)]
+    Adam(#[from] adam::AdamError),
     /// libtorch refused something (a shape).
     #[error("libtorch: {0}")]
     Torch(#[from] tch::TchError),

@@ -161,6 +161,14 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
     tch::set_num_threads(config.train.torch_threads);
     let mut trainer = Trainer::open(&config, run_dir)?;
     trainer.validate_by_time();
+    if trainer.agent().updates() > 0 {
+        eprintln!(
+            "learner: resumed from checkpoints/latest at {} updates and {} episodes; policy versions go on after v{}",
+            trainer.agent().updates(),
+            trainer.resumed_from(),
+            trainer.state().policy_version
+        );
+    }
 
     let node = iox::node(prefix, "learner")?;
     let _ = node.wait(Duration::ZERO);

@@ -11,9 +11,13 @@
 //!   cup; the reward breaks ties), and early stopping counts episodes since it improved
 //!   (patience 200, thesis Table 3.1). Without validation, both use the mean training reward
 //!   of the last `train.score_window` episodes, as the thesis does;
-//! - `checkpoints/latest` every `train.checkpoint_every` episodes, every
-//!   `train.checkpoint_every_updates` updates and at the end;
+//! - `checkpoints/latest` (networks, optimisers' state, counters; written atomically) every
+//!   `train.checkpoint_every` episodes, every `train.checkpoint_every_updates` updates, every
+//!   `train.checkpoint_every_s` seconds and at the end; a restarted learner resumes from it;
 //! - weights published every `train.weights_every` updates, each with the next version.
+//!   Versions never go backwards, even across a crash: the loop reserves them in blocks of
+//!   [`VERSION_BLOCK`] in `checkpoints/versions` before it uses them, and a resumed loop
+//!   starts after the last reserved one.
 //!
 //! What differs between modes is only where batches come from (the in-process buffer, the
 //! replay service, dump files), where weights go and where episodes come from; the runners
@@ -34,6 +38,9 @@ use crate::{Agent, LearnerError, Losses, algo, params};
 /// `val_outliers`, `val_in_cup` and `val_reward` are the greedy validation that ran just
 /// before the row's episode was counted (empty on other rows).
 pub const METRICS_HEADER: &str = "episode,env_steps,updates,policy_version,seed,objects,side,in_box,in_cup,outliers,reward,steps,truncated,critic_loss,actor_loss,q_mean,wall_s,val_outliers,val_in_cup,val_reward";
+
+/// Policy versions reserved at a time (one small file write per block).
+pub const VERSION_BLOCK: u64 = 1000;
 
 /// A boxed error of a batch source or weight sink.
 pub type BoxError = Box<dyn std::error::Error + Send + Sync + 'static>;
@@ -180,6 +187,10 @@ pub struct Trainer {
     last_losses: Option<Losses>,
     critic_sum: (f64, u32),
     last_checkpoint_updates: u64,
+    last_checkpoint_at: Instant,
+    /// Policy versions up to this one are reserved (`checkpoints/versions`).
+    versions_reserved: u64,
+    versions_path: PathBuf,
     resumed_from: u64,
     start: Instant,
     session_updates: u64,
@@ -201,14 +212,20 @@ impl Trainer {
         let checkpoints = run_dir.join("checkpoints");
         fs::create_dir_all(&checkpoints).map_err(io(&checkpoints))?;
         let latest = checkpoints.join("latest");
-        let (agent, state) = if latest.exists() {
-            let (agent, state) = checkpoint::load_agent(&latest, Device::Cpu)?;
+        let (agent, mut state) = if let Some(found) = pour_agent::checkpoint::resolve(&latest) {
+            let (agent, state, optimisers) = checkpoint::load_agent(&found, Device::Cpu)?;
             if agent.config() != &config.agent {
                 return Err(TrainerError::CheckpointMismatch {
-                    checkpoint: latest,
+                    checkpoint: found,
                     found: format!("{} {}", agent.config().algo, agent.config().obs),
                     wanted: format!("{} {}", config.agent.algo, config.agent.obs),
                 });
+            }
+            if !optimisers {
+                eprintln!(
+                    "learner: {} holds no optimiser state (an older checkpoint); Adam starts afresh",
+                    found.display()
+                );
             }
             (agent, state)
         } else {
@@ -217,6 +234,15 @@ impl Trainer {
                 TrainState::default(),
             )
         };
+        // Versions continue after every one reserved before (a crashed learner may have
+        // published past its last checkpoint).
+        let versions_path = checkpoints.join("versions");
+        if let Some(reserved) = fs::read_to_string(&versions_path)
+            .ok()
+            .and_then(|t| t.trim().parse::<u64>().ok())
+        {
+            state.policy_version = state.policy_version.max(reserved);
+        }
         let metrics_path = run_dir.join("metrics.csv");
         let new_metrics = !metrics_path.exists();
         let mut metrics = fs::OpenOptions::new()
@@ -229,6 +255,9 @@ impl Trainer {
         }
         Ok(Trainer {
             last_checkpoint_updates: agent.updates(),
+            last_checkpoint_at: Instant::now(),
+            versions_reserved: state.policy_version,
+            versions_path,
             resumed_from: state.episodes,
             agent,
             state,
@@ -420,7 +449,25 @@ impl Trainer {
     /// Publishes the current weights under the next version.
     pub fn publish_next<W: WeightSink>(&mut self, sink: &mut W) -> Result<(), TrainerError> {
         self.state.policy_version += 1;
+        if self.state.policy_version > self.versions_reserved {
+            self.reserve_versions()?;
+        }
         self.publish(sink)
+    }
+
+    /// Reserves the next [`VERSION_BLOCK`] versions in `checkpoints/versions` (written
+    /// atomically) before any of them is published.
+    fn reserve_versions(&mut self) -> Result<(), TrainerError> {
+        let upto = self.state.policy_version + VERSION_BLOCK - 1;
+        let tmp = self.versions_path.with_extension("tmp");
+        let io = |path: &Path| {
+            let path = path.to_owned();
+            move |source| TrainerError::Io { path, source }
+        };
+        fs::write(&tmp, upto.to_string()).map_err(io(&tmp))?;
+        fs::rename(&tmp, &self.versions_path).map_err(io(&self.versions_path))?;
+        self.versions_reserved = upto;
+        Ok(())
     }
 
     /// One update if `source` has a batch ready: learns on it, sends its priorities back
@@ -455,7 +502,10 @@ impl Trainer {
         if self.agent.updates().is_multiple_of(weights_every) {
             self.publish_next(weights)?;
         }
-        if self.agent.updates() - self.last_checkpoint_updates >= checkpoint_every {
+        let every_s = self.config.train.checkpoint_every_s;
+        if self.agent.updates() - self.last_checkpoint_updates >= checkpoint_every
+            || self.last_checkpoint_at.elapsed().as_secs_f64() >= every_s
+        {
             self.save_latest()?;
         }
         Ok(true)
@@ -549,6 +599,7 @@ impl Trainer {
     pub fn save_latest(&mut self) -> Result<(), TrainerError> {
         self.state.updates = self.agent.updates();
         self.last_checkpoint_updates = self.agent.updates();
+        self.last_checkpoint_at = Instant::now();
         checkpoint::save(
             &self.latest,
             self.agent.as_ref(),

@@ -191,7 +191,7 @@ fn a_checkpoint_loads_back_with_identical_outputs_and_counters() {
         // Saving again over it replaces it whole.
         checkpoint::save(&path, agent.as_ref(), &state, "[train]\nseed = 2\n").unwrap();
 
-        let (mut loaded, st) = checkpoint::load_agent(&path, Device::Cpu).unwrap();
+        let (mut loaded, st, _) = checkpoint::load_agent(&path, Device::Cpu).unwrap();
         assert_eq!((st.updates, st.episodes, st.policy_version), (5, 3, 5));
         assert_eq!(loaded.updates(), 5);
         for ((_, a), (_, b)) in agent.stores().iter().zip(loaded.stores()) {

@@ -155,9 +155,11 @@ fn the_loop_learns_publishes_scores_and_stops_early() {
     assert_eq!(again.agent().updates(), 5);
     let mut src = source(&c, 1);
     assert!(again.learn(&mut src, &mut sink).unwrap());
+    // Versions never go back after a resume: the first run reserved 1..=VERSION_BLOCK before
+    // publishing (a crash could have published any of them), so the resumed one goes on after.
     assert_eq!(
         sink.0.last(),
-        Some(&4),
+        Some(&(pour_learner::trainer::VERSION_BLOCK + 1)),
         "versions never go back after a resume"
     );
     again.end_episode(&episode(1.0)).unwrap();

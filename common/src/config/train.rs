@@ -44,6 +44,9 @@ pub struct TrainConfig {
     /// Distributed runs: updates between the learner's checkpoints (ours: 5000; also on
     /// shutdown).
     pub checkpoint_every_updates: u64,
+    /// Seconds between the learner's checkpoints, whatever the update count (ours: 30): what
+    /// a crashed learner can lose. Every mode.
+    pub checkpoint_every_s: f64,
     /// Distributed runs: batch requests the learner keeps in flight, so it never waits on one
     /// batch at a time (ours: 4).
     pub requests_in_flight: u64,
@@ -68,6 +71,7 @@ impl Default for TrainConfig {
             weights_every: 1,
             checkpoint_every: 50,
             checkpoint_every_updates: 5000,
+            checkpoint_every_s: 30.0,
             requests_in_flight: 4,
             seed: 0,
             torch_threads: 1,
@@ -82,6 +86,15 @@ impl TrainConfig {
             return Err(ConfigError::invalid(
                 "train",
                 "score_window, weights_every and checkpoint_every must be at least 1",
+            ));
+        }
+        if !(self.checkpoint_every_s.is_finite() && self.checkpoint_every_s > 0.0) {
+            return Err(ConfigError::invalid(
+                "train",
+                format!(
+                    "checkpoint_every_s must be positive seconds, got {}",
+                    self.checkpoint_every_s
+                ),
             ));
         }
         if self.checkpoint_every_updates == 0 || self.requests_in_flight == 0 {

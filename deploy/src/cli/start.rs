@@ -13,12 +13,14 @@ pub struct StartArgs {
     /// Actor processes to run.
     #[arg(long, default_value_t = 8)]
     actors: u32,
-    /// Algorithm: td3, ddpg or ddqn.
-    #[arg(long, default_value_t = Algo::Td3)]
-    algo: Algo,
-    /// Observation mode: nonvisual, nonvisual-kappa, cam1, cam2, cam1-cam2, structural.
-    #[arg(long, default_value_t = ObsMode::NonvisualKappa)]
-    obs: ObsMode,
+    /// Algorithm: td3, ddpg or ddqn (overrides the config's `agent.algo`; default: the
+    /// config's, td3 in deploy/pour.toml).
+    #[arg(long)]
+    algo: Option<Algo>,
+    /// Observation mode: nonvisual, nonvisual-kappa, cam1, cam2, cam1-cam2, structural
+    /// (overrides the config's `agent.obs`; default: the config's, nonvisual-kappa).
+    #[arg(long)]
+    obs: Option<ObsMode>,
     /// Config file (TOML); defaults to deploy/pour.toml.
     #[arg(long)]
     config: Option<PathBuf>,
@@ -49,9 +51,13 @@ fn resolve_config(a: &StartArgs) -> Result<pour_deploy::runconfig::RunConfig> {
         Some(path) => RunConfig::load(path)?,
         None => RunConfig::default(),
     };
-    // The command line names the algorithm and observations; the config holds the numbers.
-    config.agent.algo = a.algo;
-    config.agent.obs = a.obs;
+    // What the command line names overrides the file; what it leaves out, the file decides.
+    if let Some(algo) = a.algo {
+        config.agent.algo = algo;
+    }
+    if let Some(obs) = a.obs {
+        config.agent.obs = obs;
+    }
     if let Some(seed) = a.seed {
         config.train.seed = seed;
         config.agent.seed = seed;
@@ -60,12 +66,12 @@ fn resolve_config(a: &StartArgs) -> Result<pour_deploy::runconfig::RunConfig> {
     Ok(config)
 }
 
-fn default_run_dir(a: &StartArgs) -> PathBuf {
+fn default_run_dir(a: &StartArgs, c: &pour_deploy::runconfig::RunConfig) -> PathBuf {
     a.run_dir.clone().unwrap_or_else(|| {
         let secs = std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
             .map_or(0, |d| d.as_secs());
-        PathBuf::from(format!("runs/{}-{}-{secs}", a.algo, a.obs))
+        PathBuf::from(format!("runs/{}-{}-{secs}", c.agent.algo, c.agent.obs))
     })
 }
 
@@ -101,9 +107,19 @@ fn write_curves(run_dir: &std::path::Path, title: &str) {
 
 /// `supervisor start --actors N`: the distributed run.
 pub fn distributed(a: &StartArgs) -> ExitCode {
-    let run_dir = default_run_dir(a);
+    let config = match resolve_config(a) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            return ExitCode::FAILURE;
+        }
+    };
+    let run_dir = default_run_dir(a, &config);
+    let label = format!(
+        "{} {} ({} actors)",
+        config.agent.algo, config.agent.obs, a.actors
+    );
     let run = || -> Result<pour_deploy::runtime::Outcome> {
-        let config = resolve_config(a)?;
         let episodes = episodes_arg(a.episodes)?;
         let exe = std::env::current_exe().context("locating the supervisor binary")?;
         // Without --episodes a run ends after the config's `train.max_episodes` (1000, the
@@ -122,10 +138,7 @@ pub fn distributed(a: &StartArgs) -> ExitCode {
         pour_deploy::runtime::start(&opts)
     };
     let outcome = run();
-    write_curves(
-        &run_dir,
-        &format!("{} {} ({} actors)", a.algo, a.obs, a.actors),
-    );
+    write_curves(&run_dir, &label);
     match outcome {
         Ok(o) => {
             let mut v = o.figures.to_json();
@@ -176,7 +189,7 @@ pub fn distributed(a: &StartArgs) -> ExitCode {
 pub fn serial(a: &StartArgs) -> Result<bool> {
     use pour_deploy::serial::{self, Limits};
     let config = resolve_config(a)?;
-    let run_dir = default_run_dir(a);
+    let run_dir = default_run_dir(a, &config);
     let duration = duration_arg(a.duration)?;
     let episodes = episodes_arg(a.episodes)?;
     eprintln!(
@@ -216,7 +229,10 @@ pub fn serial(a: &StartArgs) -> Result<bool> {
             );
         }
     })?;
-    write_curves(&run_dir, &format!("{} {} (serial)", a.algo, a.obs));
+    write_curves(
+        &run_dir,
+        &format!("{} {} (serial)", config.agent.algo, config.agent.obs),
+    );
     if a.json {
         println!("{}", summary.to_json());
     } else {

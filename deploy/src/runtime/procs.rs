@@ -62,6 +62,11 @@ impl Proc {
             Some(l) => {
                 let mut t = *l;
                 add_cumulative(&mut t, &self.base);
+                if self.role == Role::Learner {
+                    // A restarted learner resumes from its last checkpoint and counts on from
+                    // there: updates after that checkpoint were lost with the crash.
+                    t.updates = l.updates;
+                }
                 if self.role == Role::Replay {
                     // A restarted replay recovers its predecessors' durable transitions from
                     // the log and counts them: its count covers the whole run (what it lost

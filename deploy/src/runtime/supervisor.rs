@@ -50,7 +50,8 @@ impl StallWatch {
     fn watch(&mut self, f: &mut Figures, begun: bool) {
         let now = Instant::now();
         match self.last {
-            Some((updates, _, _)) if f.updates > updates => {
+            // Any change counts: a restarted learner resumes below its predecessor's count.
+            Some((updates, _, _)) if f.updates != updates => {
                 if let Some(since) = self.since.take() {
                     eprintln!(
                         "learning resumed after {:.0} s without an update (now {} updates)",

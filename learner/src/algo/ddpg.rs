@@ -6,12 +6,13 @@
 use pour_common::Batch;
 use rand::SeedableRng;
 use rand::rngs::StdRng;
-use tch::nn::{self, OptimizerConfig, VarStore};
+use tch::nn::VarStore;
 use tch::{Device, Kind};
 
 use super::{Agent, BatchTensors, Losses, actor_loss, finite, td_target, to_vec, weighted_mse};
 use crate::AgentConfig;
 use crate::LearnerError;
+use crate::adam::Adam;
 use crate::nets::{ActorNet, CriticNet};
 use crate::target::{hard_copy, soft_update};
 
@@ -27,8 +28,8 @@ pub struct Ddpg {
     critic: CriticNet,
     critic_target_vs: VarStore,
     critic_target: CriticNet,
-    actor_opt: nn::Optimizer,
-    critic_opt: nn::Optimizer,
+    actor_opt: Adam,
+    critic_opt: Adam,
     updates: u64,
 }
 
@@ -50,13 +51,8 @@ impl Ddpg {
         let critic_target =
             CriticNet::new(&critic_target_vs.root(), layout, &bounds, net, &mut rng);
         hard_copy(&critic_target_vs, &critic_vs);
-        let adam = nn::Adam::default();
-        let actor_opt = adam
-            .build(&actor_vs, config.ddpg.actor_lr)
-            .expect("Adam on a CPU store");
-        let critic_opt = adam
-            .build(&critic_vs, config.ddpg.critic_lr)
-            .expect("Adam on a CPU store");
+        let actor_opt = Adam::new(&actor_vs, config.ddpg.actor_lr);
+        let critic_opt = Adam::new(&critic_vs, config.ddpg.critic_lr);
         Ddpg {
             config,
             device,
@@ -134,6 +130,17 @@ impl Agent for Ddpg {
             ("actor_target", &mut self.actor_target_vs),
             ("critics", &mut self.critic_vs),
             ("critic_targets", &mut self.critic_target_vs),
+        ]
+    }
+
+    fn optimizers(&self) -> Vec<(&'static str, &Adam)> {
+        vec![("actor", &self.actor_opt), ("critic", &self.critic_opt)]
+    }
+
+    fn optimizers_mut(&mut self) -> Vec<(&'static str, &mut Adam)> {
+        vec![
+            ("actor", &mut self.actor_opt),
+            ("critic", &mut self.critic_opt),
         ]
     }
 

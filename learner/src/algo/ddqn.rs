@@ -8,12 +8,13 @@
 use pour_common::Batch;
 use rand::SeedableRng;
 use rand::rngs::StdRng;
-use tch::nn::{self, OptimizerConfig, VarStore};
+use tch::nn::VarStore;
 use tch::{Device, Kind, Tensor};
 
 use super::{Agent, BatchTensors, Losses, ddqn_target, finite, to_vec, weighted_mse};
 use crate::AgentConfig;
 use crate::LearnerError;
+use crate::adam::Adam;
 use crate::nets::QNet;
 use crate::target::hard_copy;
 
@@ -25,7 +26,7 @@ pub struct Ddqn {
     online: QNet,
     target_vs: VarStore,
     target: QNet,
-    opt: nn::Optimizer,
+    opt: Adam,
     n_actions: i64,
     updates: u64,
 }
@@ -41,9 +42,7 @@ impl Ddqn {
         let target_vs = VarStore::new(device);
         let target = QNet::new(&target_vs.root(), layout, n, &config.net, &mut rng);
         hard_copy(&target_vs, &online_vs);
-        let opt = nn::Adam::default()
-            .build(&online_vs, config.ddqn.lr)
-            .expect("Adam on a CPU store");
+        let opt = Adam::new(&online_vs, config.ddqn.lr);
         Ddqn {
             config,
             device,
@@ -125,6 +124,14 @@ impl Agent for Ddqn {
             ("policy", &mut self.online_vs),
             ("target", &mut self.target_vs),
         ]
+    }
+
+    fn optimizers(&self) -> Vec<(&'static str, &Adam)> {
+        vec![("policy", &self.opt)]
+    }
+
+    fn optimizers_mut(&mut self) -> Vec<(&'static str, &mut Adam)> {
+        vec![("policy", &mut self.opt)]
     }
 
     fn set_updates(&mut self, updates: u64) {

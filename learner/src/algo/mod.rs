@@ -40,6 +40,10 @@ pub trait Agent: Send {
     fn stores(&self) -> Vec<(&'static str, &VarStore)>;
     /// The same, mutably, for loading a checkpoint.
     fn stores_mut(&mut self) -> Vec<(&'static str, &mut VarStore)>;
+    /// Every optimiser, by name (its state is checkpointed beside the stores).
+    fn optimizers(&self) -> Vec<(&'static str, &crate::adam::Adam)>;
+    /// The same, mutably, for loading a checkpoint.
+    fn optimizers_mut(&mut self) -> Vec<(&'static str, &mut crate::adam::Adam)>;
     /// Sets the update counter (when resuming).
     fn set_updates(&mut self, updates: u64);
 }

@@ -9,12 +9,13 @@
 use pour_common::Batch;
 use rand::SeedableRng;
 use rand::rngs::StdRng;
-use tch::nn::{self, OptimizerConfig, VarStore};
+use tch::nn::VarStore;
 use tch::{Device, Kind, Tensor};
 
 use super::{Agent, BatchTensors, Losses, actor_loss, finite, td3_target, to_vec, weighted_mse};
 use crate::AgentConfig;
 use crate::LearnerError;
+use crate::adam::Adam;
 use crate::nets::{ActorNet, CriticNet};
 use crate::target::{hard_copy, normals, soft_update};
 
@@ -30,8 +31,8 @@ pub struct Td3 {
     critics: [CriticNet; 2],
     critic_target_vs: VarStore,
     critic_targets: [CriticNet; 2],
-    actor_opt: nn::Optimizer,
-    critic_opt: nn::Optimizer,
+    actor_opt: Adam,
+    critic_opt: Adam,
     bounds: Tensor,
     rng: StdRng,
     updates: u64,
@@ -75,13 +76,8 @@ impl Td3 {
             ),
         ];
         hard_copy(&critic_target_vs, &critic_vs);
-        let adam = nn::Adam::default();
-        let actor_opt = adam
-            .build(&actor_vs, config.td3.actor_lr)
-            .expect("Adam on a CPU store");
-        let critic_opt = adam
-            .build(&critic_vs, config.td3.critic_lr)
-            .expect("Adam on a CPU store");
+        let actor_opt = Adam::new(&actor_vs, config.td3.actor_lr);
+        let critic_opt = Adam::new(&critic_vs, config.td3.critic_lr);
         Td3 {
             inv_bounds: bounds.iter().map(|b| 1.0 / b).collect(),
             bounds: Tensor::from_slice(&bounds).to_device(device),
@@ -186,6 +182,17 @@ impl Agent for Td3 {
             ("actor_target", &mut self.actor_target_vs),
             ("critics", &mut self.critic_vs),
             ("critic_targets", &mut self.critic_target_vs),
+        ]
+    }
+
+    fn optimizers(&self) -> Vec<(&'static str, &Adam)> {
+        vec![("actor", &self.actor_opt), ("critic", &self.critic_opt)]
+    }
+
+    fn optimizers_mut(&mut self) -> Vec<(&'static str, &mut Adam)> {
+        vec![
+            ("actor", &mut self.actor_opt),
+            ("critic", &mut self.critic_opt),
         ]
     }
 

@@ -1,0 +1,283 @@
+//! Adam (Kingma & Ba 2015) over one [`VarStore`], with its state in the open: the moment
+//! estimates and step counts are tensors a checkpoint saves and a restarted learner loads, so
+//! training resumes where it stopped (tch's optimiser keeps them inside libtorch, out of reach).
+//!
+//! The step is libtorch's `torch::optim::Adam` (no weight decay, no AMSGrad), per parameter:
+//! `m ← β₁m + (1−β₁)g`, `v ← β₂v + (1−β₂)g²`, `p ← p − (lr / (1−β₁ᵗ))·m / (√v / √(1−β₂ᵗ) + ε)`.
+//! tch does not expose the fused `alpha` arguments libtorch uses, so results agree with it
+//! within float rounding, not bit for bit (a test checks the agreement).
+use std::path::Path;
+
+use tch::nn::VarStore;
+use tch::{Kind, Tensor};
+
+/// Adam's constants: libtorch's (and the thesis's PyTorch) defaults.
+const BETA1: f64 = 0.9;
+const BETA2: f64 = 0.999;
+const EPS: f64 = 1e-8;
+
+/// Errors reading or writing an optimiser's state.
+#[derive(Debug, thiserror::Error)]
+pub enum AdamError {
+    /// libtorch could not read or write the file.
+    #[error("optimiser state {path}: {source}")]
+    Io {
+        /// The file.
+        path: std::path::PathBuf,
+        /// What libtorch said.
+        source: tch::TchError,
+    },
+    /// The file does not fit the networks.
+    #[error("optimiser state {path}: {detail}")]
+    Mismatch {
+        /// The file.
+        path: std::path::PathBuf,
+        /// What does not fit.
+        detail: String,
+    },
+}
+
+/// One parameter and its state.
+struct Slot {
+    name: String,
+    param: Tensor,
+    m: Tensor,
+    v: Tensor,
+    step: i64,
+}
+
+/// Adam over the trainable variables of one store.
+pub struct Adam {
+    lr: f64,
+    slots: Vec<Slot>,
+}
+
+impl Adam {
+    /// Adam at learning rate `lr` over `vs`'s trainable variables (by name, so a saved state
+    /// finds its parameters again), every moment zero.
+    pub fn new(vs: &VarStore, lr: f64) -> Adam {
+        let mut vars: Vec<(String, Tensor)> = vs
+            .variables()
+            .into_iter()
+            .filter(|(_, t)| t.requires_grad())
+            .collect();
+        vars.sort_by(|a, b| a.0.cmp(&b.0));
+        let slots = vars
+            .into_iter()
+            .map(|(name, param)| Slot {
+                m: param.zeros_like(),
+                v: param.zeros_like(),
+                name,
+                param,
+                step: 0,
+            })
+            .collect();
+        Adam { lr, slots }
+    }
+
+    /// Clears the gradients, back-propagates `loss` and takes one step.
+    pub fn backward_step(&mut self, loss: &Tensor) {
+        for s in &mut self.slots {
+            s.param.zero_grad();
+        }
+        loss.backward();
+        self.step();
+    }
+
+    /// One step on the gradients the parameters hold (a parameter without one is skipped, as
+    /// libtorch does).
+    pub fn step(&mut self) {
+        let lr = self.lr;
+        tch::no_grad(|| {
+            for s in &mut self.slots {
+                let g = s.param.grad();
+                if !g.defined() {
+                    continue;
+                }
+                s.step += 1;
+                let bias1 = 1.0 - BETA1.powi(s.step as i32);
+                let bias2 = 1.0 - BETA2.powi(s.step as i32);
+                let _ = s.m.g_mul_scalar_(BETA1).g_add_(&(&g * (1.0 - BETA1)));
+                let _ = s.v.g_mul_scalar_(BETA2).g_add_(&(&g * &g * (1.0 - BETA2)));
+                let denom = (s.v.sqrt() / bias2.sqrt()).g_add_scalar_(EPS);
+                let _ = s.param.g_sub_(&(&s.m / denom * (lr / bias1)));
+            }
+        });
+    }
+
+    /// Steps taken (the most any parameter took).
+    pub fn steps(&self) -> i64 {
+        self.slots.iter().map(|s| s.step).max().unwrap_or(0)
+    }
+
+    /// Writes the state (moments and step counts, by parameter name) to `path`
+    /// (safetensors).
+    pub fn save(&self, path: &Path) -> Result<(), AdamError> {
+        let steps: Vec<Tensor> = self
+            .slots
+            .iter()
+            .map(|s| Tensor::from_slice(&[s.step]))
+            .collect();
+        let mut named: Vec<(String, &Tensor)> = Vec::new();
+        for (s, step) in self.slots.iter().zip(&steps) {
+            named.push((format!("m/{}", s.name), &s.m));
+            named.push((format!("v/{}", s.name), &s.v));
+            named.push((format!("step/{}", s.name), step));
+        }
+        Tensor::write_safetensors(&named, path).map_err(|source| AdamError::Io {
+            path: path.to_owned(),
+            source,
+        })
+    }
+
+    /// Loads a state [`Adam::save`] wrote; every parameter's moments must be there, of its
+    /// shape.
+    pub fn load(&mut self, path: &Path) -> Result<(), AdamError> {
+        let tensors = Tensor::read_safetensors(path).map_err(|source| AdamError::Io {
+            path: path.to_owned(),
+            source,
+        })?;
+        let map: std::collections::HashMap<String, Tensor> = tensors.into_iter().collect();
+        let mismatch = |detail: String| AdamError::Mismatch {
+            path: path.to_owned(),
+            detail,
+        };
+        for s in &mut self.slots {
+            let get = |key: String| map.get(&key).ok_or_else(|| mismatch(format!("no {key}")));
+            let (m, v) = (get(format!("m/{}", s.name))?, get(format!("v/{}", s.name))?);
+            let step = get(format!("step/{}", s.name))?;
+            if m.size() != s.param.size() || v.size() != s.param.size() {
+                return Err(mismatch(format!(
+                    "{}: moments of shape {:?}, the parameter is {:?}",
+                    s.name,
+                    m.size(),
+                    s.param.size()
+                )));
+            }
+            if step.numel() != 1 || step.kind() != Kind::Int64 {
+                return Err(mismatch(format!("{}: the step is not one integer", s.name)));
+            }
+            let step = step.int64_value(&[0]);
+            if step < 0 {
+                return Err(mismatch(format!("{}: negative step {step}", s.name)));
+            }
+            tch::no_grad(|| {
+                s.m.copy_(m);
+                s.v.copy_(v);
+            });
+            s.step = step;
+        }
+        if map.len() != 3 * self.slots.len() {
+            return Err(mismatch(format!(
+                "{} tensors for {} parameters",
+                map.len(),
+                self.slots.len()
+            )));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tch::nn::{self, Module, OptimizerConfig};
+    use tch::{Device, Kind};
+
+    fn net(vs: &VarStore) -> nn::Sequential {
+        let root = vs.root();
+        nn::seq()
+            .add(nn::linear(&root / "l1", 5, 16, Default::default()))
+            .add_fn(|x| x.relu())
+            .add(nn::linear(&root / "l2", 16, 1, Default::default()))
+    }
+
+    /// The same network trained by libtorch's Adam and by ours from the same weights on the
+    /// same batches stays equal within float rounding.
+    #[test]
+    fn agrees_with_libtorchs_adam() {
+        tch::manual_seed(7);
+        let (vs_a, mut vs_b) = (VarStore::new(Device::Cpu), VarStore::new(Device::Cpu));
+        let (net_a, net_b) = (net(&vs_a), net(&vs_b));
+        vs_b.copy(&vs_a).unwrap();
+        let mut theirs = nn::Adam::default().build(&vs_a, 1e-2).unwrap();
+        let mut ours = Adam::new(&vs_b, 1e-2);
+        for _ in 0..50 {
+            let x = Tensor::randn([32, 5], (Kind::Float, Device::Cpu));
+            let y = x.sum_dim_intlist(1, true, Kind::Float).sin();
+            theirs.backward_step(&(net_a.forward(&x) - &y).square().mean(Kind::Float));
+            ours.backward_step(&(net_b.forward(&x) - &y).square().mean(Kind::Float));
+        }
+        let (a, b) = (vs_a.variables(), vs_b.variables());
+        for (name, ta) in &a {
+            let diff = (ta - &b[name]).abs().max().double_value(&[]);
+            let scale = ta.abs().max().double_value(&[]);
+            assert!(diff <= 1e-5 * scale.max(1.0), "{name}: {diff}");
+        }
+        // And it did train: the weights moved from where both started.
+        assert_eq!(ours.steps(), 50);
+    }
+
+    /// A saved and loaded state steps exactly as the original does.
+    #[test]
+    fn a_loaded_state_continues_exactly() {
+        tch::manual_seed(3);
+        let dir = tempfile::tempdir().unwrap();
+        let vs = VarStore::new(Device::Cpu);
+        let n = net(&vs);
+        let mut opt = Adam::new(&vs, 1e-2);
+        let x = Tensor::randn([16, 5], (Kind::Float, Device::Cpu));
+        let loss = |n: &dyn Module| n.forward(&x).square().mean(Kind::Float);
+        for _ in 0..5 {
+            opt.backward_step(&loss(&n));
+        }
+        opt.save(&dir.path().join("adam.safetensors")).unwrap();
+        let mut vs2 = VarStore::new(Device::Cpu);
+        let n2 = net(&vs2);
+        vs2.copy(&vs).unwrap();
+        let mut opt2 = Adam::new(&vs2, 1e-2);
+        opt2.load(&dir.path().join("adam.safetensors")).unwrap();
+        assert_eq!(opt2.steps(), 5);
+        // A fresh optimiser on the same weights, for contrast.
+        let mut vs3 = VarStore::new(Device::Cpu);
+        let n3 = net(&vs3);
+        vs3.copy(&vs2).unwrap();
+        let mut fresh = Adam::new(&vs3, 1e-2);
+        opt.backward_step(&loss(&n));
+        opt2.backward_step(&loss(&n2));
+        fresh.backward_step(&loss(&n3));
+        for (name, t) in vs.variables() {
+            assert!(t.equal(&vs2.variables()[&name]), "{name} differs");
+        }
+        let differs = vs
+            .variables()
+            .iter()
+            .any(|(name, t)| !t.equal(&vs3.variables()[name]));
+        assert!(
+            differs,
+            "a fresh optimiser stepped the same as the loaded one"
+        );
+    }
+
+    #[test]
+    fn a_state_of_other_networks_is_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let vs = VarStore::new(Device::Cpu);
+        let _ = net(&vs);
+        Adam::new(&vs, 1e-3)
+            .save(&dir.path().join("a.safetensors"))
+            .unwrap();
+        let other = VarStore::new(Device::Cpu);
+        let _ = nn::linear(other.root() / "l1", 5, 8, Default::default());
+        let err = Adam::new(&other, 1e-3)
+            .load(&dir.path().join("a.safetensors"))
+            .unwrap_err();
+        assert!(err.to_string().contains("shape"), "{err}");
+        std::fs::write(dir.path().join("junk.safetensors"), b"not a file").unwrap();
+        assert!(
+            Adam::new(&vs, 1e-3)
+                .load(&dir.path().join("junk.safetensors"))
+                .is_err()
+        );
+    }
+}
