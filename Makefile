@@ -1,6 +1,6 @@
 # The project's two commands. Each does its own set-up on a fresh clone (Rust components,
 # libtorch into ./libtorch).
-.PHONY: run test setup
+.PHONY: run test setup fuzz
 
 # The main job: `supervisor start --actors 8` with the default config (`deploy/pour.toml`):
 # replay, learner and 8 actors over iceoryx2 train the thesis's headline agent (TD3, non-visual
@@ -23,3 +23,11 @@ test:
 
 setup:
 	deploy/setup.sh
+
+# Mutation fuzzing of every reader (logs, dumps, checkpoints, configs, wire records) on the
+# stable toolchain; prints a JSON summary last (executions, failures, hangs, slowest_ms).
+# `make fuzz FUZZ_ITERATIONS=10000` for a short run. Failing inputs go to target/fuzz-failures/.
+FUZZ_ITERATIONS ?= 1000000
+fuzz: setup
+	cargo build --release --locked -p pour-fuzz
+	target/release/fuzz --iterations $(FUZZ_ITERATIONS)

@@ -17,22 +17,29 @@ seeds=${4:-"0 1"}
 variants=${5:-"default no-random-starts fan-in-init timeouts-bootstrap no-action-l2 best-by-training-reward critic-kappa"}
 bin=${BIN:-target/release}
 mkdir -p "$out"
+# Every variant edits this copy, taken once: editing deploy/pour.toml while the script runs
+# changes nothing here.
+base="$out/pour.base.toml"
+cp deploy/pour.toml "$base"
 
 # Double-DQN on the default config (the ddqn variants change its ε schedule and target period).
-ddqn() { sed 's/^algo = "td3" /algo = "ddqn" /' deploy/pour.toml; }
+ddqn() { sed 's/^algo = "td3" /algo = "ddqn" /' "$base"; }
 
 # variant → the line of pour.toml it replaces and the replacement.
 edit() {
   case "$1" in
-    default) cat deploy/pour.toml ;;
-    no-random-starts) sed 's/^random_starts = 0.5 /random_starts = 0.0 /' deploy/pour.toml ;;
-    fan-in-init) sed 's/^output_init = 0.003 /output_init = 0.0 /' deploy/pour.toml ;;
-    timeouts-bootstrap) sed 's/^timeouts_terminal = true /timeouts_terminal = false /' deploy/pour.toml ;;
-    no-action-l2) sed 's/^action_l2 = 0.1 /action_l2 = 0.0 /' deploy/pour.toml ;;
-    best-by-training-reward) sed 's/^validate_every = 25 /validate_every = 0 /' deploy/pour.toml ;;
-    critic-kappa) sed 's/^critic_kappa = false /critic_kappa = true /' deploy/pour.toml ;;
+    default) cat "$base" ;;
+    no-random-starts) sed 's/^random_starts = 0.5 /random_starts = 0.0 /' "$base" ;;
+    fan-in-init) sed 's/^output_init = 0.003 /output_init = 0.0 /' "$base" ;;
+    timeouts-bootstrap) sed 's/^timeouts_terminal = true /timeouts_terminal = false /' "$base" ;;
+    no-action-l2) sed 's/^action_l2 = 0.1 /action_l2 = 0.0 /' "$base" ;;
+    best-by-training-reward) sed 's/^validate_every = 25 /validate_every = 0 /' "$base" ;;
+    critic-kappa) sed 's/^critic_kappa = false /critic_kappa = true /' "$base" ;;
     ddqn) ddqn ;;
     ddqn-slow-epsilon) ddqn | sed 's/^epsilon_decay = 0.001$/epsilon_decay = 0.0001/' ;;
+    ddqn-ez) ddqn | sed 's/^epsilon_repeat_mu = 0.0 /epsilon_repeat_mu = 2.0 /' ;;
+    ddqn-ez-slow-epsilon) ddqn | sed 's/^epsilon_repeat_mu = 0.0 /epsilon_repeat_mu = 2.0 /' \
+      | sed 's/^epsilon_decay = 0.001$/epsilon_decay = 0.0001/' ;;
     ddqn-slow-epsilon-target100) ddqn | sed 's/^epsilon_decay = 0.001$/epsilon_decay = 0.0001/' \
       | sed 's/^target_update_every = 2$/target_update_every = 100/' ;;
     *) echo "unknown variant $1" >&2; exit 2 ;;
@@ -43,7 +50,7 @@ one() {
   local v=$1 s=$2 dir="$out/$1-s$2"
   mkdir -p "$dir"
   edit "$v" > "$dir/config.in.toml"
-  if [ "$v" != default ] && cmp -s "$dir/config.in.toml" deploy/pour.toml; then
+  if [ "$v" != default ] && cmp -s "$dir/config.in.toml" "$base"; then
     echo "variant $v changed nothing in deploy/pour.toml" >&2; exit 2
   fi
   local t0=$SECONDS

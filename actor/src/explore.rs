@@ -71,13 +71,44 @@ pub enum Exploration {
         /// Components.
         dim: usize,
     },
-    /// ε-greedy over discrete actions.
-    EpsilonGreedy(ExploreConfig),
+    /// ε-greedy over discrete actions (temporally extended when `epsilon_repeat_mu` > 0).
+    EpsilonGreedy {
+        /// The schedule.
+        config: ExploreConfig,
+        /// The exploratory action being repeated and the steps it has left.
+        repeat: Option<(usize, u32)>,
+        /// Cumulative zeta probabilities of repeat lengths 1, 2, … (empty: no repeats).
+        zeta_cdf: Vec<f64>,
+    },
     /// None (evaluation).
     Greedy,
 }
 
 impl Exploration {
+    /// ε-greedy as `config` says.
+    pub fn epsilon_greedy(config: ExploreConfig) -> Exploration {
+        let mu = config.epsilon_repeat_mu as f64;
+        let zeta_cdf = if mu > 0.0 {
+            let w: Vec<f64> = (1..=config.epsilon_repeat_max)
+                .map(|n| (n as f64).powf(-mu))
+                .collect();
+            let total: f64 = w.iter().sum();
+            w.iter()
+                .scan(0.0, |acc, x| {
+                    *acc += x / total;
+                    Some(*acc)
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
+        Exploration::EpsilonGreedy {
+            config,
+            repeat: None,
+            zeta_cdf,
+        }
+    }
+
     /// Exploration for a continuous policy of `dim` components.
     pub fn continuous(noise: &NoiseConfig, dim: usize) -> Exploration {
         match *noise {
@@ -93,8 +124,10 @@ impl Exploration {
 
     /// Called at each episode's start.
     pub fn reset(&mut self) {
-        if let Exploration::Ou(n) = self {
-            n.reset();
+        match self {
+            Exploration::Ou(n) => n.reset(),
+            Exploration::EpsilonGreedy { repeat, .. } => *repeat = None,
+            _ => {}
         }
     }
 
@@ -110,13 +143,34 @@ impl Exploration {
     }
 
     /// The discrete action to take given the greedy one, after `step` actor steps.
-    pub fn discrete(&self, rng: &mut StdRng, greedy: usize, n: usize, step: u64) -> usize {
-        match self {
-            Exploration::EpsilonGreedy(c) if rng.random::<f32>() < c.epsilon(step) => {
-                rng.random_range(0..n)
-            }
-            _ => greedy,
+    pub fn discrete(&mut self, rng: &mut StdRng, greedy: usize, n: usize, step: u64) -> usize {
+        let Exploration::EpsilonGreedy {
+            config,
+            repeat,
+            zeta_cdf,
+        } = self
+        else {
+            return greedy;
+        };
+        if let Some((action, left)) = repeat.as_mut()
+            && *left > 0
+            && *action < n
+        {
+            *left -= 1;
+            return *action;
         }
+        *repeat = None;
+        if rng.random::<f32>() >= config.epsilon(step) {
+            return greedy;
+        }
+        let action = rng.random_range(0..n);
+        if !zeta_cdf.is_empty() {
+            // This step and `len − 1` more.
+            let u: f64 = rng.random();
+            let len = zeta_cdf.partition_point(|c| *c < u) as u32 + 1;
+            *repeat = Some((action, len.min(zeta_cdf.len() as u32) - 1));
+        }
+        action
     }
 }
 
@@ -159,8 +213,9 @@ mod tests {
     #[test]
     fn epsilon_greedy_explores_as_the_schedule_says() {
         let mut rng = StdRng::seed_from_u64(5);
-        let e = Exploration::EpsilonGreedy(ExploreConfig::default());
+        let e = Exploration::epsilon_greedy(ExploreConfig::default());
         let other = |step| {
+            let mut e = e.clone();
             let mut r = StdRng::seed_from_u64(step);
             (0..10_000)
                 .filter(|_| e.discrete(&mut r, 4, 9, step) != 4)
@@ -172,5 +227,42 @@ mod tests {
         assert!((other(500) - 0.5 * 8.0 / 9.0).abs() < 0.02);
         assert!(other(5000) < 0.02);
         assert_eq!(Exploration::Greedy.discrete(&mut rng, 4, 9, 0), 4);
+    }
+
+    #[test]
+    fn epsilon_z_greedy_repeats_exploratory_actions_for_zeta_lengths() {
+        let config = ExploreConfig {
+            epsilon_repeat_mu: 2.0,
+            epsilon_repeat_max: 80,
+            ..ExploreConfig::default()
+        };
+        let mut e = Exploration::epsilon_greedy(config);
+        let mut rng = StdRng::seed_from_u64(11);
+        // At ε = 1 every step explores: runs of one action, their lengths zeta(2)-distributed
+        // (P(1) = 1/ζ(2) ≈ 0.61 for the untruncated law), some of them long.
+        let picks: Vec<usize> = (0..20_000).map(|_| e.discrete(&mut rng, 0, 9, 0)).collect();
+        let mut runs = Vec::new();
+        let mut len = 1;
+        for w in picks.windows(2) {
+            if w[0] == w[1] {
+                len += 1;
+            } else {
+                runs.push(len);
+                len = 1;
+            }
+        }
+        let long = runs.iter().filter(|&&l| l >= 10).count() as f64 / runs.len() as f64;
+        assert!(long > 0.03, "too few long repeats: {long}");
+        // A new random action repeats the old one 1/9 of the time, so runs of length 1 are a
+        // little rarer than 0.61.
+        let ones = runs.iter().filter(|&&l| l == 1).count() as f64 / runs.len() as f64;
+        assert!((0.45..0.7).contains(&ones), "{ones}");
+        assert!(
+            runs.iter().all(|&l| l <= 2 * 80),
+            "a repeat longer than the cap"
+        );
+        // An episode's start ends a repeat.
+        e.reset();
+        assert!(matches!(e, Exploration::EpsilonGreedy { repeat: None, .. }));
     }
 }

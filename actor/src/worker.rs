@@ -65,7 +65,7 @@ impl Chooser {
         seed: u64,
     ) -> Result<Chooser, WorkerError> {
         let exploration = if config.algo.discrete() {
-            Exploration::EpsilonGreedy(explore.clone())
+            Exploration::epsilon_greedy(explore.clone())
         } else {
             Exploration::continuous(&explore.noise, config.obs.action_dim())
         };

@@ -310,3 +310,68 @@ fn bad_input_is_refused_with_a_clear_error() {
     assert!(log.contains("another agent config"), "{log}");
     assert!(String::from_utf8_lossy(&out.stderr).contains("learner exited while starting"));
 }
+
+#[test]
+fn a_runs_files_and_shared_memory_are_the_users_alone() {
+    use std::os::unix::fs::PermissionsExt;
+    let _shared = beside_others();
+    let dir = tempfile::tempdir().unwrap();
+    let config = small_config(dir.path(), 1 << 20);
+    let run_dir = dir.path().join("run");
+    let child = start(&run_dir, &config, &["--actors", "1", "--duration", "300"]);
+    wait_status(&run_dir, Duration::from_secs(300), "updates", |s| {
+        s["updates"].as_u64().unwrap_or(0) > 0
+    });
+    let mode = |p: &Path| std::fs::metadata(p).unwrap().permissions().mode() & 0o777;
+    assert_eq!(mode(&run_dir), 0o700, "the run directory");
+    let mut checked = 0;
+    let mut stack = vec![run_dir.clone()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap().flatten() {
+            let p = e.path();
+            // A file may be replaced (renamed over) while we look; what exists is checked.
+            let Ok(meta) = std::fs::metadata(&p) else {
+                continue;
+            };
+            assert_eq!(
+                meta.permissions().mode() & 0o077,
+                0,
+                "{} is open to others",
+                p.display()
+            );
+            checked += 1;
+            if meta.is_dir() {
+                stack.push(p);
+            }
+        }
+    }
+    assert!(checked > 5, "only {checked} files in the run directory");
+    let prefix = std::fs::read_to_string(run_dir.join("prefix")).unwrap();
+    let start = format!("pour_{}_", prefix.trim());
+    let shm: Vec<_> = std::fs::read_dir("/dev/shm")
+        .unwrap()
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().starts_with(&start))
+        .collect();
+    assert!(shm.len() > 3, "the run has shared memory");
+    for e in &shm {
+        assert_eq!(
+            mode(&e.path()) & 0o077,
+            0,
+            "{:?} is open to others",
+            e.file_name()
+        );
+    }
+    let stop = Command::new(supervisor())
+        .args(["stop", "--run-dir"])
+        .arg(&run_dir)
+        .output()
+        .unwrap();
+    assert!(stop.status.success());
+    let out = finish(child, Duration::from_secs(300));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}

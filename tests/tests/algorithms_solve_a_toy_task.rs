@@ -112,7 +112,7 @@ fn learns(algo: Algo, updates: usize) -> (f32, f32) {
     if discrete {
         let mut d = explore();
         d.epsilon_decay = 1.0 / (updates as f32 * 0.5);
-        chooser.exploration = Exploration::EpsilonGreedy(d);
+        chooser.exploration = Exploration::epsilon_greedy(d);
     }
     let replay_config = ReplayConfig {
         capacity: 20_000,

@@ -71,6 +71,13 @@ pub struct ExploreConfig {
     pub epsilon_decay: f32,
     /// Double-DQN: shape of the decay (thesis text: linear; its code: exponential).
     pub epsilon_schedule: EpsilonDecay,
+    /// Double-DQN: temporally extended ε-greedy, "εz-greedy" (Dabney, Ostrovski & Barreto
+    /// 2021): an exploratory action is repeated for n steps, n drawn from a zeta distribution
+    /// P(n) ∝ n^−μ on 1..=`epsilon_repeat_max`. 0 (the thesis's): plain ε-greedy, one step.
+    /// Dabney et al.: μ 2.
+    pub epsilon_repeat_mu: f32,
+    /// Double-DQN: the longest repeat of an exploratory action (steps).
+    pub epsilon_repeat_max: u32,
 }
 
 impl Default for ExploreConfig {
@@ -103,6 +110,8 @@ impl ExploreConfig {
             epsilon_end: 0.01,
             epsilon_decay: 0.001,
             epsilon_schedule: EpsilonDecay::Linear,
+            epsilon_repeat_mu: 0.0,
+            epsilon_repeat_max: 80,
         }
     }
 
@@ -184,6 +193,11 @@ impl ExploreConfig {
         }
         if !(self.epsilon_decay >= 0.0 && self.epsilon_decay.is_finite()) {
             return bad("epsilon_decay must be finite and ≥ 0");
+        }
+        if !(self.epsilon_repeat_mu >= 0.0 && self.epsilon_repeat_mu.is_finite())
+            || self.epsilon_repeat_max == 0
+        {
+            return bad("epsilon_repeat_mu must be finite and ≥ 0, epsilon_repeat_max ≥ 1");
         }
         Ok(())
     }

@@ -59,6 +59,42 @@ impl RunPrefix {
         Ok(removed)
     }
 
+    /// Takes group and other users' access away from this run's files in `/dev/shm` and
+    /// iceoryx2's folder in the temporary directory (iceoryx2 makes a few of them, the node
+    /// management segment among them, world-writable whatever the umask says). Every process of a
+    /// run is the same user, so owner-only access is all it needs. Returns the files changed.
+    pub fn restrict_to_owner(&self) -> std::io::Result<usize> {
+        use std::os::unix::fs::PermissionsExt;
+        let start = format!("pour_{}_", self.0);
+        let mut changed = 0;
+        let mut dirs = vec![std::path::PathBuf::from("/dev/shm")];
+        let iox_tmp = std::env::temp_dir().join("iceoryx2");
+        let mut stack = vec![iox_tmp];
+        while let Some(d) = stack.pop() {
+            for entry in std::fs::read_dir(&d).into_iter().flatten().flatten() {
+                if entry.file_type().is_ok_and(|t| t.is_dir()) {
+                    stack.push(entry.path());
+                }
+            }
+            dirs.push(d);
+        }
+        for dir in dirs {
+            for entry in std::fs::read_dir(&dir).into_iter().flatten().flatten() {
+                if !entry.file_name().to_string_lossy().starts_with(&start) {
+                    continue;
+                }
+                let Ok(meta) = entry.metadata() else { continue };
+                let mode = meta.permissions().mode();
+                if mode & 0o077 != 0 {
+                    let owner = if meta.is_dir() { 0o700 } else { mode & 0o700 };
+                    std::fs::set_permissions(entry.path(), std::fs::Permissions::from_mode(owner))?;
+                    changed += 1;
+                }
+            }
+        }
+        Ok(changed)
+    }
+
     /// The iceoryx2 configuration of this run: the defaults with the run's file prefix.
     pub fn config(&self) -> Result<Config, PrefixError> {
         let mut config = Config::default();

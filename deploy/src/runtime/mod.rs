@@ -130,8 +130,19 @@ pub fn start(opts: &StartOptions) -> Result<Outcome> {
     if cleaned > 0 && opts.progress {
         eprintln!("cleaned the shared memory of {cleaned} dead run(s)");
     }
+    // Only the user: every file of the run (and of its children, who inherit the mask) is
+    // created without group or other access, and the run directory is the user's alone.
+    // SAFETY: umask(2) only sets this process's file mode mask.
+    unsafe {
+        libc::umask(0o077);
+    }
     let dir = &opts.run_dir;
     fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    {
+        use std::os::unix::fs::PermissionsExt;
+        fs::set_permissions(dir, fs::Permissions::from_mode(0o700))
+            .with_context(|| format!("making {} the user's alone", dir.display()))?;
+    }
     let _ = fs::remove_file(dir.join("stop"));
     fs::write(dir.join("config.toml"), opts.config.to_toml())?;
     let prefix = new_prefix()?;

@@ -140,6 +140,9 @@ impl<'a> Supervisor<'a> {
         }
         let actor_idx: Vec<usize> = (2..self.procs.len()).collect();
         self.wait_ready(&actor_idx)?;
+        self.prefix
+            .restrict_to_owner()
+            .context("restricting the run's shared memory to the user")?;
         if self.opts.progress {
             eprintln!(
                 "run {} started: replay, learner and {} actors ready in {:.1} s (prefix {})",
@@ -231,6 +234,12 @@ impl<'a> Supervisor<'a> {
             }
             if last_status.elapsed() >= Duration::from_secs(1) {
                 last_status = Instant::now();
+                // New shared memory appears as processes (re)start; keep it the user's alone.
+                if let Err(e) = self.prefix.restrict_to_owner() {
+                    eprintln!(
+                        "warning: could not restrict the run's shared memory to the user: {e}"
+                    );
+                }
                 write_status(dir, &f, &self.procs, self.started, true)?;
             }
             if opts.progress && last_print.elapsed() >= Duration::from_secs(2) {

@@ -28,5 +28,5 @@ pub use format::{
     TRANSITIONS, TransitionMsg,
 };
 pub use inspect::{Inspection, inspect};
-pub use reader::{LogContents, read, recover};
+pub use reader::{LogContents, read, read_bytes, recover};
 pub use writer::{LogWriter, dump};

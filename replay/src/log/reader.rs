@@ -2,8 +2,10 @@
 //! readable part of a cut-off file as a valid one.
 use std::path::Path;
 
-use mcap::MessageStream;
+use std::collections::BTreeMap;
+
 use mcap::records::Record;
+use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use pour_common::Transition;
 
 use super::format::{
@@ -27,6 +29,37 @@ pub struct LogContents {
     pub truncated: bool,
 }
 
+/// The longest record the reader accepts (a transition message is about a kilobyte; our
+/// chunks hold 1 MiB): a corrupt length field beyond it is an error, not an allocation of
+/// that size (found by `make fuzz`: mcap's message stream has no such limit).
+pub const MAX_RECORD_BYTES: usize = 64 << 20;
+
+/// The records of `bytes` in file order, chunks decompressed, with every record length (inside
+/// chunks too) limited to [`MAX_RECORD_BYTES`].
+fn bounded_records(bytes: &[u8]) -> impl Iterator<Item = mcap::McapResult<Record<'static>>> + '_ {
+    let mut reader = LinearReader::new_with_options(
+        LinearReaderOptions::default().with_record_length_limit(MAX_RECORD_BYTES),
+    );
+    let mut rest = bytes;
+    std::iter::from_fn(move || {
+        while let Some(event) = reader.next_event() {
+            match event {
+                Ok(LinearReadEvent::ReadRequest(need)) => {
+                    let n = need.min(rest.len());
+                    reader.insert(n).copy_from_slice(&rest[..n]);
+                    reader.notify_read(n);
+                    rest = &rest[n..];
+                }
+                Ok(LinearReadEvent::Record { data, opcode }) => {
+                    return Some(mcap::parse_record(opcode, data).map(|r| r.into_owned()));
+                }
+                Err(e) => return Some(Err(e)),
+            }
+        }
+        None
+    })
+}
+
 /// Reads a file of the format. With `allow_truncated`, a cut-off file yields what came before
 /// the break (and `truncated` is set); otherwise that is an error.
 pub fn read(path: &Path, allow_truncated: bool) -> Result<LogContents, LogError> {
@@ -34,6 +67,15 @@ pub fn read(path: &Path, allow_truncated: bool) -> Result<LogContents, LogError>
         path: path.to_owned(),
         source,
     })?;
+    read_bytes(&bytes, path, allow_truncated)
+}
+
+/// [`read`] on a file's bytes already in memory (`path` names it in errors).
+pub fn read_bytes(
+    bytes: &[u8],
+    path: &Path,
+    allow_truncated: bool,
+) -> Result<LogContents, LogError> {
     let p = || path.to_owned();
     if !bytes.starts_with(mcap::MAGIC) {
         return Err(LogError::NotMcap {
@@ -42,7 +84,7 @@ pub fn read(path: &Path, allow_truncated: bool) -> Result<LogContents, LogError>
         });
     }
     // The metadata record comes first; find it with the linear reader (works on cut-off files).
-    let records = mcap::read::LinearReader::new(&bytes).map_err(|e| LogError::NotMcap {
+    let records = mcap::read::LinearReader::new(bytes).map_err(|e| LogError::NotMcap {
         path: p(),
         detail: e.to_string(),
     })?;
@@ -70,13 +112,13 @@ pub fn read(path: &Path, allow_truncated: bool) -> Result<LogContents, LogError>
         meta,
         ..Default::default()
     };
-    let stream = MessageStream::new(&bytes).map_err(|e| LogError::NotMcap {
-        path: p(),
-        detail: e.to_string(),
-    })?;
-    for (index, msg) in stream.enumerate() {
-        let msg = match msg {
-            Ok(m) => m,
+    // Channels and schemas as they come, then each message through its channel.
+    let mut schemas: BTreeMap<u16, (String, String)> = BTreeMap::new();
+    let mut channels: BTreeMap<u16, mcap::records::Channel> = BTreeMap::new();
+    let mut index = 0usize;
+    for record in bounded_records(bytes) {
+        let record = match record {
+            Ok(r) => r,
             Err(e) => {
                 let complete = (out.transitions.len() + out.episodes.len()) as u64;
                 if allow_truncated {
@@ -90,20 +132,53 @@ pub fn read(path: &Path, allow_truncated: bool) -> Result<LogContents, LogError>
                 });
             }
         };
-        let topic = msg.channel.topic.clone();
+        let (header, data) = match record {
+            Record::Schema { header, .. } => {
+                schemas.insert(header.id, (header.name, header.encoding));
+                continue;
+            }
+            Record::Channel(c) => {
+                channels.insert(c.id, c);
+                continue;
+            }
+            Record::Message { header, data } => (header, data),
+            _ => continue,
+        };
+        let msg_index = index;
+        index += 1;
+        let Some(channel) = channels.get(&header.channel_id) else {
+            return Err(LogError::BadMessage {
+                path: p(),
+                index: msg_index as u64,
+                topic: String::new(),
+                detail: format!(
+                    "message on channel {} before its channel",
+                    header.channel_id
+                ),
+            });
+        };
+        let msg = Msg {
+            topic: &channel.topic,
+            schema: schemas.get(&channel.schema_id),
+            message_encoding: &channel.message_encoding,
+            log_time: header.log_time,
+            data: &data,
+        };
+        let index = msg_index;
+        let topic = msg.topic.to_owned();
         let expected = match topic.as_str() {
             TRANSITIONS => TRANSITION_SCHEMA_NAME,
             EPISODES => EPISODE_SCHEMA_NAME,
             _ => continue,
         };
-        match msg.channel.schema.as_ref() {
-            Some(s) if s.name == expected && s.encoding == SCHEMA_ENCODING => {}
+        match msg.schema {
+            Some((name, encoding)) if name == expected && encoding == SCHEMA_ENCODING => {}
             other => {
                 return Err(LogError::WrongSchema {
                     path: p(),
                     topic,
-                    schema: other.map_or("none".into(), |s| s.name.clone()),
-                    encoding: other.map_or("none".into(), |s| s.encoding.clone()),
+                    schema: other.map_or("none".into(), |s| s.0.clone()),
+                    encoding: other.map_or("none".into(), |s| s.1.clone()),
                     expected: expected.into(),
                 });
             }
@@ -114,10 +189,10 @@ pub fn read(path: &Path, allow_truncated: bool) -> Result<LogContents, LogError>
             topic: topic.clone(),
             detail,
         };
-        if msg.channel.message_encoding != MESSAGE_ENCODING {
+        if msg.message_encoding != MESSAGE_ENCODING {
             return Err(bad(format!(
                 "encoding {:?}, expected json",
-                msg.channel.message_encoding
+                msg.message_encoding
             )));
         }
         out.time_span = Some(match out.time_span {
@@ -126,7 +201,7 @@ pub fn read(path: &Path, allow_truncated: bool) -> Result<LogContents, LogError>
         });
         if topic == TRANSITIONS {
             let m: TransitionMsg =
-                serde_json::from_slice(&msg.data).map_err(|e| bad(e.to_string()))?;
+                serde_json::from_slice(msg.data).map_err(|e| bad(e.to_string()))?;
             if m.obs.len() != out.meta.obs_dim
                 || m.next_obs.len() != out.meta.obs_dim
                 || m.action.len() != out.meta.action_dim
@@ -142,10 +217,19 @@ pub fn read(path: &Path, allow_truncated: bool) -> Result<LogContents, LogError>
             out.transitions.push(m.into());
         } else {
             out.episodes
-                .push(serde_json::from_slice(&msg.data).map_err(|e| bad(e.to_string()))?);
+                .push(serde_json::from_slice(msg.data).map_err(|e| bad(e.to_string()))?);
         }
     }
     Ok(out)
+}
+
+/// One message with what its channel says.
+struct Msg<'a> {
+    topic: &'a str,
+    schema: Option<&'a (String, String)>,
+    message_encoding: &'a str,
+    log_time: u64,
+    data: &'a [u8],
 }
 
 /// Rewrites the readable part of a (cut-off) file as a valid, finished file; returns the
@@ -330,5 +414,49 @@ mod tests {
         );
         let err = read(&garbage, false).unwrap_err();
         assert!(matches!(err, LogError::BadMessage { .. }), "{err}");
+
+        // Regression (found by `make fuzz`): a message record whose length field says ~2^64
+        // bytes made mcap's message stream try to allocate them and abort the process. Now
+        // it is a cut-off file (an error, or the part before it with `allow_truncated`).
+        let huge = dir.path().join("huge.mcap");
+        let payload = br#"{"marker": "HUGELENGTH"}"#;
+        let file = File::create(&huge).unwrap();
+        let mut w = WriteOptions::new().compression(None).create(file).unwrap();
+        w.write_metadata(&Metadata {
+            name: METADATA.into(),
+            metadata: meta().to_map(),
+        })
+        .unwrap();
+        let sc = w
+            .add_schema(
+                TRANSITION_SCHEMA_NAME,
+                SCHEMA_ENCODING,
+                TRANSITION_SCHEMA.as_bytes(),
+            )
+            .unwrap();
+        let c = w
+            .add_channel(sc, TRANSITIONS, MESSAGE_ENCODING, &BTreeMap::new())
+            .unwrap();
+        let header = MessageHeader {
+            channel_id: c,
+            sequence: 0,
+            log_time: 1,
+            publish_time: 1,
+        };
+        w.write_to_known_channel(&header, payload).unwrap();
+        w.finish().unwrap();
+        let mut bytes = std::fs::read(&huge).unwrap();
+        let at = bytes
+            .windows(payload.len())
+            .position(|w| w == payload)
+            .expect("the message is stored uncompressed");
+        // opcode, u64 length, then channel (2), sequence (4), log and publish time (8 + 8).
+        let len_at = at - (2 + 4 + 8 + 8) - 8;
+        assert_eq!(bytes[len_at - 1], 0x05, "a message record's opcode");
+        bytes[len_at..len_at + 8].copy_from_slice(&(u64::MAX - 7).to_le_bytes());
+        let err = read_bytes(&bytes, &huge, false).unwrap_err();
+        assert!(matches!(err, LogError::Truncated { .. }), "{err}");
+        let c = read_bytes(&bytes, &huge, true).unwrap();
+        assert!(c.truncated && c.transitions.is_empty());
     }
 }
