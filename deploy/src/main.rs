@@ -5,7 +5,8 @@ use clap::{Parser, Subcommand};
 
 mod cli;
 use cli::{
-    bench_learning, bench_scaling, bench_transport, curves, dump, selfcheck, start, status, stop,
+    bench_learning, bench_scaling, bench_transport, curves, dump, resources, selfcheck, start,
+    status, stop,
 };
 
 /// Starts a pour run (replay, learner and N actors over iceoryx2 shared memory), shows its
@@ -39,6 +40,9 @@ enum Command {
     /// Draw learning curves (training and validation outliers and reward per episode) of one
     /// or more runs into a PNG.
     Curves(curves::CurvesArgs),
+    /// A run's memory over time (sampled every 10 s): each process's growth after a warm-up
+    /// and `resources.png`.
+    Resources(resources::ResourcesArgs),
     /// Check that everything a run needs works on this machine: libtorch (learner), rapier3d
     /// (actor), MCAP (replay) and iceoryx2 shared memory between two processes.
     Selfcheck(selfcheck::SelfcheckArgs),
@@ -56,6 +60,7 @@ fn main() -> ExitCode {
         Command::BenchTransport(a) => bench_transport::run(a),
         Command::Selfcheck(a) => selfcheck::run(a),
         Command::Curves(a) => curves::run(a),
+        Command::Resources(a) => resources::run(a),
     };
     match result {
         Ok(true) => ExitCode::SUCCESS,

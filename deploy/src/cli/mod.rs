@@ -9,6 +9,7 @@ pub mod bench_scaling;
 pub mod bench_transport;
 pub mod curves;
 pub mod dump;
+pub mod resources;
 pub mod selfcheck;
 pub mod start;
 pub mod status;

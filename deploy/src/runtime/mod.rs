@@ -6,7 +6,8 @@
 //! sent), then the learner (it checkpoints), then the replay.
 //!
 //! The run directory gets `config.toml`, `prefix`, `supervisor.pid`, `status.json` (rewritten
-//! every second: what `supervisor status` shows) and `logs/<process>.log`.
+//! every second: what `supervisor status` shows), `resources.csv` (every process's resident
+//! memory and the run's shared memory, every 10 s) and `logs/<process>.log`.
 use std::collections::BTreeMap;
 use std::fs;
 use std::path::PathBuf;
@@ -19,11 +20,13 @@ use crate::runconfig::RunConfig;
 
 mod cleanup;
 mod procs;
+mod resources;
 mod status;
 mod supervisor;
 
 pub use cleanup::{clean_stale_runs, pid_alive};
 pub use procs::Figures;
+pub use resources::{Growth, SAMPLE_EVERY, report as resources_report};
 pub use status::{dump, status, stop};
 
 use cleanup::new_prefix;

@@ -30,6 +30,8 @@ pub(super) struct Supervisor<'a> {
     signalled: bool,
     /// Whether learning stalls.
     stall: StallWatch,
+    /// Memory samples into `resources.csv`.
+    sampler: Option<super::resources::Sampler>,
 }
 
 /// Watches for learning that stalls: no learner update for [`STALL_AFTER`] while the actors
@@ -104,6 +106,7 @@ impl<'a> Supervisor<'a> {
             started: Instant::now(),
             signalled: false,
             stall: StallWatch::default(),
+            sampler: None,
         })
     }
 
@@ -143,6 +146,10 @@ impl<'a> Supervisor<'a> {
         self.prefix
             .restrict_to_owner()
             .context("restricting the run's shared memory to the user")?;
+        self.sampler = Some(super::resources::Sampler::new(
+            &self.opts.run_dir,
+            &self.procs,
+        )?);
         if self.opts.progress {
             eprintln!(
                 "run {} started: replay, learner and {} actors ready in {:.1} s (prefix {})",
@@ -234,6 +241,11 @@ impl<'a> Supervisor<'a> {
             }
             if last_status.elapsed() >= Duration::from_secs(1) {
                 last_status = Instant::now();
+                if let Some(sampler) = self.sampler.as_mut()
+                    && let Err(e) = sampler.tick(&self.procs, &self.prefix)
+                {
+                    eprintln!("warning: no memory sample: {e:#}");
+                }
                 // New shared memory appears as processes (re)start; keep it the user's alone.
                 if let Err(e) = self.prefix.restrict_to_owner() {
                     eprintln!(
