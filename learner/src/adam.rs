@@ -154,10 +154,14 @@ impl Adam {
                     s.param.size()
                 )));
             }
-            if step.numel() != 1 || step.kind() != Kind::Int64 {
-                return Err(mismatch(format!("{}: the step is not one integer", s.name)));
-            }
-            let step = step.int64_value(&[0]);
+            // Fallible reads only: the file may hold any shape (a 0-dimensional step once made
+            // the plain accessor panic; found by `make fuzz`).
+            let step = match (step.size().as_slice(), step.kind()) {
+                ([1], Kind::Int64) => step
+                    .f_int64_value(&[0])
+                    .map_err(|e| mismatch(e.to_string()))?,
+                _ => return Err(mismatch(format!("{}: the step is not one integer", s.name))),
+            };
             if step < 0 {
                 return Err(mismatch(format!("{}: negative step {step}", s.name)));
             }
@@ -273,6 +277,20 @@ mod tests {
             .load(&dir.path().join("a.safetensors"))
             .unwrap_err();
         assert!(err.to_string().contains("shape"), "{err}");
+        // Regression (found by `make fuzz`): a step count of another shape than [1] (here 0-D)
+        // made the load panic; it is an error.
+        let vs2 = VarStore::new(Device::Cpu);
+        let _ = nn::linear(vs2.root() / "l", 2, 1, Default::default());
+        let mut named: Vec<(String, Tensor)> = Vec::new();
+        for (name, t) in vs2.variables() {
+            named.push((format!("m/{name}"), t.zeros_like()));
+            named.push((format!("v/{name}"), t.zeros_like()));
+            named.push((format!("step/{name}"), Tensor::from(3i64)));
+        }
+        let scalar = dir.path().join("scalar-step.safetensors");
+        Tensor::write_safetensors(&named, &scalar).unwrap();
+        let err = Adam::new(&vs2, 1e-3).load(&scalar).unwrap_err();
+        assert!(err.to_string().contains("not one integer"), "{err}");
         std::fs::write(dir.path().join("junk.safetensors"), b"not a file").unwrap();
         assert!(
             Adam::new(&vs, 1e-3)

@@ -115,6 +115,7 @@ fn add_cumulative(sum: &mut StatsRecord, r: &StatsRecord) {
     sum.batches_served += r.batches_served;
     sum.priorities_refused += r.priorities_refused;
     sum.batches_refused += r.batches_refused;
+    sum.transitions_duplicate += r.transitions_duplicate;
     sum.updates = sum.updates.max(r.updates);
 }
 
@@ -142,6 +143,11 @@ pub struct Figures {
     /// crash, so that `published = received + dropped + lost` exactly. Known once the run has
     /// stopped (`None` while it runs, when it would count what is in flight).
     pub transitions_lost: Option<i64>,
+    /// Of the received, those a restarted replay recovered from the run's log.
+    pub transitions_recovered: u64,
+    /// Records actors sent again after a replay restart that the replay already held (not
+    /// counted as received).
+    pub transitions_duplicate: u64,
     /// Times the actors waited for the replay (a full stream or the rate limiter's window).
     pub sink_waits: u64,
     /// The learner's last critic loss (NaN before its first update).
@@ -212,6 +218,8 @@ impl Figures {
                     f.replay_restarts = p.restarts;
                     f.transitions_received = t.transitions_received;
                     f.transitions_dropped = t.transitions_refused + t.sequence_gaps;
+                    f.transitions_recovered = t.transitions_recovered;
+                    f.transitions_duplicate = t.transitions_duplicate;
                     f.replay_size = t.replay_len;
                 }
             }
@@ -257,6 +265,8 @@ impl Figures {
             "transitions_received": self.transitions_received,
             "transitions_dropped": self.transitions_dropped,
             "transitions_lost": self.transitions_lost,
+            "transitions_recovered": self.transitions_recovered,
+            "transitions_duplicate": self.transitions_duplicate,
             "policy_version": self.policy_version,
             "actor_policy_min": self.actor_policy_min,
             "actor_restarts": self.actor_restarts,
