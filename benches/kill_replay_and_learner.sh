@@ -11,24 +11,28 @@ rm -rf "$dir"
 "$bin/supervisor" start --actors 2 --duration 70 --json --run-dir "$dir" > "$dir.summary.json" \
   2> "$dir.progress.log" &
 sup=$!
+# `supervisor status --json` prints status.json (the supervisor rewrites it every second) with
+# `running` added; the per-second lines read the file directly, which is quicker.
 field() { python3 -c "import json,sys; d=json.loads(sys.stdin.read()); print(d$1)"; }
-status() { "$bin/supervisor" status --run-dir "$dir" --json; }
+status() { cat "$dir/status.json"; }
 kill_at() {
-  local name=$1 at=$2 t0=$3
+  local name=$1 at=$2 until=$3 t0=$4
   while [ $((SECONDS - t0)) -lt "$at" ]; do sleep 0.2; done
   local pid
   pid=$(status | field "['pids']['$name']")
   echo "t=$((SECONDS - t0)) s: SIGKILL $name (pid $pid); before: $(status | field "['updates'], d['policy_version']") (updates, policy version)"
   kill -9 "$pid"
-  for i in $(seq 1 12); do
+  local k=$SECONDS
+  while [ $((SECONDS - t0)) -lt "$until" ]; do
     sleep 1
-    echo "  +$i s: updates, policy version, $name restarts: $(status | field "['updates'], d['policy_version'], d['${name}_restarts']")"
+    echo "  +$((SECONDS - k)) s: updates, policy version, $name restarts: $(status | field "['updates'], d['policy_version'], d['${name}_restarts']")"
   done
+  echo "  supervisor status --json: $("$bin/supervisor" status --run-dir "$dir" --json | field "['updates'], d['policy_version'], d['running']") (updates, policy version, running)"
 }
 t0=$SECONDS
 until [ -f "$dir/status.json" ]; do sleep 0.2; done
-kill_at replay 20 "$t0"
-kill_at learner 40 "$t0"
+kill_at replay 20 34 "$t0"
+kill_at learner 40 55 "$t0"
 wait "$sup" || true
 echo "summary:"
 cat "$dir.summary.json"

@@ -117,6 +117,9 @@ fn add_cumulative(sum: &mut StatsRecord, r: &StatsRecord) {
     sum.batches_refused += r.batches_refused;
     sum.transitions_duplicate += r.transitions_duplicate;
     sum.updates = sum.updates.max(r.updates);
+    // Versions never go back (a restarted learner goes on above its predecessor's): while the
+    // learner restarts, its predecessor's last version stands.
+    sum.policy_published = sum.policy_published.max(r.policy_published);
 }
 
 /// How long learning may go without an update while the actors produce before the supervisor
