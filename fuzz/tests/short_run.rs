@@ -58,7 +58,10 @@ fn the_inputs_that_once_failed_no_longer_do() {
     let work = tempfile::tempdir().unwrap();
     let mut targets = pour_fuzz::all_targets(work.path()).unwrap();
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("regressions");
-    assert!(std::fs::read_dir(&dir).unwrap().count() > 0, "no regression inputs");
+    assert!(
+        std::fs::read_dir(&dir).unwrap().count() > 0,
+        "no regression inputs"
+    );
     let still = pour_fuzz::replay_failures(&dir, &mut targets);
     assert!(still.is_empty(), "still failing: {still:?}");
 }

@@ -7,6 +7,7 @@
 //! [`selfcheck`] proves that libtorch is wired: tch builds, links and trains.
 pub mod adam;
 pub mod algo;
+pub mod bench;
 pub mod checkpoint;
 pub mod offline;
 pub mod selfcheck;

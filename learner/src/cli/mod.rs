@@ -3,6 +3,7 @@ use std::path::PathBuf;
 
 use clap::Args;
 
+pub mod bench;
 pub mod from_dump;
 pub mod selfcheck;
 pub mod serve;
