@@ -103,7 +103,7 @@ pub struct Report {
     pub failures: u64,
     /// Inputs that took longer than the hang limit.
     pub hangs: u64,
-    /// The slowest execution, ms.
+    /// The slowest execution, ms of wall time.
     pub slowest_ms: f64,
     /// Per target: (name, executions, failures, hangs, slowest ms).
     pub targets: Vec<(String, u64, u64, u64, f64)>,
@@ -138,13 +138,25 @@ impl Report {
 /// A progress callback.
 pub type Progress = Box<dyn FnMut(&Report)>;
 
+/// CPU time this thread has used (a hang burns CPU; waiting for a busy machine does not).
+fn thread_cpu() -> Duration {
+    let mut t = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime(2) writes the timespec we pass.
+    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut t) };
+    Duration::new(t.tv_sec as u64, t.tv_nsec as u32)
+}
+
 /// Runs targets round robin.
 pub struct Runner {
     /// Total executions.
     pub iterations: u64,
     /// The generator's seed.
     pub seed: u64,
-    /// An execution slower than this counts as a hang.
+    /// An execution that uses more CPU time than this counts as a hang (CPU time, so a busy
+    /// machine's scheduling does not count).
     pub hang: Duration,
     /// Where failing inputs go (none: not saved).
     pub out: Option<PathBuf>,
@@ -174,16 +186,16 @@ impl Runner {
             let seed = &seeds[rng.random_range(0..seeds.len())];
             let other = &seeds[rng.random_range(0..seeds.len())];
             let input = mutate(seed, other, &mut rng);
-            let start = Instant::now();
+            let (start, cpu0) = (Instant::now(), thread_cpu());
             let panicked = catch_unwind(AssertUnwindSafe(|| target.run(&input))).is_err();
-            let took = start.elapsed();
+            let (took, cpu) = (start.elapsed(), thread_cpu().saturating_sub(cpu0));
             let ms = took.as_secs_f64() * 1e3;
             let row = &mut report.targets[k];
             row.1 += 1;
             row.4 = row.4.max(ms);
             report.executions += 1;
             report.slowest_ms = report.slowest_ms.max(ms);
-            let hung = took > self.hang;
+            let hung = cpu > self.hang;
             if panicked || hung {
                 if panicked {
                     row.2 += 1;

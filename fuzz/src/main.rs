@@ -18,7 +18,7 @@ struct Args {
     /// Seed of the mutations (a run is reproducible from it).
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// An execution slower than this (ms) counts as a hang.
+    /// An execution that uses more CPU time than this (ms) counts as a hang.
     #[arg(long, default_value_t = 2000)]
     hang_ms: u64,
     /// Where inputs that failed are written.
