@@ -119,7 +119,10 @@ impl IoxSink<'_> {
             })
             .map_err(|_| SinkError::Disconnected)?;
         for a in acks {
-            if a.incarnation != self.incarnation {
+            // Incarnations are start times: a newer one is a restarted replay. A dead one's
+            // acks can still arrive after its successor's first; they only say what was
+            // durable, which stays true.
+            if a.incarnation > self.incarnation {
                 let first = self.incarnation == 0;
                 self.incarnation = a.incarnation;
                 if !first {

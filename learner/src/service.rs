@@ -77,10 +77,13 @@ impl ReplayClient {
     /// Watches the replay's heartbeat: a new replay process knows none of the requests the
     /// old one held, so they are sent again.
     fn follow_replay(&mut self) -> Result<(), BoxError> {
-        let mut newest = None;
-        self.acks.drain(|a| newest = Some(a.incarnation))?;
+        let mut newest: Option<u64> = None;
+        self.acks
+            .drain(|a| newest = Some(newest.map_or(a.incarnation, |n| n.max(a.incarnation))))?;
+        // Incarnations are start times: only a newer one is a restart (a dead replay's last
+        // heartbeat may arrive after its successor's first).
         if let Some(i) = newest
-            && i != self.incarnation
+            && i > self.incarnation
         {
             if self.incarnation != 0 {
                 self.replay_restarts += 1;
