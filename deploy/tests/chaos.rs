@@ -5,17 +5,12 @@
 //! reconcile exactly, at most the one transition the killed actor was handing over is lost, and
 //! the replay holds everything else. Every wait has a watchdog; nothing asserts a runtime.
 use std::path::Path;
-use std::process::Command;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 mod support;
-use support::{bin, finish, small_config, start, summary};
+use support::{finish, small_config, start, status, stop, summary, wait_status};
 
 const LIMIT: Duration = Duration::from_secs(300);
-
-fn status(run_dir: &Path) -> Option<serde_json::Value> {
-    serde_json::from_str(&std::fs::read_to_string(run_dir.join("status.json")).ok()?).ok()
-}
 
 fn n(s: &serde_json::Value, key: &str) -> u64 {
     s[key].as_u64().unwrap_or(0)
@@ -27,31 +22,7 @@ fn wait(
     what: &str,
     pred: impl Fn(&serde_json::Value) -> bool,
 ) -> serde_json::Value {
-    let start = Instant::now();
-    loop {
-        if let Some(s) = status(run_dir)
-            && pred(&s)
-        {
-            return s;
-        }
-        if start.elapsed() > LIMIT {
-            let mut logs = String::new();
-            for name in ["replay", "learner", "actor-0", "actor-1"] {
-                let text = std::fs::read_to_string(run_dir.join(format!("logs/{name}.log")))
-                    .unwrap_or_default();
-                let lines: Vec<&str> = text.lines().collect();
-                logs += &format!(
-                    "\n--- {name}\n{}",
-                    lines[lines.len().saturating_sub(15)..].join("\n")
-                );
-            }
-            panic!(
-                "watchdog: {what} not seen within {LIMIT:?}: {:?}{logs}",
-                status(run_dir)
-            );
-        }
-        std::thread::sleep(Duration::from_millis(100));
-    }
+    wait_status(run_dir, LIMIT, what, pred)
 }
 
 /// SIGKILLs the run's process `name`; returns the status just before.
@@ -113,16 +84,7 @@ fn the_replay_the_learner_and_an_actor_are_killed_and_nothing_is_lost() {
         |s| n(s, "episodes") > episodes && n(s, "updates") > updates + 50,
     );
 
-    let stop = Command::new(bin("supervisor"))
-        .args(["stop", "--run-dir"])
-        .arg(&run_dir)
-        .output()
-        .unwrap();
-    assert!(
-        stop.status.success(),
-        "{}",
-        String::from_utf8_lossy(&stop.stderr)
-    );
+    stop(&run_dir);
     let out = finish(child, LIMIT);
     assert!(
         out.status.success(),

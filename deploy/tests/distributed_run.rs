@@ -9,7 +9,7 @@ use std::sync::{RwLock, RwLockReadGuard};
 use std::time::{Duration, Instant};
 
 mod support;
-use support::{bin, finish, small_config, start, start_ok, summary};
+use support::{bin, finish, small_config, start, start_ok, stop, summary, wait_status};
 
 /// Every supervisor start cleans the shared memory of dead runs, so a test running beside the
 /// clean-up test could remove the leftovers that test means its own next start to find. The
@@ -22,11 +22,6 @@ fn beside_others() -> RwLockReadGuard<'static, ()> {
 
 fn supervisor() -> std::path::PathBuf {
     bin("supervisor")
-}
-
-fn status(run_dir: &Path) -> Option<serde_json::Value> {
-    let text = std::fs::read_to_string(run_dir.join("status.json")).ok()?;
-    serde_json::from_str(&text).ok()
 }
 
 /// The transition counts of a summary, `(published, received, dropped, lost)`, checked to
@@ -46,46 +41,6 @@ fn reconciled(s: &serde_json::Value) -> (u64, u64, u64, i64) {
     );
     assert!(lost >= 0, "more received than published: {s}");
     (published, received, dropped, lost)
-}
-
-/// The last lines of each process log of a run, for a failure message.
-fn log_tails(run_dir: &Path) -> String {
-    let mut out = String::new();
-    for entry in std::fs::read_dir(run_dir.join("logs"))
-        .into_iter()
-        .flatten()
-        .flatten()
-    {
-        let text = std::fs::read_to_string(entry.path()).unwrap_or_default();
-        let lines: Vec<&str> = text.lines().collect();
-        let tail = lines[lines.len().saturating_sub(20)..].join("\n");
-        out += &format!("\n--- {}\n{tail}", entry.path().display());
-    }
-    out
-}
-
-/// Polls the run's status until `pred` holds (watchdog: `limit`).
-fn wait_status(
-    run_dir: &Path,
-    limit: Duration,
-    what: &str,
-    pred: impl Fn(&serde_json::Value) -> bool,
-) -> serde_json::Value {
-    let start = Instant::now();
-    loop {
-        if let Some(s) = status(run_dir)
-            && pred(&s)
-        {
-            return s;
-        }
-        assert!(
-            start.elapsed() < limit,
-            "watchdog: {what} not seen within {limit:?}: {:?}{}",
-            status(run_dir),
-            log_tails(run_dir)
-        );
-        std::thread::sleep(Duration::from_millis(100));
-    }
 }
 
 #[test]
@@ -176,16 +131,7 @@ fn a_killed_actor_is_restarted_and_a_second_run_is_not_disturbed() {
         "episodes after the restart",
         |s| s["episodes"].as_u64().unwrap_or(0) > episodes_then,
     );
-    let stop = Command::new(supervisor())
-        .args(["stop", "--run-dir"])
-        .arg(&first)
-        .output()
-        .unwrap();
-    assert!(
-        stop.status.success(),
-        "{}",
-        String::from_utf8_lossy(&stop.stderr)
-    );
+    stop(&first);
     let out = finish(child, Duration::from_secs(300));
     assert!(
         out.status.success(),
@@ -362,12 +308,7 @@ fn a_runs_files_and_shared_memory_are_the_users_alone() {
             e.file_name()
         );
     }
-    let stop = Command::new(supervisor())
-        .args(["stop", "--run-dir"])
-        .arg(&run_dir)
-        .output()
-        .unwrap();
-    assert!(stop.status.success());
+    stop(&run_dir);
     let out = finish(child, Duration::from_secs(300));
     assert!(
         out.status.success(),

@@ -7,7 +7,7 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 mod support;
-use support::{bin, finish, small_config, start, start_ok, summary as last_json};
+use support::{bin, finish, small_config, start, start_ok, stop, summary as last_json};
 
 use pour_replay::log;
 
@@ -225,16 +225,7 @@ fn a_killed_replay_leaves_a_log_that_reads_to_its_last_chunk_and_recovers() {
     let recovered = log::read(&fixed, false).unwrap();
     assert_eq!(recovered.transitions, partial.transitions);
 
-    let stop = Command::new(bin("supervisor"))
-        .args(["stop", "--run-dir"])
-        .arg(&run_dir)
-        .output()
-        .unwrap();
-    assert!(
-        stop.status.success(),
-        "{}",
-        String::from_utf8_lossy(&stop.stderr)
-    );
+    stop(&run_dir);
     let out = finish(child, Duration::from_secs(300));
     assert!(
         out.status.success(),

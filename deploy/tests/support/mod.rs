@@ -4,7 +4,7 @@
 use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 /// A binary of the workspace (they are all built beside the supervisor).
 pub fn bin(name: &str) -> PathBuf {
@@ -94,4 +94,64 @@ pub fn summary(out: &Output) -> serde_json::Value {
         .last()
         .unwrap_or_else(|| panic!("no summary; stderr: {stderr}"));
     serde_json::from_str(line).unwrap_or_else(|e| panic!("{e}: {line}; stderr: {stderr}"))
+}
+
+/// The run's `status.json` (what `supervisor status --json` shows), if there is one yet.
+pub fn status(run_dir: &Path) -> Option<serde_json::Value> {
+    let text = std::fs::read_to_string(run_dir.join("status.json")).ok()?;
+    serde_json::from_str(&text).ok()
+}
+
+/// The last lines of each process log of a run, for a failure message.
+pub fn log_tails(run_dir: &Path) -> String {
+    let mut out = String::new();
+    for entry in std::fs::read_dir(run_dir.join("logs"))
+        .into_iter()
+        .flatten()
+        .flatten()
+    {
+        let text = std::fs::read_to_string(entry.path()).unwrap_or_default();
+        let lines: Vec<&str> = text.lines().collect();
+        let tail = lines[lines.len().saturating_sub(20)..].join("\n");
+        out += &format!("\n--- {}\n{tail}", entry.path().display());
+    }
+    out
+}
+
+/// Polls the run's status until `pred` holds (watchdog: `limit`).
+pub fn wait_status(
+    run_dir: &Path,
+    limit: Duration,
+    what: &str,
+    pred: impl Fn(&serde_json::Value) -> bool,
+) -> serde_json::Value {
+    let start = Instant::now();
+    loop {
+        if let Some(s) = status(run_dir)
+            && pred(&s)
+        {
+            return s;
+        }
+        assert!(
+            start.elapsed() < limit,
+            "watchdog: {what} not seen within {limit:?}: {:?}{}",
+            status(run_dir),
+            log_tails(run_dir)
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
+/// `supervisor stop --run-dir RUN_DIR`, asserted to succeed.
+pub fn stop(run_dir: &Path) {
+    let out = Command::new(bin("supervisor"))
+        .args(["stop", "--run-dir"])
+        .arg(run_dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
