@@ -85,7 +85,9 @@ impl Adam {
     }
 
     /// One step on the gradients the parameters hold (a parameter without one is skipped, as
-    /// libtorch does).
+    /// libtorch does). On the host each parameter takes one fused pass
+    /// ([`crate::fused::adam_step`]); elsewhere, libtorch's operations ([`Adam::step_tensors`]).
+    /// Both agree within float rounding (see [`crate::fused`]).
     pub fn step(&mut self) {
         let lr = self.lr;
         tch::no_grad(|| {
@@ -95,12 +97,26 @@ impl Adam {
                     continue;
                 }
                 s.step += 1;
-                let bias1 = 1.0 - BETA1.powi(s.step as i32);
-                let bias2 = 1.0 - BETA2.powi(s.step as i32);
-                let _ = s.m.g_mul_scalar_(BETA1).g_add_(&(&g * (1.0 - BETA1)));
-                let _ = s.v.g_mul_scalar_(BETA2).g_add_(&(&g * &g * (1.0 - BETA2)));
-                let denom = (s.v.sqrt() / bias2.sqrt()).g_add_scalar_(EPS);
-                let _ = s.param.g_sub_(&(&s.m / denom * (lr / bias1)));
+                let c = scalars(lr, s.step);
+                if !crate::fused::adam_step(&s.param, &g, &s.m, &s.v, c) {
+                    step_slot_tensors(s, &g, lr);
+                }
+            }
+        });
+    }
+
+    /// The same step as [`Adam::step`] in libtorch operations only (the formulation the fused
+    /// loop reproduces; tests compare the two).
+    pub fn step_tensors(&mut self) {
+        let lr = self.lr;
+        tch::no_grad(|| {
+            for s in &mut self.slots {
+                let g = s.param.grad();
+                if !g.defined() {
+                    continue;
+                }
+                s.step += 1;
+                step_slot_tensors(s, &g, lr);
             }
         });
     }
@@ -182,6 +198,31 @@ impl Adam {
     }
 }
 
+/// Step `step`'s scalars as libtorch rounds them (f64 arithmetic, then f32 operands).
+fn scalars(lr: f64, step: i64) -> crate::fused::AdamScalars {
+    let bias1 = 1.0 - BETA1.powi(step as i32);
+    let bias2 = 1.0 - BETA2.powi(step as i32);
+    crate::fused::AdamScalars {
+        beta1: BETA1 as f32,
+        one_minus_beta1: (1.0 - BETA1) as f32,
+        beta2: BETA2 as f32,
+        one_minus_beta2: (1.0 - BETA2) as f32,
+        sqrt_bias2: bias2.sqrt() as f32,
+        eps: EPS as f32,
+        step_size: (lr / bias1) as f32,
+    }
+}
+
+/// One slot's step in libtorch operations; `s.step` is already the new step's number.
+fn step_slot_tensors(s: &mut Slot, g: &Tensor, lr: f64) {
+    let bias1 = 1.0 - BETA1.powi(s.step as i32);
+    let bias2 = 1.0 - BETA2.powi(s.step as i32);
+    let _ = s.m.g_mul_scalar_(BETA1).g_add_(&(g * (1.0 - BETA1)));
+    let _ = s.v.g_mul_scalar_(BETA2).g_add_(&(g * g * (1.0 - BETA2)));
+    let denom = (s.v.sqrt() / bias2.sqrt()).g_add_scalar_(EPS);
+    let _ = s.param.g_sub_(&(&s.m / denom * (lr / bias1)));
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -194,6 +235,18 @@ mod tests {
             .add(nn::linear(&root / "l1", 5, 16, Default::default()))
             .add_fn(|x| x.relu())
             .add(nn::linear(&root / "l2", 16, 1, Default::default()))
+    }
+
+    /// A network of the learner's sizes (400 × 300 layers: libtorch vectorises and may call
+    /// MKL for tensors this large, not for the small net's).
+    fn wide(vs: &VarStore) -> nn::Sequential {
+        let root = vs.root();
+        nn::seq()
+            .add(nn::linear(&root / "l1", 5, 400, Default::default()))
+            .add_fn(|x| x.relu())
+            .add(nn::linear(&root / "l2", 400, 300, Default::default()))
+            .add_fn(|x| x.relu())
+            .add(nn::linear(&root / "l3", 300, 1, Default::default()))
     }
 
     /// The same network trained by libtorch's Adam and by ours from the same weights on the
@@ -220,6 +273,57 @@ mod tests {
         }
         // And it did train: the weights moved from where both started.
         assert_eq!(ours.steps(), 50);
+    }
+
+    /// Trains two copies of `make`'s network 30 steps, one with the fused step and one with
+    /// libtorch's operations; returns the largest parameter difference relative to the
+    /// parameter's scale, and the same for the moments.
+    fn fused_against_tensor_ops(make: fn(&VarStore) -> nn::Sequential) -> (f64, f64) {
+        tch::manual_seed(11);
+        let (vs_a, mut vs_b) = (VarStore::new(Device::Cpu), VarStore::new(Device::Cpu));
+        let (net_a, net_b) = (make(&vs_a), make(&vs_b));
+        vs_b.copy(&vs_a).unwrap();
+        let (mut fused, mut tensors) = (Adam::new(&vs_a, 3e-3), Adam::new(&vs_b, 3e-3));
+        for _ in 0..30 {
+            let x = Tensor::randn([32, 5], (Kind::Float, Device::Cpu));
+            let y = x.sum_dim_intlist(1, true, Kind::Float).sin();
+            for (opt, net) in [(&mut fused, &net_a), (&mut tensors, &net_b)] {
+                for s in &mut opt.slots {
+                    s.param.zero_grad();
+                }
+                (net.forward(&x) - &y).square().mean(Kind::Float).backward();
+            }
+            fused.step();
+            tensors.step_tensors();
+        }
+        let rel = |a: &Tensor, b: &Tensor| {
+            let scale = a.abs().max().double_value(&[]).max(1e-12);
+            (a - b).abs().max().double_value(&[]) / scale
+        };
+        let b = vs_b.variables();
+        let params = vs_a
+            .variables()
+            .iter()
+            .map(|(name, t)| rel(t, &b[name]))
+            .fold(0.0, f64::max);
+        let moments = fused
+            .slots
+            .iter()
+            .zip(&tensors.slots)
+            .map(|(x, y)| rel(&x.m, &y.m).max(rel(&x.v, &y.v)))
+            .fold(0.0, f64::max);
+        (params, moments)
+    }
+
+    /// The fused host loop does libtorch's f32 operations in libtorch's order: on small
+    /// tensors the same bits. On large ones libtorch takes MKL's vectorised square root, which
+    /// is one unit in the last place off the correctly rounded one for ~0.6 % of elements (the
+    /// loop's is correctly rounded), so the two agree within float rounding.
+    #[test]
+    fn the_fused_step_is_the_tensor_ops_step() {
+        assert_eq!(fused_against_tensor_ops(net), (0.0, 0.0), "small: same bits");
+        let (params, moments) = fused_against_tensor_ops(wide);
+        assert!(params < 1e-6 && moments < 1e-5, "wide: {params} {moments}");
     }
 
     /// A saved and loaded state steps exactly as the original does.

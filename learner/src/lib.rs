@@ -9,6 +9,7 @@ pub mod adam;
 pub mod algo;
 pub mod bench;
 pub mod checkpoint;
+mod fused;
 pub mod offline;
 pub mod selfcheck;
 pub mod service;

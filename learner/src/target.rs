@@ -6,13 +6,26 @@ use rand_distr::StandardNormal;
 use tch::nn::VarStore;
 
 /// θᵗ ← τθ + (1 − τ)θᵗ for every variable (thesis eq. 3.4). Both stores must have the same
-/// architecture (same names).
+/// architecture (same names). Host tensors take one fused pass each
+/// ([`crate::fused::lerp_toward`]), others libtorch's operations; the bits are the same.
 pub fn soft_update(target: &VarStore, source: &VarStore, tau: f64) {
     let src = source.variables();
     tch::no_grad(|| {
         for (name, mut t) in target.variables() {
             let s = &src[&name];
-            t.copy_(&(s * tau + &t * (1.0 - tau)));
+            if !crate::fused::lerp_toward(&t, s, tau) {
+                t.copy_(&(s * tau + &t * (1.0 - tau)));
+            }
+        }
+    });
+}
+
+/// [`soft_update`] in libtorch operations only (the formulation the fused loop reproduces).
+pub fn soft_update_tensors(target: &VarStore, source: &VarStore, tau: f64) {
+    let src = source.variables();
+    tch::no_grad(|| {
+        for (name, mut t) in target.variables() {
+            t.copy_(&(&src[&name] * tau + &t * (1.0 - tau)));
         }
     });
 }
@@ -61,6 +74,25 @@ mod tests {
         }
         hard_copy(&target, &source);
         assert_eq!(flatten(&target), flatten(&source));
+    }
+
+    #[test]
+    fn the_fused_soft_update_gives_the_tensor_ops_bits() {
+        tch::manual_seed(5);
+        let make = || {
+            let vs = VarStore::new(Device::Cpu);
+            let _ = tch::nn::linear(vs.root() / "l", 300, 400, Default::default());
+            vs
+        };
+        let (a, b, source) = (make(), make(), make());
+        let mut b = b;
+        b.copy(&a).unwrap();
+        for tau in [0.01, 0.005, 0.3] {
+            soft_update(&a, &source, tau);
+            soft_update_tensors(&b, &source, tau);
+        }
+        assert_ne!(flatten(&a), flatten(&make()), "it moved");
+        assert_eq!(flatten(&a), flatten(&b));
     }
 
     #[test]
