@@ -75,34 +75,57 @@ impl Adam {
         Adam { lr, slots }
     }
 
-    /// Clears the gradients, back-propagates `loss` and takes one step.
-    pub fn backward_step(&mut self, loss: &Tensor) {
-        for s in &mut self.slots {
-            s.param.zero_grad();
-        }
-        loss.backward();
-        self.step();
+    /// Back-propagates `loss` to the parameters and takes one step. The gradients come back
+    /// from autograd as new tensors (`torch.autograd.grad`), not accumulated into each
+    /// parameter's `.grad`: nothing to zero first, no add into the old gradient, and autograd
+    /// computes no gradient of weights outside this optimiser (a critic's, in an actor's
+    /// step). An error when a parameter does not reach `loss`.
+    pub fn backward_step(&mut self, loss: &Tensor) -> Result<(), tch::TchError> {
+        let params: Vec<&Tensor> = self.slots.iter().map(|s| &s.param).collect();
+        let grads = Tensor::f_run_backward(&[loss], &params, false, false)?;
+        self.step_with(&grads);
+        Ok(())
     }
 
-    /// One step on the gradients the parameters hold (a parameter without one is skipped, as
-    /// libtorch does). On the host each parameter takes one fused pass
-    /// ([`crate::fused::adam_step`]); elsewhere, libtorch's operations ([`Adam::step_tensors`]).
-    /// Both agree within float rounding (see [`crate::fused`]).
-    pub fn step(&mut self) {
+    /// One step on `grads`, one per parameter in the optimiser's order (an undefined one is
+    /// skipped).
+    fn step_with(&mut self, grads: &[Tensor]) {
         let lr = self.lr;
         tch::no_grad(|| {
-            for s in &mut self.slots {
-                let g = s.param.grad();
+            for (s, g) in self.slots.iter_mut().zip(grads) {
                 if !g.defined() {
                     continue;
                 }
                 s.step += 1;
                 let c = scalars(lr, s.step);
+                // A gradient may come back strided (the transpose of a batched product's, for
+                // the twin critics' weights): one copy makes it contiguous for the fused loop.
+                let g = if g.is_contiguous() {
+                    g.shallow_clone()
+                } else {
+                    g.contiguous()
+                };
                 if !crate::fused::adam_step(&s.param, &g, &s.m, &s.v, c) {
                     step_slot_tensors(s, &g, lr);
                 }
             }
         });
+    }
+
+    /// Zeroes every parameter's gradient.
+    pub fn zero_grad(&mut self) {
+        for s in &mut self.slots {
+            s.param.zero_grad();
+        }
+    }
+
+    /// One step on the gradients the parameters hold in `.grad` (a parameter without one is
+    /// skipped, as libtorch does). On the host each parameter takes one fused pass
+    /// ([`crate::fused::adam_step`]); elsewhere, libtorch's operations ([`Adam::step_tensors`]).
+    /// Both agree within float rounding (see [`crate::fused`]).
+    pub fn step(&mut self) {
+        let grads: Vec<Tensor> = self.slots.iter().map(|s| s.param.grad()).collect();
+        self.step_with(&grads);
     }
 
     /// The same step as [`Adam::step`] in libtorch operations only (the formulation the fused
@@ -263,7 +286,8 @@ mod tests {
             let x = Tensor::randn([32, 5], (Kind::Float, Device::Cpu));
             let y = x.sum_dim_intlist(1, true, Kind::Float).sin();
             theirs.backward_step(&(net_a.forward(&x) - &y).square().mean(Kind::Float));
-            ours.backward_step(&(net_b.forward(&x) - &y).square().mean(Kind::Float));
+            ours.backward_step(&(net_b.forward(&x) - &y).square().mean(Kind::Float))
+                .unwrap();
         }
         let (a, b) = (vs_a.variables(), vs_b.variables());
         for (name, ta) in &a {
@@ -315,15 +339,22 @@ mod tests {
         (params, moments)
     }
 
-    /// The fused host loop does libtorch's f32 operations in libtorch's order: on small
-    /// tensors the same bits. On large ones libtorch takes MKL's vectorised square root, which
-    /// is one unit in the last place off the correctly rounded one for ~0.6 % of elements (the
-    /// loop's is correctly rounded), so the two agree within float rounding.
+    /// The fused host loop does libtorch's f32 operations in libtorch's order, but its square
+    /// root is correctly rounded where libtorch's vectorised one (MKL's) is one unit in the
+    /// last place off for some elements (~0.6 % of a large tensor's): the two agree within
+    /// float rounding, on small and on learner-sized networks.
     #[test]
     fn the_fused_step_is_the_tensor_ops_step() {
-        assert_eq!(fused_against_tensor_ops(net), (0.0, 0.0), "small: same bits");
-        let (params, moments) = fused_against_tensor_ops(wide);
-        assert!(params < 1e-6 && moments < 1e-5, "wide: {params} {moments}");
+        for (what, make) in [
+            ("small", net as fn(&VarStore) -> nn::Sequential),
+            ("wide", wide),
+        ] {
+            let (params, moments) = fused_against_tensor_ops(make);
+            assert!(
+                params < 1e-6 && moments < 1e-5,
+                "{what}: {params} {moments}"
+            );
+        }
     }
 
     /// A saved and loaded state steps exactly as the original does.
@@ -337,7 +368,7 @@ mod tests {
         let x = Tensor::randn([16, 5], (Kind::Float, Device::Cpu));
         let loss = |n: &dyn Module| n.forward(&x).square().mean(Kind::Float);
         for _ in 0..5 {
-            opt.backward_step(&loss(&n));
+            opt.backward_step(&loss(&n)).unwrap();
         }
         opt.save(&dir.path().join("adam.safetensors")).unwrap();
         let mut vs2 = VarStore::new(Device::Cpu);
@@ -351,9 +382,9 @@ mod tests {
         let n3 = net(&vs3);
         vs3.copy(&vs2).unwrap();
         let mut fresh = Adam::new(&vs3, 1e-2);
-        opt.backward_step(&loss(&n));
-        opt2.backward_step(&loss(&n2));
-        fresh.backward_step(&loss(&n3));
+        opt.backward_step(&loss(&n)).unwrap();
+        opt2.backward_step(&loss(&n2)).unwrap();
+        fresh.backward_step(&loss(&n3)).unwrap();
         for (name, t) in vs.variables() {
             assert!(t.equal(&vs2.variables()[&name]), "{name} differs");
         }

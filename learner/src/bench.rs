@@ -46,7 +46,7 @@ pub struct BenchReport {
 
 /// A synthetic batch: observations and rewards of plausible scale, actions within the bounds
 /// (the discrete index for Double-DQN), a terminal now and then.
-fn synthetic(config: &RunConfig, rng: &mut StdRng) -> Batch {
+pub(crate) fn synthetic(config: &RunConfig, rng: &mut StdRng) -> Batch {
     let agent = &config.agent;
     let obs_dim = agent.obs.layout().dim();
     let action_dim = agent.algo.stored_action_dim(agent.obs);

@@ -52,6 +52,7 @@ pub fn load_agent(
     let state = load_state(dir)?;
     let mut agent = algo::build(&config, device)?;
     format::load_stores(dir, agent.stores_mut())?;
+    agent.stores_loaded();
     let mut all = true;
     for (name, opt) in agent.optimizers_mut() {
         let file = dir.join(format!("{name}.adam.safetensors"));

@@ -16,6 +16,7 @@ pub mod service;
 pub mod source;
 pub mod target;
 pub mod trainer;
+pub mod twin;
 pub mod validator;
 
 pub use algo::{Agent, Losses};
@@ -42,4 +43,20 @@ pub enum LearnerError {
     /// libtorch refused something (a shape).
     #[error("libtorch: {0}")]
     Torch(#[from] tch::TchError),
+}
+
+/// Tells glibc's allocator to keep freed memory for reuse instead of handing it back. An
+/// update allocates and frees a few hundred tensors, many of them gradients and activations
+/// of ~0.5 MB: above glibc's default mmap threshold (128 KiB, raised only as large blocks come
+/// back), each was a fresh mapping whose pages the kernel zeroes and faults in, ~7 % of an
+/// update's time under `perf`. With the thresholds at 256 MiB the same blocks are reused from
+/// the heap; the learner's resident memory then stays at its peak (a few hundred MB), which
+/// is flat over a run anyway. Call once, before the first tensor.
+pub fn keep_freed_memory() {
+    // SAFETY: mallopt only sets allocator parameters; it is called before other threads
+    // allocate.
+    unsafe {
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 256 << 20);
+        libc::mallopt(libc::M_TRIM_THRESHOLD, 512 << 20);
+    }
 }

@@ -26,6 +26,7 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    pour_learner::keep_freed_memory();
     let cli = Cli::parse();
     match cli.command {
         Some(Command::Selfcheck) => selfcheck::run(),

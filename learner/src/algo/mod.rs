@@ -40,6 +40,9 @@ pub trait Agent: Send {
     fn stores(&self) -> Vec<(&'static str, &VarStore)>;
     /// The same, mutably, for loading a checkpoint.
     fn stores_mut(&mut self) -> Vec<(&'static str, &mut VarStore)>;
+    /// Called once `stores_mut()`'s stores are loaded: an agent that computes with another
+    /// form of its weights (TD3's twin critics) takes them from the stores here.
+    fn stores_loaded(&mut self) {}
     /// Every optimiser, by name (its state is checkpointed beside the stores).
     fn optimizers(&self) -> Vec<(&'static str, &crate::adam::Adam)>;
     /// The same, mutably, for loading a checkpoint.
@@ -168,6 +171,89 @@ pub(crate) fn finite(t: &Tensor, what: &'static str) -> Result<f32, LearnerError
         Ok(v)
     } else {
         Err(LearnerError::NonFinite(what))
+    }
+}
+
+/// What the tests comparing an update with its previous formulation share.
+#[cfg(test)]
+pub(crate) mod testing {
+    use super::*;
+    use rand::SeedableRng;
+
+    /// `n` batches of the bench's kind for `config`.
+    pub(crate) fn batches(config: &AgentConfig, n: usize) -> Vec<Batch> {
+        let run = pour_common::RunConfig {
+            agent: config.clone(),
+            ..Default::default()
+        };
+        let mut rng = rand::rngs::StdRng::seed_from_u64(21);
+        (0..n)
+            .map(|_| crate::bench::synthetic(&run, &mut rng))
+            .collect()
+    }
+
+    /// Every store's weights, by name.
+    fn weights(agent: &dyn Agent) -> Vec<(String, Vec<f32>)> {
+        agent
+            .stores()
+            .into_iter()
+            .map(|(name, vs)| (name.to_owned(), pour_agent::params::flatten(vs)))
+            .collect()
+    }
+
+    /// Runs `updates` updates of `new` (the agent's update) and of `reference` (the previous
+    /// formulation) on the same batches, from agents built alike, and checks that every
+    /// weight of every store and every loss agree: each weight within 2 % of how far the
+    /// updates moved that store's weights at most (one flipped Adam step of a near-zero
+    /// gradient is ±lr, so rounding may do that much to a single weight, and no more).
+    pub(crate) fn assert_same_updates<A: Agent>(
+        updates: usize,
+        new: &mut A,
+        old: &mut A,
+        mut old_update: impl FnMut(&mut A, &Batch) -> Losses,
+    ) {
+        let config = new.config().clone();
+        let start = weights(new);
+        assert_eq!(start, weights(old), "the two agents start alike");
+        for (i, b) in batches(&config, updates).iter().enumerate() {
+            let (x, y) = (new.update(b).unwrap(), old_update(old, b));
+            let close = |a: f32, b: f32| (a - b).abs() <= 1e-4 * a.abs().max(b.abs()).max(1e-6);
+            assert!(
+                close(x.critic, y.critic),
+                "update {i}: critic loss {x:?} vs {y:?}"
+            );
+            assert!(
+                close(x.q_mean, y.q_mean),
+                "update {i}: mean Q {x:?} vs {y:?}"
+            );
+            assert_eq!(
+                x.actor.is_some(),
+                y.actor.is_some(),
+                "update {i}: actor step"
+            );
+            if let (Some(a), Some(b)) = (x.actor, y.actor) {
+                assert!(close(a, b), "update {i}: actor loss {a} vs {b}");
+            }
+            assert_eq!(x.td_errors.len(), y.td_errors.len());
+        }
+        let (after_new, after_ref) = (weights(new), weights(old));
+        for (((name, a), (_, b)), (_, s)) in after_new.iter().zip(&after_ref).zip(&start) {
+            let moved = a
+                .iter()
+                .zip(s)
+                .map(|(a, s)| (a - s).abs())
+                .fold(0.0, f32::max);
+            let gap = a
+                .iter()
+                .zip(b)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f32::max);
+            assert!(moved > 0.0, "{name}: the updates did not move it");
+            assert!(
+                gap <= 0.02 * moved,
+                "{name}: differs by {gap}, moved {moved}"
+            );
+        }
     }
 }
 

@@ -10,7 +10,7 @@ use pour_common::Batch;
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 use tch::nn::VarStore;
-use tch::{Device, Kind, Tensor};
+use tch::{Device, Tensor};
 
 use super::{Agent, BatchTensors, Losses, actor_loss, finite, td3_target, to_vec, weighted_mse};
 use crate::AgentConfig;
@@ -18,6 +18,7 @@ use crate::LearnerError;
 use crate::adam::Adam;
 use crate::nets::{ActorNet, CriticNet};
 use crate::target::{hard_copy, normals, soft_update};
+use crate::twin::{TwinCritic, first_mean};
 
 /// A TD3 agent: actor, twin critics, their targets and optimisers.
 pub struct Td3 {
@@ -27,10 +28,19 @@ pub struct Td3 {
     actor: ActorNet,
     actor_target_vs: VarStore,
     actor_target: ActorNet,
+    /// The critics as checkpointed (`q1.…`, `q2.…`): `twin` writes into them before a save and
+    /// reads them after a load. Not trained themselves.
     critic_vs: VarStore,
+    /// The critics one by one (the tests' reference update reads them).
+    #[cfg_attr(not(test), allow(dead_code))]
     critics: [CriticNet; 2],
     critic_target_vs: VarStore,
+    /// The target critics one by one (the tests' reference update reads them).
+    #[cfg_attr(not(test), allow(dead_code))]
     critic_targets: [CriticNet; 2],
+    /// Both critics as one batched network (what the critic step trains).
+    twin: TwinCritic,
+    twin_target: TwinCritic,
     actor_opt: Adam,
     critic_opt: Adam,
     bounds: Tensor,
@@ -76,8 +86,13 @@ impl Td3 {
             ),
         ];
         hard_copy(&critic_target_vs, &critic_vs);
+        let stack = |vs: &VarStore| {
+            TwinCritic::stack(vs, layout, &bounds, net.critic_kappa)
+                .expect("two critics built just above stack")
+        };
+        let (twin, twin_target) = (stack(&critic_vs), stack(&critic_target_vs));
         let actor_opt = Adam::new(&actor_vs, config.td3.actor_lr);
-        let critic_opt = Adam::new(&critic_vs, config.td3.critic_lr);
+        let critic_opt = Adam::new(twin.store(), config.td3.critic_lr);
         Td3 {
             inv_bounds: bounds.iter().map(|b| 1.0 / b).collect(),
             bounds: Tensor::from_slice(&bounds).to_device(device),
@@ -91,6 +106,8 @@ impl Td3 {
             critics,
             critic_target_vs,
             critic_targets,
+            twin,
+            twin_target,
             actor_opt,
             critic_opt,
             rng,
@@ -127,34 +144,35 @@ impl Agent for Td3 {
         let target = tch::no_grad(|| {
             let a2 = self.actor_target.forward(&b.next_obs) + noise;
             let a2 = a2.maximum(&-&self.bounds).minimum(&self.bounds);
-            let q1 = self.critic_targets[0].forward(&b.next_obs, &a2);
-            let q2 = self.critic_targets[1].forward(&b.next_obs, &a2);
-            td3_target(&b.rewards, &b.terminated, &q1, &q2, gamma)
+            let q = self.twin_target.forward(&b.next_obs, &a2);
+            td3_target(&b.rewards, &b.terminated, &q.get(0), &q.get(1), gamma)
         });
-        let q1 = self.critics[0].forward(&b.obs, &b.actions);
-        let q2 = self.critics[1].forward(&b.obs, &b.actions);
-        let (l1, err) = weighted_mse(&q1, &target, &b.weights);
-        let (l2, _) = weighted_mse(&q2, &target, &b.weights);
+        let q = self.twin.forward(&b.obs, &b.actions);
+        let (l1, err) = weighted_mse(&q.get(0), &target, &b.weights);
+        let (l2, _) = weighted_mse(&q.get(1), &target, &b.weights);
         let critic_loss = l1 + l2;
         let critic = finite(&critic_loss, "critic loss")?;
-        self.critic_opt.backward_step(&critic_loss);
+        self.critic_opt.backward_step(&critic_loss)?;
         self.updates += 1;
 
         let mut actor = None;
         if self.updates.is_multiple_of(self.config.td3.policy_delay) {
+            // Q1 alone, from the twin's first half. The actor's optimiser asks autograd for
+            // the actor's gradients only, so the critic's weight gradients (half its backward
+            // work) are not computed.
             let a = self.actor.forward(&b.obs);
-            let q = self.critics[0].forward(&b.obs, &a);
+            let q = self.twin.forward_first(&b.obs, &a);
             let actor_loss = actor_loss(&q, &a, &self.inv_bounds, self.config.action_l2);
             actor = Some(finite(&actor_loss, "actor loss")?);
-            self.actor_opt.backward_step(&actor_loss);
+            self.actor_opt.backward_step(&actor_loss)?;
             let tau = self.config.td3.tau;
             soft_update(&self.actor_target_vs, &self.actor_vs, tau);
-            soft_update(&self.critic_target_vs, &self.critic_vs, tau);
+            soft_update(self.twin_target.store(), self.twin.store(), tau);
         }
         Ok(Losses {
             critic,
             actor,
-            q_mean: q1.detach().mean(Kind::Float).double_value(&[]) as f32,
+            q_mean: first_mean(&q),
             td_errors: to_vec(&err),
         })
     }
@@ -168,6 +186,12 @@ impl Agent for Td3 {
     }
 
     fn stores(&self) -> Vec<(&'static str, &VarStore)> {
+        let sync = |twin: &TwinCritic, critics| {
+            twin.write_to(critics)
+                .expect("the twin was stacked from these critics");
+        };
+        sync(&self.twin, &self.critic_vs);
+        sync(&self.twin_target, &self.critic_target_vs);
         vec![
             ("policy", &self.actor_vs),
             ("actor_target", &self.actor_target_vs),
@@ -185,18 +209,115 @@ impl Agent for Td3 {
         ]
     }
 
+    fn stores_loaded(&mut self) {
+        let sync = |twin: &TwinCritic, critics| {
+            twin.read_from(critics)
+                .expect("the twin was stacked from these critics");
+        };
+        sync(&self.twin, &self.critic_vs);
+        sync(&self.twin_target, &self.critic_target_vs);
+    }
+
     fn optimizers(&self) -> Vec<(&'static str, &Adam)> {
-        vec![("actor", &self.actor_opt), ("critic", &self.critic_opt)]
+        // "twin_critics": the critics' moments are stacked like their weights (a checkpoint
+        // from before the stacking has `critic.adam.safetensors` instead, and resumes with
+        // fresh critic moments, as one from before saved optimisers does).
+        vec![
+            ("actor", &self.actor_opt),
+            ("twin_critics", &self.critic_opt),
+        ]
     }
 
     fn optimizers_mut(&mut self) -> Vec<(&'static str, &mut Adam)> {
         vec![
             ("actor", &mut self.actor_opt),
-            ("critic", &mut self.critic_opt),
+            ("twin_critics", &mut self.critic_opt),
         ]
     }
 
     fn set_updates(&mut self, updates: u64) {
         self.updates = updates;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::algo::testing::assert_same_updates;
+    use crate::target::soft_update_tensors;
+
+    /// TD3's update as it was before the speed-ups of issue 16: the critics one at a time,
+    /// Adam and the soft update in libtorch operations, the actor's backward through the
+    /// critic's weights. `opts` are its own optimisers over the per-critic variables.
+    fn previous_update(t: &mut Td3, opts: &mut (Adam, Adam), batch: &Batch) -> Losses {
+        let b = BatchTensors::new(batch, &t.config, t.device).unwrap();
+        let size = b.actions.size();
+        let noise = t.smoothing_noise(size[0], size[1]);
+        let gamma = t.config.gamma;
+        let target = tch::no_grad(|| {
+            let a2 = t.actor_target.forward(&b.next_obs) + noise;
+            let a2 = a2.maximum(&-&t.bounds).minimum(&t.bounds);
+            let q1 = t.critic_targets[0].forward(&b.next_obs, &a2);
+            let q2 = t.critic_targets[1].forward(&b.next_obs, &a2);
+            td3_target(&b.rewards, &b.terminated, &q1, &q2, gamma)
+        });
+        let q1 = t.critics[0].forward(&b.obs, &b.actions);
+        let q2 = t.critics[1].forward(&b.obs, &b.actions);
+        let (l1, err) = weighted_mse(&q1, &target, &b.weights);
+        let (l2, _) = weighted_mse(&q2, &target, &b.weights);
+        let critic_loss = l1 + l2;
+        let critic = finite(&critic_loss, "critic loss").unwrap();
+        opts.1.zero_grad();
+        critic_loss.backward();
+        opts.1.step_tensors();
+        t.updates += 1;
+        let mut actor = None;
+        if t.updates.is_multiple_of(t.config.td3.policy_delay) {
+            let a = t.actor.forward(&b.obs);
+            let q = t.critics[0].forward(&b.obs, &a);
+            let loss = actor_loss(&q, &a, &t.inv_bounds, t.config.action_l2);
+            actor = Some(finite(&loss, "actor loss").unwrap());
+            opts.0.zero_grad();
+            loss.backward();
+            opts.0.step_tensors();
+            let tau = t.config.td3.tau;
+            soft_update_tensors(&t.actor_target_vs, &t.actor_vs, tau);
+            soft_update_tensors(&t.critic_target_vs, &t.critic_vs, tau);
+        }
+        Losses {
+            critic,
+            actor,
+            q_mean: q1.detach().mean(tch::Kind::Float).double_value(&[]) as f32,
+            td_errors: to_vec(&err),
+        }
+    }
+
+    /// The batched twin, the fused loops and the frozen critic take the steps the previous
+    /// formulation takes, within float rounding, in the κ mode and a camera mode.
+    #[test]
+    fn the_update_is_the_previous_formulation() {
+        for obs in [
+            pour_common::ObsMode::NonvisualKappa,
+            pour_common::ObsMode::Structural,
+        ] {
+            let config = AgentConfig {
+                obs,
+                batch_size: 32,
+                ..AgentConfig::default()
+            };
+            let mut new = Td3::new(config.clone(), Device::Cpu);
+            let mut old = Td3::new(config.clone(), Device::Cpu);
+            // The previous formulation trains the per-critic variables themselves; its twin
+            // follows them, so that `stores()` (which writes the twin into them) reads them.
+            let mut opts = (
+                Adam::new(&old.actor_vs, config.td3.actor_lr),
+                Adam::new(&old.critic_vs, config.td3.critic_lr),
+            );
+            assert_same_updates(6, &mut new, &mut old, |t, b| {
+                let losses = previous_update(t, &mut opts, b);
+                t.stores_loaded();
+                losses
+            });
+        }
     }
 }
