@@ -19,9 +19,10 @@ use tch::{Kind, Tensor};
 /// tch's LayerNorm default.
 const LN_EPS: f64 = 1e-5;
 
-/// One stacked linear layer: weight `[2, in, out]` (transposed), bias `[2, out]`. The views a
-/// forward needs are made at each forward: a view kept from construction would turn into a
-/// generic strided copy in autograd once its base is written in place (a checkpoint load).
+/// One stacked linear layer: weight `[2, in, out]` (transposed), bias `[2, 1, out]` (the
+/// shapes `baddbmm` takes as they are). The views a forward needs are made at each forward: a
+/// view kept from construction would turn into a generic strided copy in autograd once its
+/// base is written in place (a checkpoint load).
 struct Linear2 {
     weight_t: Tensor,
     bias: Tensor,
@@ -32,11 +33,11 @@ impl Linear2 {
     fn forward(&self, x: &Tensor) -> Tensor {
         let x = if x.dim() == 2 {
             let s = x.size();
-            x.unsqueeze(0).expand([2, s[0], s[1]], false)
+            x.expand([2, s[0], s[1]], false)
         } else {
             x.shallow_clone()
         };
-        self.bias.unsqueeze(1).baddbmm(&x, &self.weight_t, 1.0, 1.0)
+        self.bias.baddbmm(&x, &self.weight_t, 1.0, 1.0)
     }
 
     /// Critic `k`'s layer alone: `[B, in]` → `[B, out]`.
@@ -45,7 +46,7 @@ impl Linear2 {
     }
 }
 
-/// A stacked LayerNorm's affine parameters, `[2, n]` each.
+/// A stacked LayerNorm's affine parameters, `[2, 1, n]` each.
 struct Norm2 {
     n: i64,
     gamma: Tensor,
@@ -55,14 +56,14 @@ struct Norm2 {
 impl Norm2 {
     fn forward(&self, x: &Tensor) -> Tensor {
         let h = x.layer_norm([self.n], None::<&Tensor>, None::<&Tensor>, LN_EPS, false);
-        self.beta.unsqueeze(1).addcmul(&h, &self.gamma.unsqueeze(1))
+        self.beta.addcmul(&h, &self.gamma)
     }
 
     fn forward_one(&self, k: i64, x: &Tensor) -> Tensor {
         x.layer_norm(
             [self.n],
-            Some(&self.gamma.get(k)),
-            Some(&self.beta.get(k)),
+            Some(&self.gamma.get(k).get(0)),
+            Some(&self.beta.get(k).get(0)),
             LN_EPS,
             false,
         )
@@ -161,7 +162,7 @@ impl TwinCritic {
             let both = if is_matrix(&rest) {
                 both.transpose(1, 2).contiguous()
             } else {
-                both
+                both.unsqueeze(1)
             };
             let mut parts: Vec<&str> = rest.split('.').collect();
             let leaf = parts.pop().unwrap_or(&rest);
@@ -186,7 +187,7 @@ impl TwinCritic {
             }
             let gamma = take(format!("{p}.weight"))?;
             Ok(Some(Norm2 {
-                n: gamma.size()[1],
+                n: gamma.size()[2],
                 gamma,
                 beta: take(format!("{p}.bias"))?,
             }))
@@ -246,7 +247,7 @@ impl TwinCritic {
                     } else {
                         half
                     };
-                    per.f_copy_(&half)
+                    per.f_copy_(&half.reshape(per.size()))
                         .map_err(|e| TwinError(format!("{rest}: {e}")))?;
                 }
             }
@@ -268,8 +269,8 @@ impl TwinCritic {
                     } else {
                         per
                     };
-                    both.get(k)
-                        .f_copy_(&per)
+                    let mut dst = both.get(k);
+                    dst.f_copy_(&per.reshape(dst.size()))
                         .map_err(|e| TwinError(format!("{rest}: {e}")))?;
                 }
             }

@@ -99,10 +99,13 @@ impl BatchTensors {
         }
         let t = |v: &[f32], shape: &[i64]| Tensor::from_slice(v).view(shape).to_device(device);
         let (bi, di, ai) = (b as i64, d as i64, a as i64);
+        // Scaled on the host: the f32 product libtorch computed, one operation fewer.
+        let scale = config.reward_scale;
+        let rewards: Vec<f32> = batch.rewards.iter().map(|r| r * scale).collect();
         Ok(BatchTensors {
             obs: t(&batch.obs, &[bi, di]),
             actions: t(&batch.actions, &[bi, ai]),
-            rewards: t(&batch.rewards, &[bi]) * config.reward_scale as f64,
+            rewards: t(&rewards, &[bi]),
             next_obs: t(&batch.next_obs, &[bi, di]),
             terminated: t(&batch.terminated, &[bi]),
             weights: t(&batch.weights, &[bi]),

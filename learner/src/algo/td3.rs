@@ -44,6 +44,7 @@ pub struct Td3 {
     actor_opt: Adam,
     critic_opt: Adam,
     bounds: Tensor,
+    neg_bounds: Tensor,
     rng: StdRng,
     updates: u64,
     inv_bounds: Vec<f32>,
@@ -96,6 +97,7 @@ impl Td3 {
         Td3 {
             inv_bounds: bounds.iter().map(|b| 1.0 / b).collect(),
             bounds: Tensor::from_slice(&bounds).to_device(device),
+            neg_bounds: -Tensor::from_slice(&bounds).to_device(device),
             config,
             device,
             actor_vs,
@@ -121,12 +123,16 @@ impl Td3 {
     }
 
     /// The clipped smoothing noise for `shape`, from the agent's generator.
+    /// Scaled and clipped on the host (the f32 operations libtorch did, one tensor made).
     fn smoothing_noise(&mut self, rows: i64, cols: i64) -> Tensor {
         let c = &self.config.td3;
-        let raw = normals(&mut self.rng, (rows * cols) as usize);
-        let clip = c.target_noise_clip as f64;
-        (Tensor::from_slice(&raw).view([rows, cols]) * c.target_noise as f64)
-            .clamp(-clip, clip)
+        let (sigma, clip) = (c.target_noise, c.target_noise_clip);
+        let noise: Vec<f32> = normals(&mut self.rng, (rows * cols) as usize)
+            .into_iter()
+            .map(|z| (z * sigma).clamp(-clip, clip))
+            .collect();
+        Tensor::from_slice(&noise)
+            .view([rows, cols])
             .to_device(self.device)
     }
 }
@@ -143,14 +149,16 @@ impl Agent for Td3 {
         let gamma = self.config.gamma;
         let target = tch::no_grad(|| {
             let a2 = self.actor_target.forward(&b.next_obs) + noise;
-            let a2 = a2.maximum(&-&self.bounds).minimum(&self.bounds);
+            let a2 = a2.clamp_tensor(Some(&self.neg_bounds), Some(&self.bounds));
             let q = self.twin_target.forward(&b.next_obs, &a2);
             td3_target(&b.rewards, &b.terminated, &q.get(0), &q.get(1), gamma)
         });
         let q = self.twin.forward(&b.obs, &b.actions);
-        let (l1, err) = weighted_mse(&q.get(0), &target, &b.weights);
-        let (l2, _) = weighted_mse(&q.get(1), &target, &b.weights);
-        let critic_loss = l1 + l2;
+        // Both critics' losses at once: mean over `[2, B]` of w·(Q − y)², twice, is the sum
+        // of the two batch means.
+        let (loss, err) = weighted_mse(&q, &target, &b.weights);
+        let critic_loss = loss * 2.0;
+        let err = err.get(0);
         let critic = finite(&critic_loss, "critic loss")?;
         self.critic_opt.backward_step(&critic_loss)?;
         self.updates += 1;
@@ -252,7 +260,11 @@ mod tests {
     fn previous_update(t: &mut Td3, opts: &mut (Adam, Adam), batch: &Batch) -> Losses {
         let b = BatchTensors::new(batch, &t.config, t.device).unwrap();
         let size = b.actions.size();
-        let noise = t.smoothing_noise(size[0], size[1]);
+        let c = &t.config.td3;
+        let raw = crate::target::normals(&mut t.rng, (size[0] * size[1]) as usize);
+        let clip = c.target_noise_clip as f64;
+        let noise = (Tensor::from_slice(&raw).view([size[0], size[1]]) * c.target_noise as f64)
+            .clamp(-clip, clip);
         let gamma = t.config.gamma;
         let target = tch::no_grad(|| {
             let a2 = t.actor_target.forward(&b.next_obs) + noise;
