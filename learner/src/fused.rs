@@ -72,6 +72,15 @@ pub(crate) fn adam_step(
             std::slice::from_raw_parts_mut(ptrs[3], n),
         )
     };
+    wide(|| adam_loop(p, g, m, v, c));
+    true
+}
+
+/// The Adam loop's body; [`wide`] compiles it for the widest vectors the CPU has.
+#[inline(always)]
+fn adam_loop(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], c: AdamScalars) {
+    let n = p.len().min(g.len()).min(m.len()).min(v.len());
+    let (p, g, m, v) = (&mut p[..n], &g[..n], &mut m[..n], &mut v[..n]);
     for i in 0..n {
         let gi = g[i];
         let mi = m[i] * c.beta1 + gi * c.one_minus_beta1;
@@ -81,7 +90,35 @@ pub(crate) fn adam_step(
         m[i] = mi;
         v[i] = vi;
     }
-    true
+}
+
+/// Runs `f` (a loop marked `#[inline(always)]`) compiled for AVX-512 or AVX2 where the CPU
+/// has them, else for the baseline (SSE2). The square roots and divisions dominate Adam's
+/// loop; SSE2 does four per instruction, AVX-512 sixteen. Every width computes the same
+/// correctly rounded IEEE operations, and none contracts a multiply and an add (Rust never
+/// does unasked), so the results do not depend on the CPU.
+#[inline(always)]
+fn wide<F: FnOnce()>(f: F) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        #[target_feature(enable = "avx512f")]
+        unsafe fn avx512<F: FnOnce()>(f: F) {
+            f()
+        }
+        #[target_feature(enable = "avx2")]
+        unsafe fn avx2<F: FnOnce()>(f: F) {
+            f()
+        }
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has the feature (checked just above).
+            return unsafe { avx512(f) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: as above.
+            return unsafe { avx2(f) };
+        }
+    }
+    f()
 }
 
 /// `target ← source·τ + target·(1−τ)`, the scalars rounded to f32. Returns false (and touches
@@ -100,9 +137,11 @@ pub(crate) fn lerp_toward(target: &Tensor, source: &Tensor, tau: f64) -> bool {
             std::slice::from_raw_parts(ptrs[1], n),
         )
     };
-    for (t, s) in t.iter_mut().zip(s) {
-        *t = *s * a + *t * b;
-    }
+    wide(|| {
+        for (t, s) in t.iter_mut().zip(s) {
+            *t = *s * a + *t * b;
+        }
+    });
     true
 }
 
