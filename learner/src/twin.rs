@@ -234,6 +234,17 @@ impl TwinCritic {
     /// Copies the twin's weights into `critics` (the per-critic store it was stacked from),
     /// for a checkpoint.
     pub fn write_to(&self, critics: &VarStore) -> Result<(), TwinError> {
+        self.copy_halves(critics, false)
+    }
+
+    /// Copies `critics`' weights (just loaded from a checkpoint) into the twin.
+    pub fn read_from(&self, critics: &VarStore) -> Result<(), TwinError> {
+        self.copy_halves(critics, true)
+    }
+
+    /// Copies between each per-critic variable and its half of the stack, seen in the
+    /// per-critic shape (a view: writing it writes the stack): into the twin, or out of it.
+    fn copy_halves(&self, critics: &VarStore, into_twin: bool) -> Result<(), TwinError> {
         let twin = self.store.variables();
         tch::no_grad(|| {
             for (rest, q1, q2) in pairs(critics)? {
@@ -241,37 +252,17 @@ impl TwinCritic {
                     .get(&rest)
                     .ok_or_else(|| TwinError(format!("no {rest}")))?;
                 for (k, mut per) in [(0, q1), (1, q2)] {
-                    let half = both.get(k);
-                    let half = if is_matrix(&rest) {
-                        half.transpose(0, 1)
+                    let mut half = if is_matrix(&rest) {
+                        both.get(k).transpose(0, 1)
                     } else {
-                        half
+                        both.get(k).get(0)
                     };
-                    per.f_copy_(&half.reshape(per.size()))
-                        .map_err(|e| TwinError(format!("{rest}: {e}")))?;
-                }
-            }
-            Ok(())
-        })
-    }
-
-    /// Copies `critics`' weights (just loaded from a checkpoint) into the twin.
-    pub fn read_from(&self, critics: &VarStore) -> Result<(), TwinError> {
-        let twin = self.store.variables();
-        tch::no_grad(|| {
-            for (rest, q1, q2) in pairs(critics)? {
-                let both = twin
-                    .get(&rest)
-                    .ok_or_else(|| TwinError(format!("no {rest}")))?;
-                for (k, per) in [(0, q1), (1, q2)] {
-                    let per = if is_matrix(&rest) {
-                        per.transpose(0, 1)
+                    let done = if into_twin {
+                        half.f_copy_(&per)
                     } else {
-                        per
+                        per.f_copy_(&half)
                     };
-                    let mut dst = both.get(k);
-                    dst.f_copy_(&per.reshape(dst.size()))
-                        .map_err(|e| TwinError(format!("{rest}: {e}")))?;
+                    done.map_err(|e| TwinError(format!("{rest}: {e}")))?;
                 }
             }
             Ok(())
