@@ -5,8 +5,8 @@ use clap::{Parser, Subcommand};
 
 mod cli;
 use cli::{
-    bench_learning, bench_scaling, bench_transport, curves, dump, resources, selfcheck, start,
-    status, stop,
+    bench_learning, bench_scaling, bench_transport, bridge, curves, dump, join, resources,
+    selfcheck, start, status, stop,
 };
 
 /// Starts a pour run (replay, learner and N actors over iceoryx2 shared memory), shows its
@@ -22,6 +22,12 @@ struct Cli {
 enum Command {
     /// Start a run: the README's main job is `supervisor start --actors 8`.
     Start(start::StartArgs),
+    /// Join a run started elsewhere with `supervisor start --listen tcp/ADDR:PORT`: run N
+    /// actors on this host, bridged to the main host over zenoh, until the main host stops.
+    Join(join::JoinArgs),
+    /// The bridge processes of a multi-host run (started by the supervisors).
+    #[command(subcommand, hide = true)]
+    Bridge(bridge::BridgeCommand),
     /// Show a running run's progress.
     Status(status::StatusArgs),
     /// Write a running run's replay contents to `<run-dir>/dumps/` (the MCAP format).
@@ -52,6 +58,8 @@ fn main() -> ExitCode {
     let result = match Cli::parse().command {
         Command::Start(a) if !a.serial => return start::distributed(&a),
         Command::Start(a) => start::serial(&a),
+        Command::Join(a) => return join::run(&a),
+        Command::Bridge(c) => return bridge::run(c),
         Command::Status(a) => status::run(a),
         Command::Stop(a) => stop::run(a),
         Command::Dump(a) => dump::run(a),

@@ -84,6 +84,42 @@ pub struct Counters {
     pub duplicates: u64,
     /// The dump written on exit.
     pub dump: Option<std::path::PathBuf>,
+    /// The same counts per actor (over the replay's incarnations: recovered ones included),
+    /// so a multi-host run reconciles each host's actors on their own.
+    pub per_actor: BTreeMap<u32, ActorCounts>,
+}
+
+/// What the replay counted of one actor's transitions (every stream of it).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct ActorCounts {
+    /// Transitions taken (recovered from the log included).
+    pub received: u64,
+    /// Of those, refused.
+    pub refused: u64,
+    /// Sequence numbers skipped inside its streams.
+    pub gaps: u64,
+    /// Records sent again that the replay already held.
+    pub duplicates: u64,
+}
+
+/// The file the replay keeps its per-actor counts in (rewritten with its stats, about twice a
+/// second, and at exit): `{"<actor id>": ActorCounts, …}`.
+pub const PER_ACTOR_FILE: &str = "replay-actors.json";
+
+/// Writes the per-actor counts into the run directory (through a temporary file).
+fn write_per_actor(run_dir: &Path, per_actor: &BTreeMap<u32, ActorCounts>) -> std::io::Result<()> {
+    let text = serde_json::to_string(per_actor).map_err(std::io::Error::other)?;
+    let tmp = run_dir.join(format!("{PER_ACTOR_FILE}.tmp"));
+    std::fs::write(&tmp, text)?;
+    std::fs::rename(tmp, run_dir.join(PER_ACTOR_FILE))
+}
+
+/// Reads the per-actor counts a replay wrote into `run_dir` (empty when there are none yet).
+pub fn read_per_actor(run_dir: &Path) -> BTreeMap<u32, ActorCounts> {
+    std::fs::read_to_string(run_dir.join(PER_ACTOR_FILE))
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok())
+        .unwrap_or_default()
 }
 
 /// How often the replay sends its heartbeat (its incarnation) to the actors and the learner.
@@ -180,6 +216,7 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, recover: bool) -> Result<Counte
         for t in &c.transitions {
             buffer.push(t)?;
             counters.recovered += 1;
+            counters.per_actor.entry(t.actor).or_default().received += 1;
             let key = (t.episode, t.step);
             let upto = recovered_upto.entry(t.actor).or_insert(key);
             *upto = (*upto).max(key);
@@ -255,11 +292,18 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, recover: bool) -> Result<Counte
                     .get(&t.actor)
                     .is_some_and(|upto| (t.episode, t.step) <= *upto)
             });
-            if !stream.take(record.seq, in_log, &mut counters.gaps) {
+            let gaps_before = counters.gaps;
+            let taken = stream.take(record.seq, in_log, &mut counters.gaps);
+            let mine = counters.per_actor.entry(record.actor).or_default();
+            // A resend can fill a hole counted before: the count goes down as well as up.
+            mine.gaps = (mine.gaps + counters.gaps).saturating_sub(gaps_before);
+            if !taken {
                 counters.duplicates += 1;
+                mine.duplicates += 1;
                 continue;
             }
             counters.received += 1;
+            mine.received += 1;
             stream.queued += 1;
             let t = match decoded {
                 Ok(t) => Some(t),
@@ -429,6 +473,9 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, recover: bool) -> Result<Counte
                 transitions_duplicate: counters.duplicates,
                 ..StatsRecord::new(Role::Replay, 0, state)
             })?;
+            if let Err(e) = write_per_actor(run_dir, &counters.per_actor) {
+                eprintln!("replay: could not write {PER_ACTOR_FILE}: {e}");
+            }
         }
         if done {
             if let Some(l) = logger.take() {
@@ -448,6 +495,7 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, recover: bool) -> Result<Counte
 
 fn refuse(counters: &mut Counters, actor: u32, why: &str) {
     counters.refused += 1;
+    counters.per_actor.entry(actor).or_default().refused += 1;
     if counters.refused <= 10 || counters.refused.is_power_of_two() {
         eprintln!(
             "replay: refused a transition from actor {actor} ({why}); {} refused so far",

@@ -30,11 +30,14 @@ pub enum Role {
     Learner = 2,
     /// An actor.
     Actor = 3,
+    /// A multi-host bridge (`supervisor bridge`): the main host's hub (id 0) or a joined
+    /// host's end (id: the host's number).
+    Bridge = 4,
 }
 
 impl Role {
     /// Every role.
-    pub const ALL: [Role; 3] = [Role::Replay, Role::Learner, Role::Actor];
+    pub const ALL: [Role; 4] = [Role::Replay, Role::Learner, Role::Actor, Role::Bridge];
 }
 
 impl TryFrom<u32> for Role {
@@ -225,6 +228,12 @@ impl StatsPublisher {
         record.pid = std::process::id();
         self.sender.send(record)
     }
+
+    /// Publishes a record another process made, as it is (its `pid` and `seq` kept): the
+    /// multi-host bridge hands a remote actor's records to this host's supervisor.
+    pub fn forward(&mut self, record: StatsRecord) -> Result<(), SendError> {
+        self.sender.send(record)
+    }
 }
 
 /// The supervisor's stats subscriber.
@@ -255,9 +264,10 @@ mod tests {
             (
                 Role::Replay as u32,
                 Role::Learner as u32,
-                Role::Actor as u32
+                Role::Actor as u32,
+                Role::Bridge as u32
             ),
-            (1, 2, 3)
+            (1, 2, 3, 4)
         );
         assert_eq!(
             (ProcessState::Running as u32, ProcessState::Stopped as u32),
@@ -266,6 +276,7 @@ mod tests {
         assert!(ProcessState::try_from(0).is_err(), "an all-zero record");
         assert!(ProcessState::try_from(3).is_err());
         assert!(Role::try_from(0).is_err());
+        assert!(Role::try_from(5).is_err());
         let r = StatsRecord::new(Role::Actor, 4, ProcessState::Stopped);
         assert_eq!(
             (r.role(), r.state(), r.id),

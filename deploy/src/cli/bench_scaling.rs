@@ -54,6 +54,7 @@ fn bench_scaling(actors: &[u32], duration: f64, out: &Path, json: bool) -> Resul
                 bin_dir: exe.parent().context("no folder")?.to_owned(),
                 max_crashes: 5,
                 progress: false,
+                hosts: Default::default(),
             })?;
             let f = &o.figures;
             eprintln!(

@@ -42,6 +42,10 @@ pub struct StartArgs {
     /// Print the end-of-run summary as one JSON object.
     #[arg(long)]
     json: bool,
+    /// Let other hosts join the run (`supervisor join ENDPOINT`) over zenoh at this endpoint
+    /// only, `tcp/ADDR:PORT` (for example tcp/0.0.0.0:7447).
+    #[arg(long, value_name = "tcp/ADDR:PORT")]
+    listen: Option<String>,
 }
 
 /// The config `start` uses: the file (or the defaults) with the command line's overrides.
@@ -125,6 +129,13 @@ pub fn distributed(a: &StartArgs) -> ExitCode {
         // Without --episodes a run ends after the config's `train.max_episodes` (1000, the
         // thesis's epoch count), summed over the actors.
         let episodes = episodes.or(Some(config.train.max_episodes));
+        let hosts = match &a.listen {
+            Some(endpoint) => {
+                pour_deploy::bridge::check_endpoint(endpoint)?;
+                pour_deploy::runtime::HostMode::Listen(endpoint.clone())
+            }
+            None => pour_deploy::runtime::HostMode::Single,
+        };
         let opts = pour_deploy::runtime::StartOptions {
             config,
             run_dir: run_dir.clone(),
@@ -134,6 +145,7 @@ pub fn distributed(a: &StartArgs) -> ExitCode {
             bin_dir: exe.parent().context("no folder")?.to_owned(),
             max_crashes: 5,
             progress: true,
+            hosts,
         };
         pour_deploy::runtime::start(&opts)
     };
@@ -188,6 +200,9 @@ pub fn distributed(a: &StartArgs) -> ExitCode {
 /// `supervisor start --serial`: trains in this process and prints a summary.
 pub fn serial(a: &StartArgs) -> Result<bool> {
     use pour_deploy::serial::{self, Limits};
+    if a.listen.is_some() {
+        bail!("--listen needs a distributed run: other hosts cannot join a serial one");
+    }
     let config = resolve_config(a)?;
     let run_dir = default_run_dir(a, &config);
     let duration = duration_arg(a.duration)?;

@@ -51,6 +51,53 @@ pub struct StartOptions {
     pub max_crashes: usize,
     /// Print progress lines.
     pub progress: bool,
+    /// One host, the main host of several, or a joined host.
+    pub hosts: HostMode,
+}
+
+/// Where a run's processes live.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub enum HostMode {
+    /// All on this host.
+    #[default]
+    Single,
+    /// The main host (replay, learner, its actors), reachable at the endpoint by joined hosts
+    /// (`supervisor start --listen`): a bridge hub runs beside the replay.
+    Listen(String),
+    /// A joined host (`supervisor join`): its actors and the bridge to the main host.
+    Joined(Joined),
+}
+
+/// What a joined host was given when it joined.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Joined {
+    /// The main host's endpoint.
+    pub endpoint: String,
+    /// The host's number in the run.
+    pub host: u32,
+    /// Its first actor id.
+    pub first_id: u32,
+    /// Actors of the whole run.
+    pub actors_total: u32,
+}
+
+impl StartOptions {
+    /// The actor ids this host runs.
+    pub fn actor_ids(&self) -> std::ops::Range<u32> {
+        match &self.hosts {
+            HostMode::Joined(j) => j.first_id..j.first_id + self.actors,
+            _ => 0..self.actors,
+        }
+    }
+
+    /// The actor count each actor is told (its exploration scale depends on it): the whole
+    /// run's for a joined host.
+    pub fn actors_total(&self) -> u32 {
+        match &self.hosts {
+            HostMode::Joined(j) => j.actors_total,
+            _ => self.actors,
+        }
+    }
 }
 
 /// Window in which repeated crashes count toward giving up.
@@ -118,8 +165,12 @@ pub fn start(opts: &StartOptions) -> Result<Outcome> {
     if opts.actors == 0 {
         bail!("--actors must be at least 1");
     }
-    if opts.actors as usize > iox::qos::MAX_ACTORS {
-        bail!("--actors must be at most {}", iox::qos::MAX_ACTORS);
+    if opts.actors_total() as usize > iox::qos::MAX_ACTORS {
+        bail!(
+            "a run may have at most {} actors (this one would have {})",
+            iox::qos::MAX_ACTORS,
+            opts.actors_total()
+        );
     }
     for bin in ["actor", "replay", "learner"] {
         if !opts.bin_dir.join(bin).exists() {

@@ -26,6 +26,9 @@ pub(super) struct Proc {
     pub(super) resume_episodes: u64,
     /// Set when it ended the run by itself (the learner's early stopping): not restarted.
     pub(super) finished: Option<ExitStatus>,
+    /// An actor of a joined host: known only by the records its bridge forwards (its host's
+    /// supervisor starts and restarts it).
+    pub(super) remote: bool,
 }
 
 impl Proc {
@@ -44,6 +47,15 @@ impl Proc {
             crashed: 0,
             resume_episodes: 0,
             finished: None,
+            remote: false,
+        }
+    }
+
+    /// Actor `id` of a joined host.
+    pub(super) fn remote(id: u32) -> Proc {
+        Proc {
+            remote: true,
+            ..Proc::new(Role::Actor, id)
         }
     }
 
@@ -53,6 +65,7 @@ impl Proc {
             Role::Replay => "replay".into(),
             Role::Learner => "learner".into(),
             Role::Actor => format!("actor-{}", self.id),
+            Role::Bridge => "bridge".into(),
         }
     }
 
@@ -165,6 +178,10 @@ pub struct Figures {
     pub learner_restarts: u64,
     /// Replay restarts.
     pub replay_restarts: u64,
+    /// Restarts of this host's bridge (a multi-host run).
+    pub bridge_restarts: u64,
+    /// Per host of a multi-host run (the main host first); empty on one host.
+    pub hosts: Vec<HostFigures>,
     /// Set while learning stalls: seconds without a learner update while the actors produce
     /// ([`STALL_AFTER`] or more). The supervisor fills it in.
     pub stalled_s: Option<f64>,
@@ -217,6 +234,7 @@ impl Figures {
                         f.validation_version = t.validation_version;
                     }
                 }
+                Role::Bridge => f.bridge_restarts = p.restarts,
                 Role::Replay => {
                     f.replay_restarts = p.restarts;
                     f.transitions_received = t.transitions_received;
@@ -275,6 +293,8 @@ impl Figures {
             "actor_restarts": self.actor_restarts,
             "learner_restarts": self.learner_restarts,
             "replay_restarts": self.replay_restarts,
+            "bridge_restarts": self.bridge_restarts,
+            "hosts": self.hosts.iter().map(HostFigures::to_json).collect::<Vec<_>>(),
             "learning_stalled_s": self.stalled_s,
             "learning_stalls": self.stalls,
             "mean_outliers_recent": finite(self.mean_outliers_recent),
@@ -287,4 +307,106 @@ impl Figures {
             "validation_version": self.validation_version,
         })
     }
+}
+
+/// One host's share of a multi-host run: its actors' counts beside what the replay counted of
+/// them, so `published = received + dropped + lost` holds per host as in total.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct HostFigures {
+    /// The host's number (0: the main host).
+    pub host: u32,
+    /// Its name.
+    pub name: String,
+    /// Its actors seen so far.
+    pub actors: u32,
+    /// Transitions its actors published.
+    pub transitions_published: u64,
+    /// Of those, received by the replay.
+    pub transitions_received: u64,
+    /// Refused by the replay or missing inside a stream.
+    pub transitions_dropped: u64,
+    /// Sent again after a restart and already held (not in `received`).
+    pub transitions_duplicate: u64,
+    /// `published - received - dropped`, once the run has stopped.
+    pub transitions_lost: Option<i64>,
+    /// Episodes its actors finished.
+    pub episodes: u64,
+    /// The smallest policy version its live actors act with.
+    pub actor_policy_min: u64,
+    /// The learner's latest version minus `actor_policy_min`.
+    pub policy_lag: u64,
+    /// Restarts of its actors.
+    pub actor_restarts: u64,
+}
+
+impl HostFigures {
+    /// As JSON (in the summary's and `status`'s `hosts`).
+    pub fn to_json(&self) -> serde_json::Value {
+        serde_json::json!({
+            "host": self.host,
+            "name": self.name,
+            "actors": self.actors,
+            "transitions_published": self.transitions_published,
+            "transitions_received": self.transitions_received,
+            "transitions_dropped": self.transitions_dropped,
+            "transitions_duplicate": self.transitions_duplicate,
+            "transitions_lost": self.transitions_lost,
+            "episodes": self.episodes,
+            "actor_policy_min": self.actor_policy_min,
+            "policy_lag": self.policy_lag,
+            "actor_restarts": self.actor_restarts,
+        })
+    }
+}
+
+/// The per-host figures of a multi-host run: each actor goes to its host (`host_of`, with
+/// `names` for their names), its counts beside the replay's count of it (`per_actor`).
+pub(super) fn host_figures(
+    procs: &[Proc],
+    names: &[(u32, String)],
+    host_of: impl Fn(u32) -> u32,
+    per_actor: &std::collections::BTreeMap<u32, pour_replay::service::ActorCounts>,
+    policy_version: u64,
+    stopped: bool,
+) -> Vec<HostFigures> {
+    let mut hosts: Vec<HostFigures> = names
+        .iter()
+        .map(|(host, name)| HostFigures {
+            host: *host,
+            name: name.clone(),
+            actor_policy_min: u64::MAX,
+            ..Default::default()
+        })
+        .collect();
+    for p in procs.iter().filter(|p| p.role == Role::Actor) {
+        let h = host_of(p.id);
+        let Some(f) = hosts.iter_mut().find(|f| f.host == h) else {
+            continue;
+        };
+        let t = p.total();
+        f.actors += 1;
+        f.transitions_published += t.transitions_published;
+        f.episodes += t.episodes;
+        f.actor_restarts += p.restarts;
+        f.actor_policy_min = f.actor_policy_min.min(t.policy_applied);
+        if let Some(c) = per_actor.get(&p.id) {
+            f.transitions_received += c.received;
+            f.transitions_dropped += c.refused + c.gaps;
+            f.transitions_duplicate += c.duplicates;
+        }
+    }
+    for f in &mut hosts {
+        if f.actor_policy_min == u64::MAX {
+            f.actor_policy_min = 0;
+        }
+        f.policy_lag = policy_version.saturating_sub(f.actor_policy_min);
+        if stopped {
+            f.transitions_lost = Some(
+                f.transitions_published as i64
+                    - f.transitions_received as i64
+                    - f.transitions_dropped as i64,
+            );
+        }
+    }
+    hosts
 }

@@ -12,9 +12,11 @@ use iceoryx2::prelude::*;
 use pour_common::iox::{self, Role, RunPrefix, StatsSubscriber};
 use pour_learner::service::EXIT_EARLY_STOPPING;
 
-use super::procs::{Figures, Proc, STALL_AFTER};
+use super::procs::{Figures, Proc, STALL_AFTER, host_figures};
 use super::status::write_status;
-use super::{CRASH_WINDOW, Ending, Outcome, READY_TIMEOUT, StartOptions};
+use super::{CRASH_WINDOW, Ending, HostMode, Outcome, READY_TIMEOUT, StartOptions};
+use crate::bridge::Hosts;
+use crate::bridge::join::EXIT_HUB_RESTARTED;
 
 /// The children of a run and what the supervisor knows of them.
 pub(super) struct Supervisor<'a> {
@@ -92,9 +94,15 @@ impl<'a> Supervisor<'a> {
         let node = iox::node(&prefix, "supervisor")?;
         let _ = node.wait(Duration::ZERO);
         let stats = iox::stats_service(&node)?.subscriber()?;
-        let procs = vec![(Role::Replay, 0), (Role::Learner, 0)]
+        // The services first (each ready before the next starts), then the actors together.
+        let services: Vec<(Role, u32)> = match &opts.hosts {
+            HostMode::Single => vec![(Role::Replay, 0), (Role::Learner, 0)],
+            HostMode::Listen(_) => vec![(Role::Replay, 0), (Role::Learner, 0), (Role::Bridge, 0)],
+            HostMode::Joined(j) => vec![(Role::Bridge, j.host)],
+        };
+        let procs = services
             .into_iter()
-            .chain((0..opts.actors).map(|i| (Role::Actor, i)))
+            .chain(opts.actor_ids().map(|i| (Role::Actor, i)))
             .map(|(role, id)| Proc::new(role, id))
             .collect();
         Ok(Supervisor {
@@ -118,6 +126,26 @@ impl<'a> Supervisor<'a> {
             let (Ok(role), Ok(_)) = (r.role(), r.state()) else {
                 continue;
             };
+            // An actor of a joined host (its bridge forwards its records): known from its
+            // first record on; a new process id is its next incarnation.
+            if role == Role::Actor && matches!(self.opts.hosts, HostMode::Listen(_)) {
+                let known = self
+                    .procs
+                    .iter()
+                    .position(|p| p.role == role && p.id == r.id);
+                let i = known.unwrap_or_else(|| {
+                    self.procs.push(Proc::remote(r.id));
+                    self.procs.len() - 1
+                });
+                let p = &mut self.procs[i];
+                if p.remote && p.pid != r.pid {
+                    if p.pid != 0 {
+                        p.retire();
+                        p.restarts += 1;
+                    }
+                    p.pid = r.pid;
+                }
+            }
             if let Some(p) = self
                 .procs
                 .iter_mut()
@@ -141,7 +169,9 @@ impl<'a> Supervisor<'a> {
             }
             self.wait_ready(&[i])?;
         }
-        let actor_idx: Vec<usize> = (2..self.procs.len()).collect();
+        let actor_idx: Vec<usize> = (0..self.procs.len())
+            .filter(|i| self.procs[*i].role == Role::Actor)
+            .collect();
         self.wait_ready(&actor_idx)?;
         self.prefix
             .restrict_to_owner()
@@ -199,6 +229,26 @@ impl<'a> Supervisor<'a> {
         }
     }
 
+    /// The run's figures now (`stopped`: final), with the per-host ones of a multi-host run.
+    fn figures(&self, stopped: bool) -> Figures {
+        let mut f = Figures::of(&self.procs, stopped);
+        if let HostMode::Listen(_) = self.opts.hosts {
+            let hosts = Hosts::load(&self.opts.run_dir).unwrap_or_default();
+            let mut names = vec![(0, "main".to_owned())];
+            names.extend(hosts.hosts.iter().map(|h| (h.host, h.name.clone())));
+            let per_actor = pour_replay::service::read_per_actor(&self.opts.run_dir);
+            f.hosts = host_figures(
+                &self.procs,
+                &names,
+                |id| hosts.host_of_actor(id),
+                &per_actor,
+                f.policy_version,
+                stopped,
+            );
+        }
+        f
+    }
+
     /// Kills and reaps every child (a start that failed).
     fn kill_all(&mut self) {
         for p in self.procs.iter_mut() {
@@ -226,7 +276,7 @@ impl<'a> Supervisor<'a> {
             if dir.join("stop").exists() {
                 return Ok(Ending::StopRequest);
             }
-            let mut f = Figures::of(&self.procs, false);
+            let mut f = self.figures(false);
             let begun = f.updates > 0 || f.replay_size >= opts.config.train.learning_starts as u64;
             self.stall.watch(&mut f, begun);
             if opts.episodes.is_some_and(|n| f.episodes >= n) {
@@ -311,6 +361,20 @@ impl<'a> Supervisor<'a> {
         let opts = self.opts;
         let mut gave_up = None;
         let mut early_stopped = false;
+        // A joined host's bridge that found the main host's hub restarted: the hub knows none
+        // of the actors' streams, so the actors start new ones (killed, and restarted below
+        // like any crashed actor; what they had not handed over counts as lost).
+        if exited.iter().any(|(i, status)| {
+            self.procs[*i].role == Role::Bridge
+                && status.code() == Some(i32::from(EXIT_HUB_RESTARTED))
+        }) {
+            for p in self.procs.iter().filter(|p| p.role == Role::Actor) {
+                if let Some(c) = &p.child {
+                    eprintln!("{}: restarted with new streams for the new hub", p.name());
+                    signal(c, libc::SIGKILL);
+                }
+            }
+        }
         for (i, p) in self.procs.iter_mut().enumerate() {
             if let Some(&(_, status)) = exited.iter().find(|(e, _)| *e == i) {
                 if p.role == Role::Learner && status.code() == Some(i32::from(EXIT_EARLY_STOPPING))
@@ -367,7 +431,14 @@ impl<'a> Supervisor<'a> {
     /// says stopped and it exited with success, or it had ended the run by itself.
     pub(super) fn shutdown(&mut self) -> Result<BTreeMap<String, bool>> {
         let mut clean_exits = BTreeMap::new();
-        for role in [Role::Actor, Role::Learner, Role::Replay] {
+        // The main host of several stops the joined hosts first (its hub asks them to and
+        // waits until they have); a joined host stops its actors, then its bridge.
+        let order: &[Role] = match self.opts.hosts {
+            HostMode::Single => &[Role::Actor, Role::Learner, Role::Replay],
+            HostMode::Listen(_) => &[Role::Bridge, Role::Actor, Role::Learner, Role::Replay],
+            HostMode::Joined(_) => &[Role::Actor, Role::Bridge],
+        };
+        for &role in order {
             let idx: Vec<usize> = (0..self.procs.len())
                 .filter(|i| self.procs[*i].role == role)
                 .collect();
@@ -376,9 +447,18 @@ impl<'a> Supervisor<'a> {
                     signal(c, libc::SIGTERM);
                 }
             }
-            let deadline = Instant::now() + Duration::from_secs(60);
+            // The hub waits up to 90 s for the joined hosts.
+            let grace = if role == Role::Bridge { 120 } else { 60 };
+            let deadline = Instant::now() + Duration::from_secs(grace);
             for &i in &idx {
                 let name = self.procs[i].name();
+                if self.procs[i].remote {
+                    // Stopped by its own host (before the hub exited): its last record says so.
+                    self.absorb()?;
+                    let p = &self.procs[i];
+                    clean_exits.insert(name, p.stopped() && p.restarts == 0);
+                    continue;
+                }
                 let Some(mut child) = self.procs[i].child.take() else {
                     // A process that ended the run by itself exited cleanly; a crashed one did not.
                     let ok = self.procs[i].finished.is_some()
@@ -392,11 +472,13 @@ impl<'a> Supervisor<'a> {
                         break Some(s);
                     }
                     if Instant::now() >= deadline {
-                        eprintln!("{name} did not stop within 60 s; killing it");
+                        eprintln!("{name} did not stop within {grace} s; killing it");
                         let _ = child.kill();
                         let _ = child.wait();
                         break None;
                     }
+                    // Records keep coming while it stops (a hub forwards the joined hosts' last).
+                    self.absorb()?;
                     std::thread::sleep(Duration::from_millis(20));
                 };
                 // Its final record (stopped) was published before it exited.
@@ -429,7 +511,7 @@ impl<'a> Supervisor<'a> {
         let opts = self.opts;
         let dir = &opts.run_dir;
         self.absorb()?;
-        let mut figures = Figures::of(&self.procs, true);
+        let mut figures = self.figures(true);
         figures.stalls = self.stall.stalls;
         write_status(dir, &figures, &self.procs, self.started, false)?;
         let Supervisor {
@@ -475,10 +557,24 @@ fn launch(opts: &StartOptions, prefix: &RunPrefix, p: &mut Proc) -> Result<()> {
             c
         }
         Role::Learner => Command::new(opts.bin_dir.join("learner")),
+        Role::Bridge => {
+            let mut c = Command::new(opts.bin_dir.join("supervisor"));
+            c.arg("bridge");
+            match &opts.hosts {
+                HostMode::Listen(endpoint) => c
+                    .args(["hub", "--endpoint", endpoint])
+                    .args(["--local-actors", &opts.actors.to_string()]),
+                HostMode::Joined(j) => c
+                    .args(["join", "--endpoint", &j.endpoint])
+                    .args(["--host", &j.host.to_string()]),
+                HostMode::Single => bail!("a bridge in a run of one host"),
+            };
+            c
+        }
         Role::Actor => {
             let mut c = Command::new(opts.bin_dir.join("actor"));
             c.args(["run", "--id", &p.id.to_string()])
-                .args(["--actors", &opts.actors.to_string()]);
+                .args(["--actors", &opts.actors_total().to_string()]);
             if restart {
                 c.args(["--resume-episodes", &p.resume_episodes.to_string()])
                     .args(["--resume-steps", &p.base.env_steps.to_string()]);

@@ -1,0 +1,391 @@
+//! The main host's end of the bridge (`supervisor bridge hub`, started by `supervisor start
+//! --listen ENDPOINT`): it answers joining hosts (actor ids, the run's config), takes their
+//! actors' transitions, episodes and stats from zenoh and hands them to this host's replay and
+//! supervisor over iceoryx2, as if the actors were local, and sends the replay's acks and the
+//! learner's weights back.
+//!
+//! Each remote actor stream (a host and its actor's transitions sender there) gets its own
+//! iceoryx2 sender here, so the replay sees one stream per remote actor process, with that
+//! actor's own sequence numbers: the replay's gap and duplicate checks, its acks and the actors'
+//! resends after a restart work across hosts unchanged. A record that comes ahead of its stream
+//! (the joined bridge restarted: the actor's blocked send reaches the new bridge before the
+//! resends of what the old one lost) waits here until the resends fill the hole, so no record
+//! is counted missing that is on its way.
+use std::collections::{BTreeMap, HashMap};
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result};
+use pour_common::RunConfig;
+use pour_common::iox::run::{self, Ack};
+use pour_common::iox::{
+    self, ProcessState, Role, RunPrefix, Sender, SenderId, StatsRecord, WeightsSubscriber,
+};
+use pour_common::wire::TransitionRecord;
+use zenoh::Wait;
+
+use super::wire::{self, Frame};
+use super::{Hosts, JoinReply, JoinRequest, keys, now_ns, session};
+
+/// The most records held back per stream waiting for a hole to fill; beyond it (or after
+/// [`HOLD_LIMIT`]) they go on and the replay counts the hole.
+const MAX_HELD: usize = 4096;
+/// The longest a record waits for a hole before it.
+const HOLD_LIMIT: Duration = Duration::from_secs(20);
+/// A joined host not heard from for this long is not waited for at shutdown.
+const HOST_SILENT: Duration = Duration::from_secs(10);
+/// How long the hub waits for the joined hosts to stop in order.
+const STOP_HOSTS: Duration = Duration::from_secs(90);
+
+/// One remote actor stream.
+struct Stream {
+    host: u32,
+    remote: u128,
+    sender: Sender<TransitionRecord>,
+    /// The next sequence number to hand over.
+    next: u64,
+    /// Records ahead of `next`, by sequence number, with when they came.
+    held: BTreeMap<u64, (Box<TransitionRecord>, Instant)>,
+}
+
+/// What the hub counted (its stats record and log).
+#[derive(Debug, Default, Clone, Copy)]
+struct Counts {
+    /// Transitions from the joined hosts.
+    received: u64,
+    /// Handed to the replay.
+    forwarded: u64,
+    /// Records that came ahead of their stream and waited.
+    held: u64,
+    /// Holes given up on (the replay counts them as gaps).
+    holes: u64,
+    /// Messages that did not decode.
+    malformed: u64,
+    /// Weight versions sent.
+    weights_sent: u64,
+}
+
+/// Runs the hub of the run in `run_dir` (prefix `prefix`, `local_actors` actors on this host)
+/// listening at `endpoint`, until SIGTERM; then it asks every joined host to stop and waits
+/// until they have (or [`STOP_HOSTS`] passed).
+pub fn serve(run_dir: &Path, prefix: &RunPrefix, endpoint: &str, local_actors: u32) -> Result<()> {
+    let config = RunConfig::load_run(run_dir)?;
+    let config_text = std::fs::read_to_string(run_dir.join("config.toml"))
+        .context("reading the run's config.toml")?;
+    let incarnation = now_ns();
+    let node = iox::node(prefix, "bridge-hub")?;
+    let _ = node.wait(Duration::ZERO);
+    let transitions = run::transitions(&node)?;
+    let episodes = run::episodes(&node)?.sender()?;
+    let acks = run::acks(&node)?.receiver()?;
+    let stats_service = iox::stats_service(&node)?;
+    let mut stats = stats_service.publisher()?;
+    let mut weights: WeightsSubscriber = iox::weights_service(&node, 0)?.subscriber()?;
+    let _ = &config;
+
+    let session = session::listen(endpoint)?;
+    let join = session
+        .declare_queryable(keys::JOIN)
+        .wait()
+        .map_err(session::err)
+        .context("declaring the join queryable")?;
+    let up = session
+        .declare_subscriber(keys::UP_ALL)
+        .wait()
+        .map_err(session::err)
+        .context("subscribing to the joined hosts")?;
+    let weights_out = session::publisher(&session, keys::WEIGHTS)?;
+    let mut down: HashMap<u32, zenoh::pubsub::Publisher<'static>> = HashMap::new();
+
+    let mut hosts = Hosts::load(run_dir)?;
+    let mut streams: HashMap<(u32, u128), Stream> = HashMap::new();
+    let mut by_sender: HashMap<SenderId, (u32, u128)> = HashMap::new();
+    let mut heard: HashMap<u32, Instant> = HashMap::new();
+    let mut stopped_hosts: Vec<u32> = Vec::new();
+    let mut counts = Counts::default();
+    let mut latest_weights: Option<Vec<u8>> = None;
+    let mut resend_weights = false;
+    let mut last_beat = Instant::now() - Duration::from_secs(10);
+    let mut last_stats = Instant::now() - Duration::from_secs(10);
+    let mut stopping: Option<Instant> = None;
+    eprintln!(
+        "bridge hub: listening at {endpoint} for hosts joining the run (prefix {})",
+        prefix.as_str()
+    );
+
+    loop {
+        if stopping.is_none() && node.wait(Duration::ZERO).is_err() {
+            eprintln!("bridge hub: stopping; asking the joined hosts to stop first");
+            stopping = Some(Instant::now());
+        }
+        // Hosts asking to join.
+        while let Ok(Some(query)) = join.try_recv() {
+            let request: Option<JoinRequest> = query
+                .payload()
+                .and_then(|p| serde_json::from_slice(&p.to_bytes()).ok());
+            let Some(request) = request else {
+                counts.malformed += 1;
+                continue;
+            };
+            let reply = if stopping.is_some() {
+                JoinReply::refused("the run is stopping")
+            } else {
+                let entry = hosts.add(&request, local_actors);
+                hosts.save(run_dir)?;
+                eprintln!(
+                    "bridge hub: host {} ({}) joins with actors {}..{}",
+                    entry.host,
+                    entry.name,
+                    entry.first_id,
+                    entry.first_id + entry.actors
+                );
+                JoinReply::accepted(&entry, hosts.total_actors(local_actors), &config_text)
+            };
+            let body = serde_json::to_vec(&reply)?;
+            if let Err(e) = query.reply(keys::JOIN, body).wait() {
+                eprintln!("bridge hub: a join reply was not sent: {e}");
+            }
+        }
+        // What the joined hosts send.
+        let mut got = 0;
+        while let Ok(Some(sample)) = if got == 0 {
+            up.recv_timeout(Duration::from_millis(2))
+        } else {
+            up.try_recv()
+        } {
+            got += 1;
+            let Some(host) = keys::host_of(sample.key_expr().as_str()) else {
+                counts.malformed += 1;
+                continue;
+            };
+            heard.insert(host, Instant::now());
+            let frames = match Frame::read_all(&sample.payload().to_bytes()) {
+                Ok(f) => f,
+                Err(e) => {
+                    counts.malformed += 1;
+                    eprintln!("bridge hub: a message from host {host} is refused: {e}");
+                    continue;
+                }
+            };
+            for frame in frames {
+                match frame {
+                    Frame::Hello(_) => {
+                        resend_weights = true;
+                        stopped_hosts.retain(|h| *h != host);
+                    }
+                    Frame::Alive => {}
+                    Frame::Transition(remote, record) => {
+                        counts.received += 1;
+                        let key = (host, remote);
+                        let s = match streams.entry(key) {
+                            std::collections::hash_map::Entry::Occupied(o) => o.into_mut(),
+                            std::collections::hash_map::Entry::Vacant(v) => {
+                                let sender = transitions.sender()?;
+                                by_sender.insert(sender.id(), key);
+                                v.insert(Stream {
+                                    host,
+                                    remote,
+                                    sender,
+                                    next: 0,
+                                    held: BTreeMap::new(),
+                                })
+                            }
+                        };
+                        s.take(record, &mut counts);
+                    }
+                    Frame::Episode(e) => send_or_report(|| episodes.send(e), "an episode"),
+                    Frame::Stats(r) => {
+                        if let Err(e) = stats.forward(r) {
+                            eprintln!("bridge hub: a stats record was not forwarded: {e}");
+                        }
+                    }
+                    Frame::Stopped => {
+                        eprintln!("bridge hub: host {host} has stopped");
+                        if !stopped_hosts.contains(&host) {
+                            stopped_hosts.push(host);
+                        }
+                    }
+                    other => {
+                        counts.malformed += 1;
+                        eprintln!(
+                            "bridge hub: host {host} sent a frame only the hub sends: {other:?}"
+                        );
+                    }
+                }
+            }
+        }
+        for s in streams.values_mut() {
+            s.release_overdue(&mut counts);
+        }
+        // The replay's acks back to the hosts (heartbeats to all of them).
+        let mut out: HashMap<u32, Vec<u8>> = HashMap::new();
+        acks.drain(|a| {
+            if a.is_heartbeat() {
+                for h in hosts.ids() {
+                    Frame::Ack(*a).write(out.entry(h).or_default());
+                }
+            } else if let Some(&(host, remote)) = by_sender.get(&SenderId(a.stream)) {
+                let translated = Ack {
+                    stream: remote,
+                    ..*a
+                };
+                Frame::Ack(translated).write(out.entry(host).or_default());
+            }
+        })?;
+        if last_beat.elapsed() >= Duration::from_millis(500) {
+            last_beat = Instant::now();
+            for h in hosts.ids() {
+                let msg = out.entry(h).or_default();
+                Frame::Heartbeat(incarnation).write(msg);
+                if stopping.is_some() {
+                    Frame::Stop.write(msg);
+                }
+            }
+        }
+        for (host, msg) in out {
+            if msg.is_empty() {
+                continue;
+            }
+            if let std::collections::hash_map::Entry::Vacant(v) = down.entry(host) {
+                v.insert(session::publisher(&session, &keys::down(host))?);
+            }
+            if let Err(e) = down[&host].put(msg).wait() {
+                eprintln!("bridge hub: a message to host {host} was not sent: {e}");
+            }
+        }
+        // The learner's newest weights, to every host (again to one that says hello).
+        if let Some(w) = weights.latest()? {
+            let mut msg = Vec::new();
+            wire::write_weights(&w, now_ns(), &mut msg);
+            latest_weights = Some(msg);
+            resend_weights = true;
+        }
+        if resend_weights && let Some(msg) = &latest_weights {
+            resend_weights = false;
+            // Stamp the send time afresh: the latency figure is the network's, not the age.
+            let mut msg = msg.clone();
+            msg[8..16].copy_from_slice(&now_ns().to_le_bytes());
+            weights_out
+                .put(msg)
+                .wait()
+                .map_err(session::err)
+                .context("sending weights")?;
+            counts.weights_sent += 1;
+        }
+        if last_stats.elapsed() >= Duration::from_millis(500) {
+            last_stats = Instant::now();
+            stats.publish(StatsRecord {
+                transitions_received: counts.received,
+                transitions_published: counts.forwarded,
+                sequence_gaps: counts.holes,
+                transitions_refused: counts.malformed,
+                ..StatsRecord::new(Role::Bridge, 0, ProcessState::Running)
+            })?;
+        }
+        if let Some(since) = stopping {
+            let waiting: Vec<u32> = hosts
+                .ids()
+                .into_iter()
+                .filter(|h| {
+                    !stopped_hosts.contains(h)
+                        && heard.get(h).is_some_and(|t| t.elapsed() < HOST_SILENT)
+                })
+                .collect();
+            let held: usize = streams.values().map(|s| s.held.len()).sum();
+            if (waiting.is_empty() && held == 0) || since.elapsed() > STOP_HOSTS {
+                if !waiting.is_empty() {
+                    eprintln!("bridge hub: hosts {waiting:?} did not stop within {STOP_HOSTS:?}");
+                }
+                stats.publish(StatsRecord {
+                    transitions_received: counts.received,
+                    transitions_published: counts.forwarded,
+                    sequence_gaps: counts.holes,
+                    transitions_refused: counts.malformed,
+                    ..StatsRecord::new(Role::Bridge, 0, ProcessState::Stopped)
+                })?;
+                eprintln!("bridge hub: stopped; {counts:?}");
+                return Ok(());
+            }
+        }
+    }
+}
+
+fn send_or_report(f: impl FnOnce() -> Result<(), iox::SendError>, what: &str) {
+    if let Err(e) = f() {
+        eprintln!("bridge hub: {what} was not handed over: {e}");
+    }
+}
+
+impl Stream {
+    /// Takes a record of this stream: hands it (and the held ones it lets through) to the
+    /// replay in sequence order.
+    fn take(&mut self, record: Box<TransitionRecord>, counts: &mut Counts) {
+        let seq = record.seq;
+        if seq > self.next {
+            counts.held += 1;
+            self.held.insert(seq, (record, Instant::now()));
+            if self.held.len() > MAX_HELD {
+                self.skip_hole(counts);
+            }
+            return;
+        }
+        // At or behind `next`: behind is a resend the replay already has (it counts the
+        // duplicate).
+        self.hand_over(&record, counts);
+        if seq == self.next {
+            self.next += 1;
+        }
+        self.release(counts);
+    }
+
+    /// Hands over the held records that are next in line.
+    fn release(&mut self, counts: &mut Counts) {
+        while let Some(entry) = self.held.first_entry() {
+            if *entry.key() > self.next {
+                break;
+            }
+            let (seq, (record, _)) = entry.remove_entry();
+            self.hand_over(&record, counts);
+            self.next = self.next.max(seq + 1);
+        }
+    }
+
+    /// Gives up on the hole before the oldest held record (the replay counts it).
+    fn skip_hole(&mut self, counts: &mut Counts) {
+        if let Some((&first, _)) = self.held.first_key_value() {
+            eprintln!(
+                "bridge hub: host {} stream {:x}: records {}..{} did not come; going on (the replay counts them missing)",
+                self.host, self.remote, self.next, first
+            );
+            counts.holes += first - self.next;
+            self.next = first;
+            self.release(counts);
+        }
+    }
+
+    /// Gives up on a hole whose next record has waited longer than [`HOLD_LIMIT`].
+    fn release_overdue(&mut self, counts: &mut Counts) {
+        if self
+            .held
+            .first_key_value()
+            .is_some_and(|(_, (_, t))| t.elapsed() > HOLD_LIMIT)
+        {
+            self.skip_hole(counts);
+        }
+    }
+
+    fn hand_over(&mut self, record: &TransitionRecord, counts: &mut Counts) {
+        // Lossless: a full replay makes this wait (backpressure reaches the joined host through
+        // the acks it then does not get, and through zenoh's blocking congestion control).
+        loop {
+            match self.sender.send(*record) {
+                Ok(()) => break,
+                Err(e) => eprintln!(
+                    "bridge hub: the replay has not taken a record of host {} for a while ({e}); still waiting",
+                    self.host
+                ),
+            }
+        }
+        counts.forwarded += 1;
+    }
+}
