@@ -152,7 +152,7 @@ impl IoxSink<'_> {
         self.admitted = base;
         self.durable = base;
         eprintln!(
-            "actor {}: the replay restarted; sending again the {} transitions it had not made durable (from {})",
+            "actor {}: the replay (or the bridge to it) restarted; sending again the {} transitions it had not made durable (from {})",
             self.id,
             self.retained.len(),
             base

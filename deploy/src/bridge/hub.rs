@@ -36,6 +36,11 @@ const HOLD_LIMIT: Duration = Duration::from_secs(20);
 const HOST_SILENT: Duration = Duration::from_secs(10);
 /// How long the hub waits for the joined hosts to stop in order.
 const STOP_HOSTS: Duration = Duration::from_secs(90);
+/// The shortest time between two weight messages to the joined hosts. The learner publishes
+/// after every update (hundreds a second, ~0.5 MB each for the thesis's networks); the remote
+/// actors get the newest version at most this often, which adds at most this much to their
+/// policy lag.
+pub const WEIGHTS_EVERY: Duration = Duration::from_millis(50);
 
 /// One remote actor stream.
 struct Stream {
@@ -105,6 +110,7 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, endpoint: &str, local_actors: u
     let mut counts = Counts::default();
     let mut latest_weights: Option<Vec<u8>> = None;
     let mut resend_weights = false;
+    let mut last_weights = Instant::now() - WEIGHTS_EVERY;
     let mut last_beat = Instant::now() - Duration::from_secs(10);
     let mut last_stats = Instant::now() - Duration::from_secs(10);
     let mut stopping: Option<Instant> = None;
@@ -260,8 +266,13 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, endpoint: &str, local_actors: u
             latest_weights = Some(msg);
             resend_weights = true;
         }
-        if resend_weights && let Some(msg) = &latest_weights {
+        if resend_weights
+            && !hosts.hosts.is_empty()
+            && last_weights.elapsed() >= WEIGHTS_EVERY
+            && let Some(msg) = &latest_weights
+        {
             resend_weights = false;
+            last_weights = Instant::now();
             // Stamp the send time afresh: the latency figure is the network's, not the age.
             let mut msg = msg.clone();
             msg[8..16].copy_from_slice(&now_ns().to_le_bytes());

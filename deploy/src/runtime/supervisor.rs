@@ -181,8 +181,13 @@ impl<'a> Supervisor<'a> {
             &self.procs,
         )?);
         if self.opts.progress {
+            let services = match &self.opts.hosts {
+                HostMode::Single => "replay, learner".to_owned(),
+                HostMode::Listen(e) => format!("replay, learner, bridge hub at {e}"),
+                HostMode::Joined(j) => format!("bridge to {} (host {})", j.endpoint, j.host),
+            };
             eprintln!(
-                "run {} started: replay, learner and {} actors ready in {:.1} s (prefix {})",
+                "run {} started: {services} and {} actors ready in {:.1} s (prefix {})",
                 self.opts.run_dir.display(),
                 self.opts.actors,
                 self.started.elapsed().as_secs_f64(),
@@ -306,6 +311,21 @@ impl<'a> Supervisor<'a> {
             }
             if opts.progress && last_print.elapsed() >= Duration::from_secs(2) {
                 last_print = Instant::now();
+                if let HostMode::Joined(j) = &opts.hosts {
+                    eprintln!(
+                        "{:>6.0} s | host {} | episodes {:>5} | recent outliers {:>5.2} | env {:>6.1} steps/s | published {:>7} | actors ≥ policy v{} | restarts {} actors, {} bridge",
+                        self.started.elapsed().as_secs_f64(),
+                        j.host,
+                        f.episodes,
+                        f.mean_outliers_recent,
+                        f.env_steps_per_s,
+                        f.transitions_published,
+                        f.actor_policy_min,
+                        f.actor_restarts,
+                        f.bridge_restarts
+                    );
+                    continue;
+                }
                 eprintln!(
                     "{:>6.0} s | episodes {:>5} | recent outliers {:>5.2}{} | env {:>6.1} steps/s | {:>6.1} updates/s{} | replay {:>7} | policy v{} (actors ≥ v{}) | restarts {} actors, {} learner, {} replay",
                     self.started.elapsed().as_secs_f64(),

@@ -1,0 +1,219 @@
+//! Two hosts on one machine, kept apart: the main host runs the replay, the learner, one actor
+//! and the bridge hub (`supervisor start --listen tcp/127.0.0.1:PORT`); the joined host runs two
+//! actors and its bridge (`supervisor join`) inside its own mount namespace with private
+//! tmpfs mounts on `/dev/shm` and `/tmp`, so no shared memory can cross: everything between
+//! the two goes over loopback TCP (zenoh). Mid-run the joined host's bridge is SIGKILLed; its
+//! supervisor restarts it and the actors send again what the replay had not made durable.
+//! `supervisor stop` on the main host then stops both sides in order. Every wait has a
+//! watchdog; nothing asserts a runtime.
+use std::os::unix::process::CommandExt;
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+mod support;
+use support::{bin, finish, small_config, start, status, stop, summary, wait_status};
+
+const LIMIT: Duration = Duration::from_secs(300);
+
+fn n(s: &serde_json::Value, key: &str) -> u64 {
+    s[key].as_u64().unwrap_or(0)
+}
+
+/// The figures of host `h` in a status or summary.
+fn host(s: &serde_json::Value, h: u64) -> serde_json::Value {
+    s["hosts"]
+        .as_array()
+        .and_then(|a| a.iter().find(|x| n(x, "host") == h).cloned())
+        .unwrap_or(serde_json::Value::Null)
+}
+
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// Files under the run's prefix left in this host's shared memory and iceoryx2 folders.
+fn leftovers(prefix: &str) -> Vec<String> {
+    let mut found = Vec::new();
+    let mut stack = vec![Path::new("/dev/shm").to_owned(), "/tmp/iceoryx2".into()];
+    while let Some(dir) = stack.pop() {
+        for e in std::fs::read_dir(&dir).into_iter().flatten().flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else if p.to_string_lossy().contains(prefix) {
+                found.push(p.display().to_string());
+            }
+        }
+    }
+    found
+}
+
+#[test]
+fn actors_on_a_joined_host_learn_through_the_bridge_and_survive_its_crash() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = small_config(dir.path(), 1 << 16);
+    let run_dir = dir.path().join("main");
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let main = start(
+        &run_dir,
+        &config,
+        &["--actors", "1", "--duration", "600", "--listen", &endpoint],
+    );
+    wait_status(&run_dir, LIMIT, "the main host running", |s| {
+        n(s, "episodes") > 0
+    });
+
+    // The joined host: its own /dev/shm and /tmp (so its run directory lives elsewhere).
+    let outside = tempfile::tempdir_in(env!("CARGO_TARGET_TMPDIR")).unwrap();
+    let joined_dir = outside.path().join("joined");
+    let left = outside.path().join("left-in-shared-memory.txt");
+    let script = format!(
+        "mount -t tmpfs none /dev/shm && mount -t tmpfs none /tmp || exit 90; \
+         {sup} join {endpoint} --actors 2 --run-dir {dir} --name far --json; rc=$?; \
+         find /dev/shm /tmp -type f > {left}; exit $rc",
+        sup = bin("supervisor").display(),
+        dir = joined_dir.display(),
+        left = left.display(),
+    );
+    let joined = Command::new("unshare")
+        .args(["--user", "--map-root-user", "--mount", "sh", "-c", &script])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .process_group(0)
+        .spawn()
+        .expect("this test needs `unshare` (util-linux) to give the joined host its own /dev/shm");
+
+    // Both sides produce and the joined actors' policy advances.
+    let s = wait_status(&run_dir, LIMIT, "transitions from the joined host", |s| {
+        n(&host(s, 1), "transitions_received") > 200 && n(&host(s, 1), "actors") == 2
+    });
+    let version = n(&host(&s, 1), "actor_policy_min");
+    wait_status(
+        &run_dir,
+        LIMIT,
+        "the joined actors' policy advancing",
+        |s| {
+            n(&host(s, 1), "actor_policy_min") > version
+                && n(&host(s, 0), "transitions_received") > 0
+        },
+    );
+
+    // SIGKILL the joined host's bridge: restarted; the joined actors keep producing.
+    let js = wait_status(&joined_dir, LIMIT, "the joined host's status", |s| {
+        s["pids"]["bridge"].as_u64().is_some()
+    });
+    let before = status(&run_dir).unwrap();
+    let pid = js["pids"]["bridge"].as_u64().unwrap() as i32;
+    // SAFETY: SIGKILL to a process of our own run.
+    unsafe { libc::kill(pid, libc::SIGKILL) };
+    wait_status(&joined_dir, LIMIT, "the joined bridge's restart", |s| {
+        n(s, "bridge_restarts") == 1
+    });
+    let published = n(&host(&before, 1), "transitions_received");
+    wait_status(&run_dir, LIMIT, "the joined actors producing again", |s| {
+        n(&host(s, 1), "transitions_received") > published + 200
+    });
+    // A run of a minute at least.
+    wait_status(&run_dir, LIMIT, "a minute of running", |s| {
+        s["elapsed_s"].as_f64().unwrap_or(0.0) >= 60.0
+    });
+
+    stop(&run_dir);
+    let out = finish(main, LIMIT);
+    let joined_out = finish(joined, LIMIT);
+    let joined_err = String::from_utf8_lossy(&joined_out.stderr);
+    assert_ne!(
+        joined_out.status.code(),
+        Some(90),
+        "unshare could not give the joined host its own tmpfs: {joined_err}"
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(joined_out.status.success(), "{joined_err}");
+    let s = summary(&out);
+    let j = summary(&joined_out);
+
+    // Every count reconciles, per host and in total, and nothing was lost to the crash.
+    let hosts = s["hosts"].as_array().expect("hosts");
+    assert_eq!(hosts.len(), 2, "{s}");
+    for h in hosts.iter().chain([&s]) {
+        let lost = h["transitions_lost"].as_i64().expect("transitions_lost");
+        assert_eq!(
+            n(h, "transitions_published") as i64,
+            n(h, "transitions_received") as i64 + n(h, "transitions_dropped") as i64 + lost,
+            "{h}"
+        );
+        assert_eq!((lost, n(h, "transitions_dropped")), (0, 0), "{h}");
+    }
+    let sum: u64 = hosts.iter().map(|h| n(h, "transitions_received")).sum();
+    assert_eq!(sum, n(&s, "transitions_received"), "{s}");
+    let far = host(&s, 1);
+    assert_eq!(
+        n(&far, "transitions_published"),
+        n(&j, "transitions_published"),
+        "{s} {j}"
+    );
+    assert!(
+        n(&far, "transitions_duplicate") > 0,
+        "the actors sent again after the crash: {s}"
+    );
+    assert_eq!(n(&j, "bridge_restarts"), 1, "{j}");
+
+    // In order on both sides, and nothing left in either side's shared memory.
+    for (side, v) in [("main", &s), ("joined", &j)] {
+        let exits = v["clean_exits"].as_object().expect("clean_exits");
+        for (name, ok) in exits {
+            // The killed bridge did not exit cleanly; everything else did.
+            let want = !(side == "joined" && name == "bridge");
+            assert_eq!(ok.as_bool(), Some(want), "{side} {name}: {v}");
+        }
+    }
+    assert!(
+        s["clean_exits"]
+            .as_object()
+            .unwrap()
+            .contains_key("actor-2"),
+        "the main host knew the joined actors: {s}"
+    );
+    let left_joined = std::fs::read_to_string(&left).expect("the joined side's leftovers list");
+    assert!(
+        left_joined.trim().is_empty(),
+        "left on the joined side: {left_joined}"
+    );
+    let prefix = std::fs::read_to_string(run_dir.join("prefix")).unwrap();
+    assert!(
+        leftovers(prefix.trim()).is_empty(),
+        "{:?}",
+        leftovers(prefix.trim())
+    );
+
+    // The log holds both sides' actors.
+    let logs: Vec<_> = std::fs::read_dir(run_dir.join("log"))
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
+        .collect();
+    let inspect = Command::new(bin("replay"))
+        .arg("inspect")
+        .args(&logs)
+        .arg("--json")
+        .output()
+        .unwrap();
+    let v = summary(&inspect);
+    let actors: Vec<u64> = v["actors"]
+        .as_array()
+        .expect("actors")
+        .iter()
+        .filter_map(|a| a.as_u64())
+        .collect();
+    assert_eq!(actors, vec![0, 1, 2], "{v}");
+}
