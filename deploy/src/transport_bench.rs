@@ -3,6 +3,10 @@
 //! publisher process to a subscriber process over iceoryx2, against an in-process crossbeam
 //! channel of the same records between two threads, measured in the same run.
 //!
+//! Then the multi-host bridge's network leg ([`run_zenoh`]): the same records framed as the
+//! joined bridge frames them, from a zenoh client process to this process over loopback TCP,
+//! and weights messages of a policy's size for the broadcast latency.
+//!
 //! Two phases each: saturated (the sender goes as fast as backpressure allows: throughput) and
 //! paced (one record every `pace` µs: latency p50/p99 from a timestamp in the record).
 use std::process::{Command, Stdio};
@@ -206,4 +210,235 @@ pub fn run(
         received,
     };
     Ok((iox_result, channel))
+}
+
+/// The zenoh key the bridge leg's records go to, and the one its receiver answers on.
+const ZENOH_RECORDS: &str = "pour/bench/records";
+const ZENOH_WEIGHTS: &str = "pour/bench/weights";
+const ZENOH_DONE: &str = "pour/bench/done";
+
+/// Weights messages of the bridge leg: how many, how many values each, and how far apart.
+#[derive(Debug, Clone, Copy)]
+pub struct WeightsPlan {
+    /// Messages.
+    pub count: u64,
+    /// Values per message (the policy's parameters).
+    pub len: usize,
+    /// Time between two messages.
+    pub pace: Duration,
+}
+
+/// Latency of the weights through the bridge leg.
+#[derive(Debug, Clone, Default)]
+pub struct WeightsResult {
+    /// Bytes per message.
+    pub bytes: usize,
+    /// Median, µs.
+    pub p50_us: f64,
+    /// 99th percentile, µs.
+    pub p99_us: f64,
+    /// Messages received (must equal those sent).
+    pub received: u64,
+}
+
+/// The sending end of the bridge leg (a process of its own, a zenoh client of `endpoint`):
+/// transitions as the joined bridge frames them, [`crate::bridge::join::MAX_FRAMES`] to a
+/// message while saturated and one per message paced (stamped with the send time), then the
+/// weights, paced; it waits for the receiver to say it has everything.
+pub fn zenoh_publisher(
+    endpoint: &str,
+    saturated: u64,
+    paced: u64,
+    pace: Duration,
+    weights: WeightsPlan,
+) -> Result<()> {
+    use crate::bridge::wire::{Frame, write_weights};
+    use crate::bridge::{join::MAX_FRAMES, session};
+    use zenoh::Wait;
+    let s = session::connect(endpoint)?;
+    let done = s
+        .declare_subscriber(ZENOH_DONE)
+        .wait()
+        .map_err(session::err)?;
+    let records = session::publisher(&s, ZENOH_RECORDS)?;
+    let weights_out = session::publisher(&s, ZENOH_WEIGHTS)?;
+    // Wait until the receiver is subscribed (it says so on the done key first).
+    done.recv_timeout(Duration::from_secs(60))
+        .map_err(session::err)?
+        .context("the zenoh receiver did not answer")?;
+    let mut r = record(0);
+    let mut msg = Vec::new();
+    let mut framed = 0;
+    for seq in 0..saturated + paced {
+        if seq >= saturated {
+            let t = Instant::now();
+            while t.elapsed() < pace {
+                std::hint::spin_loop();
+            }
+        }
+        r.seq = seq;
+        r.policy_version = now_ns();
+        Frame::Transition(1, Box::new(r)).write(&mut msg);
+        framed += 1;
+        if seq >= saturated || framed == MAX_FRAMES || seq + 1 == saturated {
+            records
+                .put(std::mem::take(&mut msg))
+                .wait()
+                .map_err(session::err)?;
+            framed = 0;
+        }
+    }
+    let w = pour_common::Weights {
+        version: 0,
+        algo: pour_common::Algo::Td3,
+        obs: pour_common::ObsMode::NonvisualKappa,
+        data: vec![0.5; weights.len],
+    };
+    for version in 0..weights.count {
+        std::thread::sleep(weights.pace);
+        write_weights(
+            &pour_common::Weights {
+                version,
+                ..w.clone()
+            },
+            now_ns(),
+            &mut msg,
+        );
+        weights_out
+            .put(std::mem::take(&mut msg))
+            .wait()
+            .map_err(session::err)?;
+    }
+    done.recv_timeout(Duration::from_secs(300))
+        .map_err(session::err)?
+        .context("the zenoh receiver did not confirm")?;
+    Ok(())
+}
+
+/// The bridge leg: the same records from a zenoh client process over loopback TCP to this
+/// process (listening as the hub does), then weights messages; `exe` is the supervisor binary.
+pub fn run_zenoh(
+    exe: &std::path::Path,
+    saturated: u64,
+    paced: u64,
+    pace: Duration,
+    weights: WeightsPlan,
+) -> Result<(TransportResult, WeightsResult)> {
+    use crate::bridge::session;
+    use crate::bridge::wire::{Frame, read_weights};
+    use zenoh::Wait;
+    let port = std::net::TcpListener::bind("127.0.0.1:0")?
+        .local_addr()?
+        .port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let s = session::listen(&endpoint)?;
+    let rx = s
+        .declare_subscriber(ZENOH_RECORDS)
+        .wait()
+        .map_err(session::err)?;
+    let wx = s
+        .declare_subscriber(ZENOH_WEIGHTS)
+        .wait()
+        .map_err(session::err)?;
+    let done = session::publisher(&s, ZENOH_DONE)?;
+    let mut child = Command::new(exe)
+        .args(["bench-transport", "--zenoh-publisher", &endpoint])
+        .args(["--records", &saturated.to_string()])
+        .args(["--paced", &paced.to_string()])
+        .args(["--pace-us", &pace.as_micros().to_string()])
+        .args(["--weights", &weights.count.to_string()])
+        .args(["--weights-len", &weights.len.to_string()])
+        .args(["--weights-pace-ms", &weights.pace.as_millis().to_string()])
+        .stdout(Stdio::null())
+        .spawn()
+        .context("starting the zenoh publisher process")?;
+    // Tell the publisher we are here until its first record arrives.
+    let total = saturated + paced;
+    let mut received = 0u64;
+    let mut first: Option<Instant> = None;
+    let mut saturated_end = Instant::now();
+    let mut lat = Vec::with_capacity(paced as usize);
+    let deadline = Instant::now() + Duration::from_secs(300);
+    let mut last_hello = Instant::now() - Duration::from_secs(1);
+    while received < total {
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            bail!("zenoh: only {received} of {total} records within 300 s");
+        }
+        if first.is_none() && last_hello.elapsed() > Duration::from_millis(200) {
+            last_hello = Instant::now();
+            done.put(vec![0u8]).wait().map_err(session::err)?;
+        }
+        let Some(sample) = rx
+            .recv_timeout(Duration::from_millis(50))
+            .map_err(session::err)?
+        else {
+            continue;
+        };
+        let t = now_ns();
+        first.get_or_insert_with(Instant::now);
+        for f in Frame::read_all(&sample.payload().to_bytes())? {
+            let Frame::Transition(_, r) = f else {
+                bail!("zenoh: a frame that is not a transition");
+            };
+            if r.seq != received {
+                let _ = child.kill();
+                bail!("zenoh: record {} arrived as number {received}", r.seq);
+            }
+            received += 1;
+            if received == saturated {
+                saturated_end = Instant::now();
+            }
+            if r.seq >= saturated {
+                lat.push(t.saturating_sub(r.policy_version));
+            }
+        }
+    }
+    let mut wlat = Vec::with_capacity(weights.count as usize);
+    let mut bytes = 0;
+    while (wlat.len() as u64) < weights.count {
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            bail!(
+                "zenoh: only {} of {} weights within 300 s",
+                wlat.len(),
+                weights.count
+            );
+        }
+        if let Some(sample) = wx
+            .recv_timeout(Duration::from_millis(50))
+            .map_err(session::err)?
+        {
+            let t = now_ns();
+            let payload = sample.payload().to_bytes();
+            bytes = payload.len();
+            let (_, sent) = read_weights(&payload)?;
+            wlat.push(t.saturating_sub(sent));
+        }
+    }
+    done.put(vec![1u8]).wait().map_err(session::err)?;
+    let status = child.wait()?;
+    if !status.success() {
+        bail!("the zenoh publisher process failed: {status}");
+    }
+    lat.sort_unstable();
+    wlat.sort_unstable();
+    let secs = saturated_end
+        .duration_since(first.unwrap_or(saturated_end))
+        .as_secs_f64()
+        .max(1e-9);
+    Ok((
+        TransportResult {
+            records_per_s: saturated as f64 / secs,
+            p50_us: percentile(&lat, 0.5),
+            p99_us: percentile(&lat, 0.99),
+            received,
+        },
+        WeightsResult {
+            bytes,
+            p50_us: percentile(&wlat, 0.5),
+            p99_us: percentile(&wlat, 0.99),
+            received: wlat.len() as u64,
+        },
+    ))
 }

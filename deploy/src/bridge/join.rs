@@ -26,7 +26,7 @@ pub const HUB_SILENT: Duration = Duration::from_secs(5);
 /// host's actors must start new streams too (its supervisor restarts them).
 pub const EXIT_HUB_RESTARTED: u8 = 3;
 /// Most records in one upward message.
-const MAX_FRAMES: usize = 256;
+pub const MAX_FRAMES: usize = 256;
 
 /// Asks the run at `endpoint` to let this host join with `actors` actors.
 pub fn request(endpoint: &str, name: &str, actors: u32) -> Result<JoinReply> {
