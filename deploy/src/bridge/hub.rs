@@ -205,6 +205,28 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, endpoint: &str, local_actors: u
                             eprintln!("bridge hub: a stats record was not forwarded: {e}");
                         }
                     }
+                    Frame::Totals(json) => {
+                        let parsed: Result<BTreeMap<u32, super::ActorTotals>, _> =
+                            serde_json::from_slice(&json);
+                        match parsed {
+                            Ok(totals) => {
+                                let path = run_dir.join(super::host_totals_file(host));
+                                let text = serde_json::to_string(&totals)?;
+                                if let Err(e) = super::write_atomic(&path, &text) {
+                                    eprintln!(
+                                        "bridge hub: could not write {}: {e}",
+                                        path.display()
+                                    );
+                                }
+                            }
+                            Err(e) => {
+                                counts.malformed += 1;
+                                eprintln!(
+                                    "bridge hub: host {host}'s actor totals are refused: {e}"
+                                );
+                            }
+                        }
+                    }
                     Frame::Stopped => {
                         eprintln!("bridge hub: host {host} has stopped");
                         if !stopped_hosts.contains(&host) {

@@ -163,9 +163,13 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, endpoint: &str, host: u32) -> R
                 Frame::Stats(r).write(&mut msg);
             }
         }
-        if last_alive.elapsed() >= Duration::from_secs(1) {
+        if last_alive.elapsed() >= Duration::from_secs(1) || stopping {
             last_alive = Instant::now();
             Frame::Alive.write(&mut msg);
+            // The supervisor's totals of the actors: the last are written after they stopped.
+            if let Ok(totals) = std::fs::read(run_dir.join(super::ACTORS_FILE)) {
+                Frame::Totals(totals).write(&mut msg);
+            }
         }
         forwarded += frames as u64;
         if stopping {

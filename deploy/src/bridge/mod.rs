@@ -150,6 +150,58 @@ pub struct Hosts {
 /// The file the joined hosts are kept in.
 pub const HOSTS_FILE: &str = "hosts.json";
 
+/// What a joined host's supervisor knows of one of its actors, over all its incarnations:
+/// the authority for that actor's counts. (The actors' own stats records also cross, but a
+/// record sent while the link is down is gone; these totals are sent again every second and
+/// last after the actors have stopped, so the main host's accounting is exact.)
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct ActorTotals {
+    /// Transitions published.
+    pub published: u64,
+    /// Episodes finished.
+    pub episodes: u64,
+    /// Environment steps.
+    pub env_steps: u64,
+    /// The policy version it acts with.
+    pub policy_applied: u64,
+    /// Outliers over its recent episodes, and how many episodes that is.
+    pub recent_outliers: u64,
+    /// Episodes `recent_outliers` covers.
+    pub recent_episodes: u64,
+    /// Steps per second lately.
+    pub env_steps_per_s: f64,
+    /// Restarts.
+    pub restarts: u64,
+    /// Crashed incarnations.
+    pub crashed: u64,
+    /// Its last incarnation stopped in order.
+    pub stopped: bool,
+}
+
+/// A joined host's actor totals by actor id, as its supervisor writes them into its run
+/// directory (every second, and once more after its actors have stopped).
+pub const ACTORS_FILE: &str = "actors.json";
+
+/// The file the main host keeps joined host `host`'s [`ActorTotals`] in.
+pub fn host_totals_file(host: u32) -> String {
+    format!("host-{host}-actors.json")
+}
+
+/// Reads a map of actor totals (empty when the file is missing or unreadable).
+pub fn read_totals(path: &Path) -> std::collections::BTreeMap<u32, ActorTotals> {
+    std::fs::read_to_string(path)
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok())
+        .unwrap_or_default()
+}
+
+/// Writes `text` to `path` through a temporary file, so a reader never sees half of it.
+pub fn write_atomic(path: &Path, text: &str) -> std::io::Result<()> {
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, text)?;
+    std::fs::rename(tmp, path)
+}
+
 impl Hosts {
     /// The hosts of the run in `run_dir` (none when the file does not exist).
     pub fn load(run_dir: &Path) -> Result<Hosts> {

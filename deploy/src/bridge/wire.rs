@@ -81,6 +81,8 @@ pub enum Frame {
     Episode(EpisodeRecord),
     /// Joined → main: an actor's stats record.
     Stats(StatsRecord),
+    /// Joined → main: its supervisor's [`super::ActorTotals`] by actor id (JSON).
+    Totals(Vec<u8>),
     /// Joined → main: the joined host has stopped in order (its actors are done).
     Stopped,
     /// Main → joined: an ack of the replay, its stream translated to the joined host's.
@@ -97,6 +99,7 @@ const TRANSITION: u8 = 3;
 const EPISODE: u8 = 4;
 const STATS: u8 = 5;
 const STOPPED: u8 = 6;
+const TOTALS: u8 = 7;
 const ACK: u8 = 10;
 const HEARTBEAT: u8 = 11;
 const STOP: u8 = 12;
@@ -124,6 +127,7 @@ impl Frame {
             }
             Frame::Episode(e) => put(out, EPISODE, &[bytes_of(e)]),
             Frame::Stats(r) => put(out, STATS, &[bytes_of(r)]),
+            Frame::Totals(json) => put(out, TOTALS, &[json]),
             Frame::Stopped => put(out, STOPPED, &[]),
             Frame::Ack(a) => put(out, ACK, &[bytes_of(a)]),
             Frame::Heartbeat(i) => put(out, HEARTBEAT, &[&i.to_le_bytes()]),
@@ -193,6 +197,7 @@ impl Frame {
             EPISODE => Frame::Episode(pod(tag, body)?),
             STATS => Frame::Stats(pod(tag, body)?),
             STOPPED => empty(tag, body, Frame::Stopped)?,
+            TOTALS => Frame::Totals(body.to_vec()),
             ACK => Frame::Ack(pod(tag, body)?),
             HEARTBEAT => Frame::Heartbeat(word(tag, body)?),
             STOP => empty(tag, body, Frame::Stop)?,
@@ -351,6 +356,7 @@ mod tests {
                 ..Default::default()
             }),
             Frame::Stats(StatsRecord::new(Role::Actor, 3, ProcessState::Running)),
+            Frame::Totals(b"{}".to_vec()),
             Frame::Stopped,
             Frame::Ack(Ack {
                 stream: 9,

@@ -29,6 +29,9 @@ pub(super) struct Proc {
     /// An actor of a joined host: known only by the records its bridge forwards (its host's
     /// supervisor starts and restarts it).
     pub(super) remote: bool,
+    /// A remote actor's counts over all its incarnations, as its host's supervisor last sent
+    /// them: when present they count, not its records.
+    pub(super) remote_totals: Option<crate::bridge::ActorTotals>,
 }
 
 impl Proc {
@@ -48,6 +51,7 @@ impl Proc {
             resume_episodes: 0,
             finished: None,
             remote: false,
+            remote_totals: None,
         }
     }
 
@@ -71,6 +75,18 @@ impl Proc {
 
     /// The counters of all incarnations, with the gauges of the current one.
     pub(super) fn total(&self) -> StatsRecord {
+        if let Some(t) = &self.remote_totals {
+            return StatsRecord {
+                episodes: t.episodes,
+                env_steps: t.env_steps,
+                transitions_published: t.published,
+                policy_applied: t.policy_applied,
+                recent_outliers: t.recent_outliers,
+                recent_episodes: t.recent_episodes,
+                env_steps_per_s: t.env_steps_per_s,
+                ..self.last.unwrap_or(self.base)
+            };
+        }
         match &self.last {
             Some(l) => {
                 let mut t = *l;
@@ -94,6 +110,9 @@ impl Proc {
 
     /// Whether the current incarnation's latest record says it stopped in order.
     pub(super) fn stopped(&self) -> bool {
+        if let Some(t) = &self.remote_totals {
+            return t.stopped;
+        }
         self.last
             .is_some_and(|l| l.state() == Ok(ProcessState::Stopped))
     }
@@ -133,6 +152,23 @@ fn add_cumulative(sum: &mut StatsRecord, r: &StatsRecord) {
     // Versions never go back (a restarted learner goes on above its predecessor's): while the
     // learner restarts, its predecessor's last version stands.
     sum.policy_published = sum.policy_published.max(r.policy_published);
+}
+
+/// A local actor's totals, for a joined host's supervisor to send to the main host.
+pub(super) fn actor_totals(p: &Proc) -> crate::bridge::ActorTotals {
+    let t = p.total();
+    crate::bridge::ActorTotals {
+        published: t.transitions_published,
+        episodes: t.episodes,
+        env_steps: t.env_steps,
+        policy_applied: t.policy_applied,
+        recent_outliers: t.recent_outliers,
+        recent_episodes: t.recent_episodes,
+        env_steps_per_s: t.env_steps_per_s,
+        restarts: p.restarts,
+        crashed: p.crashed,
+        stopped: p.stopped() && p.child.is_none(),
+    }
 }
 
 /// How long learning may go without an update while the actors produce before the supervisor

@@ -12,7 +12,7 @@ use iceoryx2::prelude::*;
 use pour_common::iox::{self, Role, RunPrefix, StatsSubscriber};
 use pour_learner::service::EXIT_EARLY_STOPPING;
 
-use super::procs::{Figures, Proc, STALL_AFTER, host_figures};
+use super::procs::{Figures, Proc, STALL_AFTER, actor_totals, host_figures};
 use super::status::write_status;
 use super::{CRASH_WINDOW, Ending, HostMode, Outcome, READY_TIMEOUT, StartOptions};
 use crate::bridge::Hosts;
@@ -234,8 +234,59 @@ impl<'a> Supervisor<'a> {
         }
     }
 
+    /// A joined host: writes its actors' totals for the bridge to send to the main host.
+    fn write_actor_totals(&self) -> Result<()> {
+        if let HostMode::Joined(_) = self.opts.hosts {
+            let totals: BTreeMap<u32, crate::bridge::ActorTotals> = self
+                .procs
+                .iter()
+                .filter(|p| p.role == Role::Actor)
+                .map(|p| (p.id, actor_totals(p)))
+                .collect();
+            crate::bridge::write_atomic(
+                &self.opts.run_dir.join(crate::bridge::ACTORS_FILE),
+                &serde_json::to_string(&totals)?,
+            )?;
+        }
+        Ok(())
+    }
+
+    /// The main host of several: takes the joined hosts' latest actor totals (an actor not
+    /// seen yet is added).
+    fn refresh_remote(&mut self) {
+        if !matches!(self.opts.hosts, HostMode::Listen(_)) {
+            return;
+        }
+        let hosts = Hosts::load(&self.opts.run_dir).unwrap_or_default();
+        for h in &hosts.hosts {
+            let file = self
+                .opts
+                .run_dir
+                .join(crate::bridge::host_totals_file(h.host));
+            for (id, t) in crate::bridge::read_totals(&file) {
+                let i = match self
+                    .procs
+                    .iter()
+                    .position(|p| p.role == Role::Actor && p.id == id)
+                {
+                    Some(i) => i,
+                    None => {
+                        self.procs.push(Proc::remote(id));
+                        self.procs.len() - 1
+                    }
+                };
+                let p = &mut self.procs[i];
+                if p.remote {
+                    p.restarts = t.restarts;
+                    p.remote_totals = Some(t);
+                }
+            }
+        }
+    }
+
     /// The run's figures now (`stopped`: final), with the per-host ones of a multi-host run.
-    fn figures(&self, stopped: bool) -> Figures {
+    fn figures(&mut self, stopped: bool) -> Figures {
+        self.refresh_remote();
         let mut f = Figures::of(&self.procs, stopped);
         if let HostMode::Listen(_) = self.opts.hosts {
             let hosts = Hosts::load(&self.opts.run_dir).unwrap_or_default();
@@ -308,6 +359,7 @@ impl<'a> Supervisor<'a> {
                     );
                 }
                 write_status(dir, &f, &self.procs, self.started, true)?;
+                self.write_actor_totals()?;
             }
             if opts.progress && last_print.elapsed() >= Duration::from_secs(2) {
                 last_print = Instant::now();
@@ -473,10 +525,12 @@ impl<'a> Supervisor<'a> {
             for &i in &idx {
                 let name = self.procs[i].name();
                 if self.procs[i].remote {
-                    // Stopped by its own host (before the hub exited): its last record says so.
+                    // Stopped by its own host (before the hub exited): its totals say so.
                     self.absorb()?;
+                    self.refresh_remote();
                     let p = &self.procs[i];
-                    clean_exits.insert(name, p.stopped() && p.restarts == 0);
+                    let crashed = p.remote_totals.map_or(p.restarts, |t| t.crashed);
+                    clean_exits.insert(name, p.stopped() && crashed == 0);
                     continue;
                 }
                 let Some(mut child) = self.procs[i].child.take() else {
@@ -517,6 +571,9 @@ impl<'a> Supervisor<'a> {
                     && self.procs[i].crashed == 0;
                 clean_exits.insert(name, ok);
             }
+            // A joined host's actors have stopped: their final totals, for the bridge's last
+            // message.
+            self.write_actor_totals()?;
         }
         Ok(clean_exits)
     }
