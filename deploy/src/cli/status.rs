@@ -46,6 +46,23 @@ pub fn run(a: StatusArgs) -> Result<bool> {
                 None => String::new(),
             }
         );
+        // A multi-host run: one line per host.
+        for h in v["hosts"].as_array().into_iter().flatten() {
+            println!(
+                "  host {} ({}): {} actors | episodes {} | transitions {} published, {} received, {} dropped, {} lost, {} duplicates | policy lag {} versions | {} actor restarts",
+                h["host"],
+                h["name"].as_str().unwrap_or("?"),
+                h["actors"],
+                h["episodes"],
+                h["transitions_published"],
+                h["transitions_received"],
+                h["transitions_dropped"],
+                h["transitions_lost"],
+                h["transitions_duplicate"],
+                h["policy_lag"],
+                h["actor_restarts"]
+            );
+        }
     }
     Ok(true)
 }

@@ -402,6 +402,19 @@ impl<'a> Supervisor<'a> {
                     f.learner_restarts,
                     f.replay_restarts
                 );
+                if f.hosts.len() > 1 {
+                    let hosts: Vec<String> = f
+                        .hosts
+                        .iter()
+                        .map(|h| {
+                            format!(
+                                "host {} ({}): {} actors, {} received, lag {}",
+                                h.host, h.name, h.actors, h.transitions_received, h.policy_lag
+                            )
+                        })
+                        .collect();
+                    eprintln!("         {}", hosts.join(" | "));
+                }
             }
         }
     }
