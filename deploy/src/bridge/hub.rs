@@ -24,6 +24,7 @@ use pour_common::iox::{
 use pour_common::wire::TransitionRecord;
 use zenoh::Wait;
 
+use super::reorder::Reorder;
 use super::wire::{self, Frame};
 use super::{Hosts, JoinReply, JoinRequest, keys, now_ns, session};
 
@@ -47,10 +48,58 @@ struct Stream {
     host: u32,
     remote: u128,
     sender: Sender<TransitionRecord>,
-    /// The next sequence number to hand over.
-    next: u64,
-    /// Records ahead of `next`, by sequence number, with when they came.
-    held: BTreeMap<u64, (Box<TransitionRecord>, Instant)>,
+    /// Its records back in sequence order.
+    order: Reorder<Box<TransitionRecord>>,
+}
+
+impl Stream {
+    /// Takes a record: hands it, and the held ones it lets through, to the replay in order.
+    fn take(&mut self, record: Box<TransitionRecord>, counts: &mut Counts) {
+        let mut out = Vec::new();
+        let taken = self
+            .order
+            .take(record.seq, record, Instant::now(), &mut out);
+        counts.held += u64::from(taken.held);
+        self.went_on(&out, taken.holes, counts);
+    }
+
+    /// Gives up on a hole whose next record has waited too long.
+    fn release_overdue(&mut self, counts: &mut Counts) {
+        let mut out = Vec::new();
+        let holes = self.order.release_overdue(Instant::now(), &mut out);
+        self.went_on(&out, holes, counts);
+    }
+
+    /// Hands `record` to the replay.
+    fn hand_over(&mut self, record: &TransitionRecord, counts: &mut Counts) {
+        // Lossless: a full replay makes this wait (backpressure reaches the joined host through
+        // the acks it then does not get, and through zenoh's blocking congestion control).
+        loop {
+            match self.sender.send(*record) {
+                Ok(()) => break,
+                Err(e) => eprintln!(
+                    "bridge hub: the replay has not taken a record of host {} for a while ({e}); still waiting",
+                    self.host
+                ),
+            }
+        }
+        counts.forwarded += 1;
+    }
+
+    fn went_on(&mut self, out: &[Box<TransitionRecord>], holes: u64, counts: &mut Counts) {
+        if holes > 0 {
+            counts.holes += holes;
+            eprintln!(
+                "bridge hub: host {} stream {:x}: {holes} records before {} did not come; going on (the replay counts them missing)",
+                self.host,
+                self.remote,
+                self.order.next()
+            );
+        }
+        for r in out {
+            self.hand_over(r, counts);
+        }
+    }
 }
 
 /// What the hub counted (its stats record and log).
@@ -192,8 +241,7 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, endpoint: &str, local_actors: u
                                     host,
                                     remote,
                                     sender,
-                                    next: 0,
-                                    held: BTreeMap::new(),
+                                    order: Reorder::new(MAX_HELD, HOLD_LIMIT),
                                 })
                             }
                         };
@@ -324,7 +372,7 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, endpoint: &str, local_actors: u
                         && heard.get(h).is_some_and(|t| t.elapsed() < HOST_SILENT)
                 })
                 .collect();
-            let held: usize = streams.values().map(|s| s.held.len()).sum();
+            let held: usize = streams.values().map(|s| s.order.held()).sum();
             if (waiting.is_empty() && held == 0) || since.elapsed() > STOP_HOSTS {
                 if !waiting.is_empty() {
                     eprintln!("bridge hub: hosts {waiting:?} did not stop within {STOP_HOSTS:?}");
@@ -346,79 +394,5 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, endpoint: &str, local_actors: u
 fn send_or_report(f: impl FnOnce() -> Result<(), iox::SendError>, what: &str) {
     if let Err(e) = f() {
         eprintln!("bridge hub: {what} was not handed over: {e}");
-    }
-}
-
-impl Stream {
-    /// Takes a record of this stream: hands it (and the held ones it lets through) to the
-    /// replay in sequence order.
-    fn take(&mut self, record: Box<TransitionRecord>, counts: &mut Counts) {
-        let seq = record.seq;
-        if seq > self.next {
-            counts.held += 1;
-            self.held.insert(seq, (record, Instant::now()));
-            if self.held.len() > MAX_HELD {
-                self.skip_hole(counts);
-            }
-            return;
-        }
-        // At or behind `next`: behind is a resend the replay already has (it counts the
-        // duplicate).
-        self.hand_over(&record, counts);
-        if seq == self.next {
-            self.next += 1;
-        }
-        self.release(counts);
-    }
-
-    /// Hands over the held records that are next in line.
-    fn release(&mut self, counts: &mut Counts) {
-        while let Some(entry) = self.held.first_entry() {
-            if *entry.key() > self.next {
-                break;
-            }
-            let (seq, (record, _)) = entry.remove_entry();
-            self.hand_over(&record, counts);
-            self.next = self.next.max(seq + 1);
-        }
-    }
-
-    /// Gives up on the hole before the oldest held record (the replay counts it).
-    fn skip_hole(&mut self, counts: &mut Counts) {
-        if let Some((&first, _)) = self.held.first_key_value() {
-            eprintln!(
-                "bridge hub: host {} stream {:x}: records {}..{} did not come; going on (the replay counts them missing)",
-                self.host, self.remote, self.next, first
-            );
-            counts.holes += first - self.next;
-            self.next = first;
-            self.release(counts);
-        }
-    }
-
-    /// Gives up on a hole whose next record has waited longer than [`HOLD_LIMIT`].
-    fn release_overdue(&mut self, counts: &mut Counts) {
-        if self
-            .held
-            .first_key_value()
-            .is_some_and(|(_, (_, t))| t.elapsed() > HOLD_LIMIT)
-        {
-            self.skip_hole(counts);
-        }
-    }
-
-    fn hand_over(&mut self, record: &TransitionRecord, counts: &mut Counts) {
-        // Lossless: a full replay makes this wait (backpressure reaches the joined host through
-        // the acks it then does not get, and through zenoh's blocking congestion control).
-        loop {
-            match self.sender.send(*record) {
-                Ok(()) => break,
-                Err(e) => eprintln!(
-                    "bridge hub: the replay has not taken a record of host {} for a while ({e}); still waiting",
-                    self.host
-                ),
-            }
-        }
-        counts.forwarded += 1;
     }
 }

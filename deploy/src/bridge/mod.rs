@@ -21,6 +21,7 @@
 //! Only the endpoint given is used: scouting (multicast and gossip) is off.
 pub mod hub;
 pub mod join;
+pub mod reorder;
 pub mod session;
 pub mod wire;
 
