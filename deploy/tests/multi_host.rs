@@ -2,17 +2,18 @@
 //! and the bridge hub (`supervisor start --listen tcp/127.0.0.1:PORT`); the joined host runs two
 //! actors and its bridge (`supervisor join`) inside its own mount namespace with private
 //! tmpfs mounts on `/dev/shm` and `/tmp`, so no shared memory can cross: everything between
-//! the two goes over loopback TCP (zenoh). Mid-run the joined host's bridge is SIGKILLed; its
+//! the two goes over loopback TCP (zenoh). (The build tree, binaries and libtorch, is bound
+//! into the namespace at `/mnt/pour`, since it may itself live under `/tmp`.) Mid-run the joined host's bridge is SIGKILLed; its
 //! supervisor restarts it and the actors send again what the replay had not made durable.
 //! `supervisor stop` on the main host then stops both sides in order. Every wait has a
 //! watchdog; nothing asserts a runtime.
 use std::os::unix::process::CommandExt;
-use std::path::Path;
-use std::process::{Command, Stdio};
-use std::time::Duration;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
 
 mod support;
-use support::{bin, finish, small_config, start, status, stop, summary, wait_status};
+use support::{bin, finish, log_tails, small_config, start, status, stop, summary, wait_status};
 
 const LIMIT: Duration = Duration::from_secs(300);
 
@@ -53,6 +54,41 @@ fn leftovers(prefix: &str) -> Vec<String> {
     found
 }
 
+/// Polls the main host's status until `pred` holds; fails at once, with the joined side's
+/// output, if the joined side has exited (watchdog: [`LIMIT`]).
+fn wait_main(
+    run_dir: &Path,
+    joined: &mut Option<Child>,
+    what: &str,
+    pred: impl Fn(&serde_json::Value) -> bool,
+) -> serde_json::Value {
+    let start = Instant::now();
+    loop {
+        if let Some(s) = status(run_dir)
+            && pred(&s)
+        {
+            return s;
+        }
+        let exited = joined
+            .as_mut()
+            .is_some_and(|c| c.try_wait().ok().flatten().is_some());
+        if exited || start.elapsed() > LIMIT {
+            let c = joined.take().expect("the joined side");
+            // SAFETY: SIGKILL to the joined side's process group, which this test made.
+            unsafe { libc::kill(-(c.id() as i32), libc::SIGKILL) };
+            let out = c.wait_with_output().unwrap();
+            panic!(
+                "{what} not seen (joined side {}): {:?}\n--- joined side's stderr\n{}{}",
+                if exited { "exited" } else { "still running" },
+                status(run_dir),
+                String::from_utf8_lossy(&out.stderr),
+                log_tails(run_dir)
+            );
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
 #[test]
 fn actors_on_a_joined_host_learn_through_the_bridge_and_survive_its_crash() {
     let dir = tempfile::tempdir().unwrap();
@@ -68,17 +104,24 @@ fn actors_on_a_joined_host_learn_through_the_bridge_and_survive_its_crash() {
         n(s, "episodes") > 0
     });
 
-    // The joined host: its own /dev/shm and /tmp (so its run directory lives elsewhere).
+    // The joined host: its own /dev/shm and /tmp. The tree the binaries run from (the folder
+    // their libtorch run path is relative to) is bound at /mnt/pour, and the joined run
+    // directory lives in it (under the target folder), out of the private /tmp.
+    let supervisor = bin("supervisor");
+    let root: PathBuf = supervisor.ancestors().nth(3).unwrap().to_owned();
     let outside = tempfile::tempdir_in(env!("CARGO_TARGET_TMPDIR")).unwrap();
     let joined_dir = outside.path().join("joined");
     let left = outside.path().join("left-in-shared-memory.txt");
+    let inside = |p: &Path| Path::new("/mnt/pour").join(p.strip_prefix(&root).unwrap());
     let script = format!(
-        "mount -t tmpfs none /dev/shm && mount -t tmpfs none /tmp || exit 90; \
+        "mount -t tmpfs none /mnt && mkdir /mnt/pour && mount --bind {root} /mnt/pour && \
+         mount -t tmpfs none /dev/shm && mount -t tmpfs none /tmp || exit 90; \
          {sup} join {endpoint} --actors 2 --run-dir {dir} --name far --json; rc=$?; \
          find /dev/shm /tmp -type f > {left}; exit $rc",
-        sup = bin("supervisor").display(),
-        dir = joined_dir.display(),
-        left = left.display(),
+        root = root.display(),
+        sup = inside(&supervisor).display(),
+        dir = inside(&joined_dir).display(),
+        left = inside(&left).display(),
     );
     let joined = Command::new("unshare")
         .args(["--user", "--map-root-user", "--mount", "sh", "-c", &script])
@@ -87,15 +130,19 @@ fn actors_on_a_joined_host_learn_through_the_bridge_and_survive_its_crash() {
         .process_group(0)
         .spawn()
         .expect("this test needs `unshare` (util-linux) to give the joined host its own /dev/shm");
+    let mut joined = Some(joined);
 
     // Both sides produce and the joined actors' policy advances.
-    let s = wait_status(&run_dir, LIMIT, "transitions from the joined host", |s| {
-        n(&host(s, 1), "transitions_received") > 200 && n(&host(s, 1), "actors") == 2
-    });
-    let version = n(&host(&s, 1), "actor_policy_min");
-    wait_status(
+    let s = wait_main(
         &run_dir,
-        LIMIT,
+        &mut joined,
+        "transitions from the joined host",
+        |s| n(&host(s, 1), "transitions_received") > 200 && n(&host(s, 1), "actors") == 2,
+    );
+    let version = n(&host(&s, 1), "actor_policy_min");
+    wait_main(
+        &run_dir,
+        &mut joined,
         "the joined actors' policy advancing",
         |s| {
             n(&host(s, 1), "actor_policy_min") > version
@@ -115,17 +162,20 @@ fn actors_on_a_joined_host_learn_through_the_bridge_and_survive_its_crash() {
         n(s, "bridge_restarts") == 1
     });
     let published = n(&host(&before, 1), "transitions_received");
-    wait_status(&run_dir, LIMIT, "the joined actors producing again", |s| {
-        n(&host(s, 1), "transitions_received") > published + 200
-    });
+    wait_main(
+        &run_dir,
+        &mut joined,
+        "the joined actors producing again",
+        |s| n(&host(s, 1), "transitions_received") > published + 200,
+    );
     // A run of a minute at least.
-    wait_status(&run_dir, LIMIT, "a minute of running", |s| {
+    wait_main(&run_dir, &mut joined, "a minute of running", |s| {
         s["elapsed_s"].as_f64().unwrap_or(0.0) >= 60.0
     });
 
     stop(&run_dir);
     let out = finish(main, LIMIT);
-    let joined_out = finish(joined, LIMIT);
+    let joined_out = finish(joined.take().expect("the joined side"), LIMIT);
     let joined_err = String::from_utf8_lossy(&joined_out.stderr);
     assert_ne!(
         joined_out.status.code(),
