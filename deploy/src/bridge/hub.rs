@@ -16,7 +16,6 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
-use pour_common::RunConfig;
 use pour_common::iox::run::{self, Ack};
 use pour_common::iox::{
     self, ProcessState, Role, RunPrefix, Sender, SenderId, StatsRecord, WeightsSubscriber,
@@ -123,7 +122,6 @@ struct Counts {
 /// listening at `endpoint`, until SIGTERM; then it asks every joined host to stop and waits
 /// until they have (or [`STOP_HOSTS`] passed).
 pub fn serve(run_dir: &Path, prefix: &RunPrefix, endpoint: &str, local_actors: u32) -> Result<()> {
-    let config = RunConfig::load_run(run_dir)?;
     let config_text = std::fs::read_to_string(run_dir.join("config.toml"))
         .context("reading the run's config.toml")?;
     let incarnation = now_ns();
@@ -135,7 +133,6 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, endpoint: &str, local_actors: u
     let stats_service = iox::stats_service(&node)?;
     let mut stats = stats_service.publisher()?;
     let mut weights: WeightsSubscriber = iox::weights_service(&node, 0)?.subscriber()?;
-    let _ = &config;
 
     let session = session::listen(endpoint)?;
     let join = session
