@@ -58,6 +58,56 @@ fn percentile(sorted: &[u64], q: f64) -> f64 {
     sorted[((sorted.len() - 1) as f64 * q).round() as usize] as f64 / 1000.0
 }
 
+/// What a receiving end counts: the records, when the saturated phase began and ended, and the
+/// paced records' latencies.
+struct Tally {
+    saturated: u64,
+    received: u64,
+    first: Option<Instant>,
+    saturated_end: Instant,
+    lat: Vec<u64>,
+}
+
+impl Tally {
+    fn new(saturated: u64, paced: u64) -> Tally {
+        Tally {
+            saturated,
+            received: 0,
+            first: None,
+            saturated_end: Instant::now(),
+            lat: Vec::with_capacity(paced as usize),
+        }
+    }
+
+    /// Counts record `seq`, sent at `sent` and taken at `t` (ns since the epoch).
+    fn arrived(&mut self, seq: u64, sent: u64, t: u64) {
+        self.first.get_or_insert_with(Instant::now);
+        self.received += 1;
+        if self.received == self.saturated {
+            self.saturated_end = Instant::now();
+        }
+        if seq >= self.saturated {
+            self.lat.push(t.saturating_sub(sent));
+        }
+    }
+
+    /// Throughput over the saturated phase, latency percentiles over the paced one.
+    fn result(mut self) -> TransportResult {
+        self.lat.sort_unstable();
+        let secs = self
+            .saturated_end
+            .duration_since(self.first.unwrap_or(self.saturated_end))
+            .as_secs_f64()
+            .max(1e-9);
+        TransportResult {
+            records_per_s: self.saturated as f64 / secs,
+            p50_us: percentile(&self.lat, 0.5),
+            p99_us: percentile(&self.lat, 0.99),
+            received: self.received,
+        }
+    }
+}
+
 /// The publisher process: sends `saturated` records as fast as it can, then `paced` records
 /// one per `pace`, each stamped with its send time (in `policy_version`), then waits for the
 /// receiver's acknowledgement.
@@ -107,36 +157,29 @@ pub fn run(
             .stdout(Stdio::null())
             .spawn()
             .context("starting the publisher process")?;
-        let mut received = 0u64;
-        let mut first: Option<Instant> = None;
-        let mut saturated_end = Instant::now();
-        let mut lat = Vec::with_capacity(paced as usize);
+        let mut tally = Tally::new(saturated, paced);
         let deadline = Instant::now() + Duration::from_secs(300);
-        while received < saturated + paced {
+        while tally.received < saturated + paced {
             if Instant::now() > deadline {
                 let _ = child.kill();
                 bail!(
-                    "iceoryx2: only {received} of {} records within 300 s",
+                    "iceoryx2: only {} of {} records within 300 s",
+                    tally.received,
                     saturated + paced
                 );
             }
             match rx.try_take()? {
                 Some(r) => {
                     let t = now_ns();
-                    if first.is_none() {
-                        first = Some(Instant::now());
-                    }
-                    if r.seq != received {
+                    if r.seq != tally.received {
                         let _ = child.kill();
-                        bail!("iceoryx2: record {} arrived as number {received}", r.seq);
+                        bail!(
+                            "iceoryx2: record {} arrived as number {}",
+                            r.seq,
+                            tally.received
+                        );
                     }
-                    received += 1;
-                    if received == saturated {
-                        saturated_end = Instant::now();
-                    }
-                    if r.seq >= saturated {
-                        lat.push(t.saturating_sub(r.policy_version));
-                    }
+                    tally.arrived(r.seq, r.policy_version, t);
                 }
                 None => std::hint::spin_loop(),
             }
@@ -146,17 +189,7 @@ pub fn run(
         if !status.success() {
             bail!("the publisher process failed: {status}");
         }
-        lat.sort_unstable();
-        let secs = saturated_end
-            .duration_since(first.unwrap_or(saturated_end))
-            .as_secs_f64()
-            .max(1e-9);
-        TransportResult {
-            records_per_s: saturated as f64 / secs,
-            p50_us: percentile(&lat, 0.5),
-            p99_us: percentile(&lat, 0.99),
-            received,
-        }
+        tally.result()
     };
     let _ = prefix.remove_leftovers();
 
@@ -179,37 +212,15 @@ pub fn run(
             }
         }
     });
-    let mut received = 0u64;
-    let mut first = None;
-    let mut saturated_end = Instant::now();
-    let mut lat = Vec::with_capacity(paced as usize);
-    while received < total {
+    let mut tally = Tally::new(saturated, paced);
+    while tally.received < total {
         let r = rx.recv().context("crossbeam sender vanished")?;
-        let t = now_ns();
-        first.get_or_insert_with(Instant::now);
-        received += 1;
-        if received == saturated {
-            saturated_end = Instant::now();
-        }
-        if r.seq >= saturated {
-            lat.push(t.saturating_sub(r.policy_version));
-        }
+        tally.arrived(r.seq, r.policy_version, now_ns());
     }
     sender
         .join()
         .map_err(|_| anyhow::anyhow!("sender thread panicked"))?;
-    lat.sort_unstable();
-    let secs = saturated_end
-        .duration_since(first.unwrap_or(saturated_end))
-        .as_secs_f64()
-        .max(1e-9);
-    let channel = TransportResult {
-        records_per_s: saturated as f64 / secs,
-        p50_us: percentile(&lat, 0.5),
-        p99_us: percentile(&lat, 0.99),
-        received,
-    };
-    Ok((iox_result, channel))
+    Ok((iox_result, tally.result()))
 }
 
 /// The zenoh key the bridge leg's records go to, and the one its receiver answers on.
@@ -354,18 +365,18 @@ pub fn run_zenoh(
         .context("starting the zenoh publisher process")?;
     // Tell the publisher we are here until its first record arrives.
     let total = saturated + paced;
-    let mut received = 0u64;
-    let mut first: Option<Instant> = None;
-    let mut saturated_end = Instant::now();
-    let mut lat = Vec::with_capacity(paced as usize);
+    let mut tally = Tally::new(saturated, paced);
     let deadline = Instant::now() + Duration::from_secs(300);
     let mut last_hello = Instant::now() - Duration::from_secs(1);
-    while received < total {
+    while tally.received < total {
         if Instant::now() > deadline {
             let _ = child.kill();
-            bail!("zenoh: only {received} of {total} records within 300 s");
+            bail!(
+                "zenoh: only {} of {total} records within 300 s",
+                tally.received
+            );
         }
-        if first.is_none() && last_hello.elapsed() > Duration::from_millis(200) {
+        if tally.received == 0 && last_hello.elapsed() > Duration::from_millis(200) {
             last_hello = Instant::now();
             done.put(vec![0u8]).wait().map_err(session::err)?;
         }
@@ -376,22 +387,19 @@ pub fn run_zenoh(
             continue;
         };
         let t = now_ns();
-        first.get_or_insert_with(Instant::now);
         for f in Frame::read_all(&sample.payload().to_bytes())? {
             let Frame::Transition(_, r) = f else {
                 bail!("zenoh: a frame that is not a transition");
             };
-            if r.seq != received {
+            if r.seq != tally.received {
                 let _ = child.kill();
-                bail!("zenoh: record {} arrived as number {received}", r.seq);
+                bail!(
+                    "zenoh: record {} arrived as number {}",
+                    r.seq,
+                    tally.received
+                );
             }
-            received += 1;
-            if received == saturated {
-                saturated_end = Instant::now();
-            }
-            if r.seq >= saturated {
-                lat.push(t.saturating_sub(r.policy_version));
-            }
+            tally.arrived(r.seq, r.policy_version, t);
         }
     }
     let mut wlat = Vec::with_capacity(weights.count as usize);
@@ -421,19 +429,9 @@ pub fn run_zenoh(
     if !status.success() {
         bail!("the zenoh publisher process failed: {status}");
     }
-    lat.sort_unstable();
     wlat.sort_unstable();
-    let secs = saturated_end
-        .duration_since(first.unwrap_or(saturated_end))
-        .as_secs_f64()
-        .max(1e-9);
     Ok((
-        TransportResult {
-            records_per_s: saturated as f64 / secs,
-            p50_us: percentile(&lat, 0.5),
-            p99_us: percentile(&lat, 0.99),
-            received,
-        },
+        tally.result(),
         WeightsResult {
             bytes,
             p50_us: percentile(&wlat, 0.5),

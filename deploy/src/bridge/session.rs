@@ -10,45 +10,33 @@ pub fn err(e: zenoh::Error) -> anyhow::Error {
     anyhow!("{e}")
 }
 
-fn base(mode: &str) -> Result<zenoh::Config> {
+/// A session in `mode` that uses only `endpoint`: `ours` is the endpoint list it goes in
+/// (`listen` or `connect`), the other one is empty.
+fn open(mode: &str, ours: &str, theirs: &str, endpoint: &str) -> Result<zenoh::Session> {
+    super::check_endpoint(endpoint)?;
     let mut c = zenoh::Config::default();
-    let set = |c: &mut zenoh::Config, k: &str, v: &str| {
-        c.insert_json5(k, v)
-            .map_err(|e| anyhow!("zenoh config {k} = {v}: {e}"))
-    };
-    set(&mut c, "mode", &format!("{mode:?}"))?;
-    set(&mut c, "scouting/multicast/enabled", "false")?;
-    set(&mut c, "scouting/gossip/enabled", "false")?;
-    // Transitions come in bursts of many kilobytes; the default queues are sized for small
-    // messages.
-    Ok(c)
+    for (key, value) in [
+        ("mode".to_owned(), format!("{mode:?}")),
+        ("scouting/multicast/enabled".to_owned(), "false".to_owned()),
+        ("scouting/gossip/enabled".to_owned(), "false".to_owned()),
+        (format!("{ours}/endpoints"), format!("[{endpoint:?}]")),
+        (format!("{theirs}/endpoints"), "[]".to_owned()),
+    ] {
+        c.insert_json5(&key, &value)
+            .map_err(|e| anyhow!("zenoh config {key} = {value}: {e}"))?;
+    }
+    zenoh::open(c).wait().map_err(err)
 }
 
 /// The hub's session: a peer listening at `endpoint` only.
 pub fn listen(endpoint: &str) -> Result<zenoh::Session> {
-    super::check_endpoint(endpoint)?;
-    let mut c = base("peer")?;
-    c.insert_json5("listen/endpoints", &format!("[{endpoint:?}]"))
-        .map_err(|e| anyhow!("zenoh listen endpoint: {e}"))?;
-    c.insert_json5("connect/endpoints", "[]")
-        .map_err(|e| anyhow!("zenoh connect endpoints: {e}"))?;
-    zenoh::open(c)
-        .wait()
-        .map_err(err)
+    open("peer", "listen", "connect", endpoint)
         .with_context(|| format!("listening at {endpoint} (zenoh)"))
 }
 
 /// A joined host's session: a client of the hub at `endpoint`.
 pub fn connect(endpoint: &str) -> Result<zenoh::Session> {
-    super::check_endpoint(endpoint)?;
-    let mut c = base("client")?;
-    c.insert_json5("connect/endpoints", &format!("[{endpoint:?}]"))
-        .map_err(|e| anyhow!("zenoh connect endpoint: {e}"))?;
-    c.insert_json5("listen/endpoints", "[]")
-        .map_err(|e| anyhow!("zenoh listen endpoints: {e}"))?;
-    zenoh::open(c)
-        .wait()
-        .map_err(err)
+    open("client", "connect", "listen", endpoint)
         .with_context(|| format!("connecting to the run at {endpoint} (zenoh)"))
 }
 
