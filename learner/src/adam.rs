@@ -311,12 +311,20 @@ mod tests {
         for _ in 0..30 {
             let x = Tensor::randn([32, 5], (Kind::Float, Device::Cpu));
             let y = x.sum_dim_intlist(1, true, Kind::Float).sin();
-            for (opt, net) in [(&mut fused, &net_a), (&mut tensors, &net_b)] {
-                for s in &mut opt.slots {
-                    s.param.zero_grad();
-                }
+            fused.zero_grad();
+            tensors.zero_grad();
+            for net in [&net_a, &net_b] {
                 (net.forward(&x) - &y).square().mean(Kind::Float).backward();
             }
+            // The second copy then steps on the first one's gradients, not its own: the two
+            // copies drift apart by rounding, and gradients of the drifted weights would
+            // compare the two trajectories (sensitive to the batches, which the global
+            // generator other tests share draws), not the two steps.
+            tch::no_grad(|| {
+                for (a, b) in fused.slots.iter().zip(&tensors.slots) {
+                    b.param.grad().copy_(&a.param.grad());
+                }
+            });
             fused.step();
             tensors.step_tensors();
         }
@@ -351,7 +359,7 @@ mod tests {
         ] {
             let (params, moments) = fused_against_tensor_ops(make);
             assert!(
-                params < 1e-6 && moments < 1e-5,
+                params < 1e-6 && moments < 1e-6,
                 "{what}: {params} {moments}"
             );
         }
