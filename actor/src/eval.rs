@@ -5,6 +5,7 @@
 use std::num::NonZeroUsize;
 
 use pour_agent::Policy;
+use pour_common::config::ValidationPiles;
 
 use crate::baseline::{EpisodeResult, Summary};
 use crate::env::{EnvConfig, PourEnv};
@@ -60,49 +61,89 @@ pub fn evaluate_observed(
 }
 
 /// Greedy validation during training: one environment and one policy kept between runs, each
-/// run loading the newest weights and playing the same episodes (seeds `seed + i`) without
-/// exploration, from the nominal start.
+/// run loading the newest weights and playing the same episodes without exploration, from the
+/// nominal start (the episodes' seeds: [`validation_seeds`]).
 pub struct ValidationRunner {
     env: PourEnv,
     chooser: Chooser,
-    episodes: u32,
-    seed: u64,
+    seeds: Vec<u64>,
 }
 
 impl ValidationRunner {
-    /// A runner of `episodes` episodes of `env_config` seeded `seed` for policies of `agent`.
+    /// A runner of `episodes` episodes of `env_config` for policies of `agent`, their piles
+    /// chosen by `piles` from seed `seed` on.
     pub fn new(
         agent: &pour_agent::AgentConfig,
         env_config: EnvConfig,
         episodes: u32,
         seed: u64,
+        piles: ValidationPiles,
     ) -> Result<ValidationRunner, WorkerError> {
         let policy = Policy::new(agent)?;
         check_modes(&env_config, &policy)?;
+        let env = PourEnv::new(env_config)?;
         Ok(ValidationRunner {
-            env: PourEnv::new(env_config)?,
+            seeds: validation_seeds(&env, episodes, seed, piles),
+            env,
             chooser: Chooser::greedy(policy),
-            episodes,
-            seed,
         })
+    }
+
+    /// The episodes' seeds.
+    pub fn seeds(&self) -> &[u64] {
+        &self.seeds
     }
 
     /// Plays the validation episodes with `weights`: their summary and the mean number of
     /// objects left in the cup (a cup that never pours has no outliers).
     pub fn run(&mut self, weights: &pour_common::Weights) -> Result<(Summary, f64), WorkerError> {
         self.chooser.policy.load_weights(weights)?;
-        let mut results = Vec::with_capacity(self.episodes as usize);
-        for i in 0..self.episodes as usize {
+        let mut results = Vec::with_capacity(self.seeds.len());
+        for &seed in &self.seeds {
             results.push(greedy_episode(
                 &mut self.env,
                 &mut self.chooser,
-                i,
-                self.seed,
+                0,
+                seed,
                 &mut |_, _, _| {},
             )?);
         }
         let in_cup = results.iter().map(|r| r.in_cup as f64).sum::<f64>();
         Ok((Summary::of(&results), in_cup / results.len().max(1) as f64))
+    }
+}
+
+/// The seeds of `episodes` validation episodes of `env`'s setting from `first` on
+/// ([`ValidationPiles`]): `first + i`, or for `Largest` the next seed whose pile has the
+/// setting's largest objects and the (i mod amounts)-th amount.
+pub fn validation_seeds(
+    env: &PourEnv,
+    episodes: u32,
+    first: u64,
+    piles: ValidationPiles,
+) -> Vec<u64> {
+    match piles {
+        ValidationPiles::Drawn => (0..episodes as u64).map(|i| first + i).collect(),
+        ValidationPiles::Largest => {
+            let setting = env.config().setting;
+            let largest = setting.sides().iter().copied().fold(f32::MIN, f32::max);
+            let amounts = setting.amounts();
+            let mut next = first;
+            (0..episodes as usize)
+                .map(|i| {
+                    let amount = amounts[i % amounts.len()];
+                    // Each (size, amount) is drawn with probability 1/15 in the training
+                    // setting: the search ends within a few dozen seeds.
+                    loop {
+                        let (seed, pile) = (next, env.pile_of(next));
+                        next += 1;
+                        if pile.side == largest && pile.amount == amount {
+                            return seed;
+                        }
+                    }
+                })
+                .collect()
+        }
     }
 }
 
@@ -197,6 +238,34 @@ fn capitalise(s: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `Largest` validation: every episode pours the training setting's largest objects, the
+    /// amounts in turn, seeds increasing from the first; `Drawn` is seed + i. And the pile a
+    /// seed is chosen by is the pile `reset` builds.
+    #[test]
+    fn largest_validation_piles_are_the_largest_objects_each_amount_in_turn() {
+        use crate::env::Setting;
+        let mut env = PourEnv::new(EnvConfig::default()).unwrap();
+        assert_eq!(env.config().setting, Setting::Training);
+        let drawn = validation_seeds(&env, 4, 77, ValidationPiles::Drawn);
+        assert_eq!(drawn, vec![77, 78, 79, 80]);
+        let seeds = validation_seeds(&env, 12, 2_000_000, ValidationPiles::Largest);
+        assert_eq!(seeds.len(), 12);
+        assert!(seeds[0] >= 2_000_000 && seeds.windows(2).all(|w| w[0] < w[1]));
+        let amounts = Setting::Training.amounts();
+        for (i, &seed) in seeds.iter().enumerate() {
+            let pile = env.pile_of(seed);
+            assert_eq!(pile.side, 0.025, "episode {i}");
+            assert_eq!(pile.amount, amounts[i % amounts.len()], "episode {i}");
+        }
+        // Drawn piles vary in size, so the search did skip seeds.
+        let drawn = validation_seeds(&env, 30, 77, ValidationPiles::Drawn);
+        let sides: Vec<f32> = drawn.iter().map(|&s| env.pile_of(s).side).collect();
+        assert!(sides.iter().any(|&a| a != 0.025), "{sides:?}");
+        env.reset(seeds[1]).unwrap();
+        let scene = env.scene().unwrap();
+        assert_eq!(scene.objects.len(), amounts[1] as usize);
+    }
 
     #[test]
     fn the_table_has_the_thesis_rows_per_agent() {

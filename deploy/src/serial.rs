@@ -137,6 +137,7 @@ impl SerialValidator {
             config.env_config(),
             t.validation_episodes,
             t.validation_seed,
+            t.validation_piles,
         )?))
     }
 }

@@ -36,6 +36,7 @@ pub fn run(a: ValidateArgs) -> Result<()> {
         config.env_config(),
         t.validation_episodes.max(1),
         t.validation_seed,
+        t.validation_piles,
     )?;
     let weights = Weights {
         version: policy.version(),

@@ -225,6 +225,13 @@ impl PourEnv {
         self.reset_inner(seed, Some(amount), None)
     }
 
+    /// The pile `reset(seed)` draws (the first draws of the episode's generator), without
+    /// starting an episode: tools choose seeds by their piles.
+    pub fn pile_of(&self, seed: u64) -> Pile {
+        let c = &self.config;
+        Pile::draw(c.setting, &c.shapes, &mut StdRng::seed_from_u64(seed))
+    }
+
     fn reset_inner(
         &mut self,
         seed: u64,

@@ -29,7 +29,7 @@ pub use env::{
 };
 pub use explore::{EpsilonDecay, ExploreConfig, NoiseConfig};
 pub use replay::{LimiterConfig, LogConfig, ReplayConfig};
-pub use train::TrainConfig;
+pub use train::{TrainConfig, ValidationPiles};
 
 /// Why a config could not be used.
 #[derive(Debug, thiserror::Error)]

@@ -5,6 +5,21 @@ use serde::{Deserialize, Serialize};
 
 use super::ConfigError;
 
+/// The piles of the validation episodes, all of the run's own (training) setting.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum ValidationPiles {
+    /// Episode i is the setting's episode of seed `validation_seed + i`: sizes and amounts
+    /// drawn as in training.
+    #[default]
+    Drawn,
+    /// Only the setting's largest objects, each amount in turn: episode i is the first seed
+    /// after episode i − 1's (from `validation_seed`) whose pile has the largest size and the
+    /// (i mod amounts)-th amount. The smaller training objects pour without an outlier from
+    /// any sensible spot, so their episodes cannot rank two policies.
+    Largest,
+}
+
 /// Training loop settings (thesis Algorithm 3.1, Table 3.1).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -31,6 +46,8 @@ pub struct TrainConfig {
     /// Seed of the first validation episode (ours: 2,000,000; the benchmark's testing episodes
     /// use 1,000,000 + i and training episodes a splitmix hash of (seed, actor, episode)).
     pub validation_seed: u64,
+    /// Which piles the validation episodes pour (see [`ValidationPiles`]).
+    pub validation_piles: ValidationPiles,
     /// Transitions in the replay before the first update ("enough samples", Algorithm 3.1,
     /// line 11); ours: one batch, 64.
     pub learning_starts: usize,
@@ -66,6 +83,7 @@ impl Default for TrainConfig {
             validate_every_s: 30.0,
             validation_episodes: 10,
             validation_seed: 2_000_000,
+            validation_piles: ValidationPiles::Drawn,
             learning_starts: 64,
             updates_per_step: 1,
             weights_every: 1,
