@@ -89,11 +89,6 @@ impl ValidationRunner {
         })
     }
 
-    /// The episodes' seeds.
-    pub fn seeds(&self) -> &[u64] {
-        &self.seeds
-    }
-
     /// Plays the validation episodes with `weights`: their summary and the mean number of
     /// objects left in the cup (a cup that never pours has no outliers).
     pub fn run(&mut self, weights: &pour_common::Weights) -> Result<(Summary, f64), WorkerError> {
@@ -123,7 +118,9 @@ pub fn validation_seeds(
     piles: ValidationPiles,
 ) -> Vec<u64> {
     match piles {
-        ValidationPiles::Drawn => (0..episodes as u64).map(|i| first + i).collect(),
+        ValidationPiles::Drawn => (0..episodes as u64)
+            .map(|i| first.wrapping_add(i))
+            .collect(),
         ValidationPiles::Largest => {
             let setting = env.config().setting;
             let largest = setting.sides().iter().copied().fold(f32::MIN, f32::max);
@@ -136,7 +133,7 @@ pub fn validation_seeds(
                     // setting: the search ends within a few dozen seeds.
                     loop {
                         let (seed, pile) = (next, env.pile_of(next));
-                        next += 1;
+                        next = next.wrapping_add(1);
                         if pile.side == largest && pile.amount == amount {
                             return seed;
                         }

@@ -63,7 +63,7 @@ fn a_distributed_learner_validates_snapshots_and_keeps_the_best() {
     let text = std::fs::read_to_string(&path)
         .unwrap()
         .replace("validate_every_s = 30.0", "validate_every_s = 2.0")
-        .replace("validation_episodes = 20", "validation_episodes = 1");
+        .replace("validation_episodes = 10", "validation_episodes = 1");
     assert!(text.contains("validate_every_s = 2.0") && text.contains("validation_episodes = 1"));
     std::fs::write(&path, text).unwrap();
     let out = start_ok(&run_dir, &path, &["--actors", "1", "--duration", "25"]);

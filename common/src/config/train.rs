@@ -11,12 +11,12 @@ use super::ConfigError;
 pub enum ValidationPiles {
     /// Episode i is the setting's episode of seed `validation_seed + i`: sizes and amounts
     /// drawn as in training.
+    #[default]
     Drawn,
     /// Only the setting's largest objects, each amount in turn: episode i is the first seed
     /// after episode i − 1's (from `validation_seed`) whose pile has the largest size and the
     /// (i mod amounts)-th amount. The smaller training objects pour without an outlier from
     /// any sensible spot, so their episodes cannot rank two policies.
-    #[default]
     Largest,
 }
 
@@ -33,22 +33,22 @@ pub struct TrainConfig {
     pub score_window: usize,
     /// Greedy validation: episodes between validations in serial and offline training (0: no
     /// validation; then `checkpoints/best` and early stopping use the training reward as the
-    /// thesis does). Ours: 10 (25 found fewer good policies to keep: docs/results.md,
-    /// "Validation on the largest training objects"). Each validation runs the current policy
+    /// thesis does). Ours: 25 (10 with `validation_piles = "largest"` keeps better serial TD3
+    /// policies, but the main job then stops early: docs/results.md, "Validation on the largest
+    /// training objects"). Each validation runs the current policy
     /// without exploration on the same `validation_episodes` episodes of the run's setting
     /// (`validation_piles`, seeds from `validation_seed`, never the testing seeds) from the
-    /// nominal start; `checkpoints/best` is the policy
-    /// with the fewest validation outliers (the higher reward breaks ties), and early stopping
-    /// counts episodes since that improved.
+    /// nominal start; `checkpoints/best` is the policy with the fewest validation outliers (the
+    /// higher reward breaks ties), and early stopping counts episodes since that improved.
     pub validate_every: u64,
     /// Distributed runs: seconds between validations (ours: 30; 0: none).
     pub validate_every_s: f64,
-    /// Episodes per validation (ours: 20, four of each training amount).
+    /// Episodes per validation (ours: 10; 20 with `largest`, four of each training amount).
     pub validation_episodes: u32,
     /// Seed of the first validation episode (ours: 2,000,000; the benchmark's testing episodes
     /// use 1,000,000 + i and training episodes a splitmix hash of (seed, actor, episode)).
     pub validation_seed: u64,
-    /// Which piles the validation episodes pour (see [`ValidationPiles`]; ours: `largest`).
+    /// Which piles the validation episodes pour (see [`ValidationPiles`]; ours: `drawn`).
     pub validation_piles: ValidationPiles,
     /// Transitions in the replay before the first update ("enough samples", Algorithm 3.1,
     /// line 11); ours: one batch, 64.
@@ -81,11 +81,11 @@ impl Default for TrainConfig {
             max_episodes: 1000,
             patience: 200,
             score_window: 100,
-            validate_every: 10,
+            validate_every: 25,
             validate_every_s: 30.0,
-            validation_episodes: 20,
+            validation_episodes: 10,
             validation_seed: 2_000_000,
-            validation_piles: ValidationPiles::Largest,
+            validation_piles: ValidationPiles::Drawn,
             learning_starts: 64,
             updates_per_step: 1,
             weights_every: 1,
