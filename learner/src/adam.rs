@@ -112,6 +112,40 @@ impl Adam {
         });
     }
 
+    /// The parameters' names, in the optimiser's order (the order [`Adam::step_host`] takes
+    /// gradients in).
+    pub(crate) fn names(&self) -> Vec<String> {
+        self.slots.iter().map(|s| s.name.clone()).collect()
+    }
+
+    /// A gradient buffer for every parameter, in the optimiser's order, each of its
+    /// parameter's size (what [`Adam::step_host`] takes).
+    pub(crate) fn host_grads(&self) -> Vec<Vec<f32>> {
+        self.slots
+            .iter()
+            .map(|s| vec![0.0; s.param.numel()])
+            .collect()
+    }
+
+    /// One step on gradients in host memory, one per parameter in the optimiser's order (the
+    /// host networks', [`crate::host`]): the fused loop where the parameter is a host tensor,
+    /// libtorch's operations on a tensor of the gradient otherwise.
+    pub(crate) fn step_host(&mut self, grads: &[Vec<f32>]) {
+        let lr = self.lr;
+        tch::no_grad(|| {
+            for (s, g) in self.slots.iter_mut().zip(grads) {
+                s.step += 1;
+                let c = scalars(lr, s.step);
+                if !crate::fused::adam_step_host(&s.param, g, &s.m, &s.v, c) {
+                    let g = Tensor::from_slice(g)
+                        .view(s.param.size().as_slice())
+                        .to_device(s.param.device());
+                    step_slot_tensors(s, &g, lr);
+                }
+            }
+        });
+    }
+
     /// Zeroes every parameter's gradient.
     pub fn zero_grad(&mut self) {
         for s in &mut self.slots {

@@ -58,21 +58,46 @@ pub(crate) fn adam_step(
     c: AdamScalars,
 ) -> bool {
     let n = param.numel();
-    let Some(ptrs) = all_host(&[param, grad, m, v], n) else {
+    let Some((g, len)) = host_f32(grad) else {
         return false;
     };
-    // SAFETY: four distinct, live, contiguous f32 buffers of n elements each (checked above);
-    // libtorch does not touch them while this single-threaded loop runs, and no autograd graph
-    // holds them (the step runs after backward, before the next forward).
-    let (p, g, m, v) = unsafe {
+    if len != n {
+        return false;
+    }
+    // SAFETY: a live, contiguous f32 buffer of n elements (checked above), read only.
+    let g = unsafe { std::slice::from_raw_parts(g as *const f32, n) };
+    adam_step_host(param, g, m, v, c)
+}
+
+/// [`adam_step`] with the gradient in host memory (the host networks' buffers,
+/// [`crate::host`]). Returns false (and touches nothing) when a tensor is not a host f32
+/// tensor of `grad`'s size.
+pub(crate) fn adam_step_host(
+    param: &Tensor,
+    grad: &[f32],
+    m: &Tensor,
+    v: &Tensor,
+    c: AdamScalars,
+) -> bool {
+    let n = grad.len();
+    let Some(ptrs) = all_host(&[param, m, v], n) else {
+        return false;
+    };
+    if ptrs.contains(&(grad.as_ptr() as *mut f32)) {
+        return false;
+    }
+    // SAFETY: three distinct, live, contiguous f32 buffers of n elements each (checked above),
+    // none of them `grad`'s; libtorch does not touch them while this single-threaded loop
+    // runs, and no autograd graph holds them (the step runs after backward, before the next
+    // forward).
+    let (p, m, v) = unsafe {
         (
             std::slice::from_raw_parts_mut(ptrs[0], n),
-            std::slice::from_raw_parts(ptrs[1], n),
+            std::slice::from_raw_parts_mut(ptrs[1], n),
             std::slice::from_raw_parts_mut(ptrs[2], n),
-            std::slice::from_raw_parts_mut(ptrs[3], n),
         )
     };
-    wide(|| adam_loop(p, g, m, v, c));
+    wide(|| adam_loop(p, grad, m, v, c));
     true
 }
 
@@ -98,7 +123,7 @@ fn adam_loop(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], c: AdamScal
 /// correctly rounded IEEE operations, and none contracts a multiply and an add (Rust never
 /// does unasked), so the results do not depend on the CPU.
 #[inline(always)]
-fn wide<F: FnOnce()>(f: F) {
+pub(crate) fn wide<F: FnOnce()>(f: F) {
     #[cfg(target_arch = "x86_64")]
     {
         #[target_feature(enable = "avx512f")]

@@ -10,6 +10,7 @@ pub mod algo;
 pub mod bench;
 pub mod checkpoint;
 mod fused;
+mod host;
 pub mod offline;
 pub mod selfcheck;
 pub mod service;

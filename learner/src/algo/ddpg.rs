@@ -9,10 +9,15 @@ use rand::rngs::StdRng;
 use tch::nn::VarStore;
 use tch::{Device, Kind};
 
-use super::{Agent, BatchTensors, Losses, actor_loss, finite, td_target, to_vec, weighted_mse};
+use super::host::{Scratch, ascend, regress, td_targets};
+use super::{
+    Agent, BatchTensors, Losses, actor_loss, check_batch, finite, scaled_rewards, td_target,
+    to_vec, weighted_mse,
+};
 use crate::AgentConfig;
 use crate::LearnerError;
 use crate::adam::Adam;
+use crate::host::{HostActor, HostCritic, HostError, Source};
 use crate::nets::{ActorNet, CriticNet};
 use crate::target::{hard_copy, soft_update};
 
@@ -31,6 +36,43 @@ pub struct Ddpg {
     actor_opt: Adam,
     critic_opt: Adam,
     updates: u64,
+    /// The networks as host computations, when they live on the CPU (what [`Ddpg::update`]
+    /// then runs); `None` elsewhere, where the libtorch formulation runs.
+    host: Option<Box<HostDdpg>>,
+}
+
+/// DDPG's four networks on the host ([`crate::host`]), with the gradient buffers and the
+/// scratch of one update.
+struct HostDdpg {
+    actor: HostActor,
+    actor_target: HostActor,
+    critic: HostCritic,
+    critic_target: HostCritic,
+    actor_grads: Vec<Vec<f32>>,
+    critic_grads: Vec<Vec<f32>>,
+    inv_bounds: Vec<f32>,
+    scratch: Scratch,
+}
+
+impl HostDdpg {
+    fn new(d: &Ddpg) -> Result<HostDdpg, HostError> {
+        let layout = d.config.obs.layout();
+        let bounds = d.config.bounds();
+        let kappa = d.config.net.critic_kappa;
+        let (actor_names, critic_names) = (d.actor_opt.names(), d.critic_opt.names());
+        let actor = |vs, names| HostActor::new(&Source::plain(vs, names), layout, &bounds);
+        let critic = |vs, names| HostCritic::new(&Source::plain(vs, names), layout, &bounds, kappa);
+        Ok(HostDdpg {
+            actor: actor(&d.actor_vs, Some(&actor_names))?,
+            actor_target: actor(&d.actor_target_vs, None)?,
+            critic: critic(&d.critic_vs, Some(&critic_names))?,
+            critic_target: critic(&d.critic_target_vs, None)?,
+            actor_grads: d.actor_opt.host_grads(),
+            critic_grads: d.critic_opt.host_grads(),
+            inv_bounds: bounds.iter().map(|b| 1.0 / b).collect(),
+            scratch: Scratch::default(),
+        })
+    }
 }
 
 impl Ddpg {
@@ -53,7 +95,7 @@ impl Ddpg {
         hard_copy(&critic_target_vs, &critic_vs);
         let actor_opt = Adam::new(&actor_vs, config.ddpg.actor_lr);
         let critic_opt = Adam::new(&critic_vs, config.ddpg.critic_lr);
-        Ddpg {
+        let mut ddpg = Ddpg {
             config,
             device,
             actor_vs,
@@ -67,7 +109,56 @@ impl Ddpg {
             actor_opt,
             critic_opt,
             updates: 0,
+            host: None,
+        };
+        if device == Device::Cpu {
+            let host = HostDdpg::new(&ddpg).expect("the host networks read the stores built above");
+            ddpg.host = Some(Box::new(host));
         }
+        ddpg
+    }
+
+    /// The update on the host networks ([`HostDdpg`]): the same steps as the libtorch
+    /// formulation in [`Agent::update`], each written out.
+    fn update_host(&mut self, batch: &Batch) -> Result<Losses, LearnerError> {
+        check_batch(batch, &self.config)?;
+        let rows = batch.size;
+        let rewards = scaled_rewards(batch, &self.config);
+        let Some(h) = self.host.as_deref_mut() else {
+            unreachable!("update_host runs only with the host networks");
+        };
+        let s = &mut h.scratch;
+        s.resize(rows, h.inv_bounds.len());
+        s.a.copy_from_slice(h.actor_target.forward(&batch.next_obs, rows));
+        s.y.copy_from_slice(h.critic_target.forward(&batch.next_obs, &s.a, rows));
+        td_targets(&mut s.y, &rewards, &batch.terminated, self.config.gamma);
+        let (critic, q_mean) = regress(
+            std::slice::from_mut(&mut h.critic),
+            batch,
+            s,
+            &mut h.critic_grads,
+            &mut self.critic_opt,
+        )?;
+        let actor = ascend(
+            &mut h.actor,
+            &mut h.critic,
+            batch,
+            &h.inv_bounds,
+            self.config.action_l2,
+            s,
+            &mut h.actor_grads,
+            &mut self.actor_opt,
+        )?;
+        let tau = self.config.ddpg.tau;
+        soft_update(&self.actor_target_vs, &self.actor_vs, tau);
+        soft_update(&self.critic_target_vs, &self.critic_vs, tau);
+        self.updates += 1;
+        Ok(Losses {
+            critic,
+            actor: Some(actor),
+            q_mean,
+            td_errors: s.err.clone(),
+        })
     }
 }
 
@@ -77,6 +168,9 @@ impl Agent for Ddpg {
     }
 
     fn update(&mut self, batch: &Batch) -> Result<Losses, LearnerError> {
+        if self.host.is_some() {
+            return self.update_host(batch);
+        }
         let b = BatchTensors::new(batch, &self.config, self.device)?;
         let gamma = self.config.gamma;
         let target = tch::no_grad(|| {

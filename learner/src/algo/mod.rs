@@ -10,6 +10,7 @@ use crate::LearnerError;
 
 pub mod ddpg;
 pub mod ddqn;
+mod host;
 pub mod td3;
 
 /// What one update measured.
@@ -81,27 +82,12 @@ pub struct BatchTensors {
 impl BatchTensors {
     /// Checks `batch` against the agent's layout and makes tensors on `device`.
     pub fn new(batch: &Batch, config: &AgentConfig, device: Device) -> Result<Self, LearnerError> {
+        check_batch(batch, config)?;
         let (b, d) = (batch.size, config.obs.layout().dim());
         let a = config.algo.stored_action_dim(config.obs);
-        let ok = batch.obs_dim == d
-            && batch.action_dim == a
-            && batch.obs.len() == b * d
-            && batch.next_obs.len() == b * d
-            && batch.actions.len() == b * a
-            && batch.rewards.len() == b
-            && batch.terminated.len() == b
-            && batch.weights.len() == b;
-        if b == 0 || !ok {
-            return Err(LearnerError::BatchShape(format!(
-                "{b} rows of obs {} / action {}; the agent needs obs {d} / action {a}",
-                batch.obs_dim, batch.action_dim
-            )));
-        }
         let t = |v: &[f32], shape: &[i64]| Tensor::from_slice(v).view(shape).to_device(device);
         let (bi, di, ai) = (b as i64, d as i64, a as i64);
-        // Scaled on the host: the f32 product libtorch computed, one operation fewer.
-        let scale = config.reward_scale;
-        let rewards: Vec<f32> = batch.rewards.iter().map(|r| r * scale).collect();
+        let rewards = scaled_rewards(batch, config);
         Ok(BatchTensors {
             obs: t(&batch.obs, &[bi, di]),
             actions: t(&batch.actions, &[bi, ai]),
@@ -111,6 +97,34 @@ impl BatchTensors {
             weights: t(&batch.weights, &[bi]),
         })
     }
+}
+
+/// An error unless `batch` has rows and fits the agent's observation and action sizes.
+pub(crate) fn check_batch(batch: &Batch, config: &AgentConfig) -> Result<(), LearnerError> {
+    let (b, d) = (batch.size, config.obs.layout().dim());
+    let a = config.algo.stored_action_dim(config.obs);
+    let ok = batch.obs_dim == d
+        && batch.action_dim == a
+        && batch.obs.len() == b * d
+        && batch.next_obs.len() == b * d
+        && batch.actions.len() == b * a
+        && batch.rewards.len() == b
+        && batch.terminated.len() == b
+        && batch.weights.len() == b;
+    if b == 0 || !ok {
+        return Err(LearnerError::BatchShape(format!(
+            "{b} rows of obs {} / action {}; the agent needs obs {d} / action {a}",
+            batch.obs_dim, batch.action_dim
+        )));
+    }
+    Ok(())
+}
+
+/// The batch's rewards times `agent.reward_scale`, scaled on the host: the f32 product
+/// libtorch computed, one operation fewer.
+pub(crate) fn scaled_rewards(batch: &Batch, config: &AgentConfig) -> Vec<f32> {
+    let scale = config.reward_scale;
+    batch.rewards.iter().map(|r| r * scale).collect()
 }
 
 /// The actor's loss of TD3 and DDPG: −mean Q(s, π(s)), plus `l2`·mean((π(s)/bound)²) when

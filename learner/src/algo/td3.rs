@@ -12,10 +12,15 @@ use rand::rngs::StdRng;
 use tch::nn::VarStore;
 use tch::{Device, Tensor};
 
-use super::{Agent, BatchTensors, Losses, actor_loss, finite, td3_target, to_vec, weighted_mse};
+use super::host::{Scratch, ascend, regress, td_targets};
+use super::{
+    Agent, BatchTensors, Losses, actor_loss, check_batch, finite, scaled_rewards, td3_target,
+    to_vec, weighted_mse,
+};
 use crate::AgentConfig;
 use crate::LearnerError;
 use crate::adam::Adam;
+use crate::host::{HostActor, HostCritic, HostError, Source};
 use crate::nets::{ActorNet, CriticNet};
 use crate::target::{hard_copy, normals, soft_update};
 use crate::twin::{TwinCritic, first_mean};
@@ -48,6 +53,48 @@ pub struct Td3 {
     rng: StdRng,
     updates: u64,
     inv_bounds: Vec<f32>,
+    /// The networks as host computations, when they live on the CPU (what [`Td3::update`]
+    /// then runs); `None` elsewhere, where the libtorch formulation runs.
+    host: Option<Box<HostTd3>>,
+}
+
+/// TD3's four networks on the host ([`crate::host`]), with the gradient buffers and the
+/// scratch of one update, kept from one update to the next.
+struct HostTd3 {
+    actor: HostActor,
+    actor_target: HostActor,
+    critics: [HostCritic; 2],
+    targets: [HostCritic; 2],
+    actor_grads: Vec<Vec<f32>>,
+    critic_grads: Vec<Vec<f32>>,
+    bounds: Vec<f32>,
+    scratch: Scratch,
+}
+
+impl HostTd3 {
+    fn new(t: &Td3) -> Result<HostTd3, HostError> {
+        let layout = t.config.obs.layout();
+        let bounds = t.config.bounds();
+        let kappa = t.config.net.critic_kappa;
+        let (actor_names, critic_names) = (t.actor_opt.names(), t.critic_opt.names());
+        let actor = |vs, names| HostActor::new(&Source::plain(vs, names), layout, &bounds);
+        let critic =
+            |vs, k, names| HostCritic::new(&Source::twin(vs, k, names), layout, &bounds, kappa);
+        let (twin, twin_target) = (t.twin.store(), t.twin_target.store());
+        Ok(HostTd3 {
+            actor: actor(&t.actor_vs, Some(&actor_names))?,
+            actor_target: actor(&t.actor_target_vs, None)?,
+            critics: [
+                critic(twin, 0, Some(&critic_names))?,
+                critic(twin, 1, Some(&critic_names))?,
+            ],
+            targets: [critic(twin_target, 0, None)?, critic(twin_target, 1, None)?],
+            actor_grads: t.actor_opt.host_grads(),
+            critic_grads: t.critic_opt.host_grads(),
+            bounds,
+            scratch: Scratch::default(),
+        })
+    }
 }
 
 impl Td3 {
@@ -94,7 +141,7 @@ impl Td3 {
         let (twin, twin_target) = (stack(&critic_vs), stack(&critic_target_vs));
         let actor_opt = Adam::new(&actor_vs, config.td3.actor_lr);
         let critic_opt = Adam::new(twin.store(), config.td3.critic_lr);
-        Td3 {
+        let mut td3 = Td3 {
             inv_bounds: bounds.iter().map(|b| 1.0 / b).collect(),
             bounds: Tensor::from_slice(&bounds).to_device(device),
             neg_bounds: -Tensor::from_slice(&bounds).to_device(device),
@@ -114,7 +161,13 @@ impl Td3 {
             critic_opt,
             rng,
             updates: 0,
+            host: None,
+        };
+        if device == Device::Cpu {
+            let host = HostTd3::new(&td3).expect("the host networks read the stores built above");
+            td3.host = Some(Box::new(host));
         }
+        td3
     }
 
     /// The actor's actions for a batch of observations (tests, diagnostics).
@@ -123,17 +176,83 @@ impl Td3 {
     }
 
     /// The clipped smoothing noise for `shape`, from the agent's generator.
-    /// Scaled and clipped on the host (the f32 operations libtorch did, one tensor made).
     fn smoothing_noise(&mut self, rows: i64, cols: i64) -> Tensor {
-        let c = &self.config.td3;
-        let (sigma, clip) = (c.target_noise, c.target_noise_clip);
-        let noise: Vec<f32> = normals(&mut self.rng, (rows * cols) as usize)
-            .into_iter()
-            .map(|z| (z * sigma).clamp(-clip, clip))
-            .collect();
+        let noise = self.smoothing_noise_values((rows * cols) as usize);
         Tensor::from_slice(&noise)
             .view([rows, cols])
             .to_device(self.device)
+    }
+
+    /// `n` values of the clipped smoothing noise, scaled and clipped on the host (the f32
+    /// operations libtorch did).
+    fn smoothing_noise_values(&mut self, n: usize) -> Vec<f32> {
+        let c = &self.config.td3;
+        let (sigma, clip) = (c.target_noise, c.target_noise_clip);
+        normals(&mut self.rng, n)
+            .into_iter()
+            .map(|z| (z * sigma).clamp(-clip, clip))
+            .collect()
+    }
+
+    /// The update on the host networks ([`HostTd3`]): the same steps as the libtorch
+    /// formulation in [`Agent::update`], each written out.
+    fn update_host(&mut self, batch: &Batch) -> Result<Losses, LearnerError> {
+        check_batch(batch, &self.config)?;
+        let (rows, n) = (batch.size, self.inv_bounds.len());
+        let noise = self.smoothing_noise_values(rows * n);
+        let rewards = scaled_rewards(batch, &self.config);
+        let Some(h) = self.host.as_deref_mut() else {
+            unreachable!("update_host runs only with the host networks");
+        };
+        let s = &mut h.scratch;
+        s.resize(rows, n);
+
+        // 1–2. The smoothed target action and the twin target.
+        let a2 = h.actor_target.forward(&batch.next_obs, rows);
+        for (i, (a, (t, z))) in s.a.iter_mut().zip(a2.iter().zip(&noise)).enumerate() {
+            let b = h.bounds[i % n];
+            *a = (t + z).clamp(-b, b);
+        }
+        s.y.copy_from_slice(h.targets[0].forward(&batch.next_obs, &s.a, rows));
+        let q2 = h.targets[1].forward(&batch.next_obs, &s.a, rows);
+        for (y, q2) in s.y.iter_mut().zip(q2) {
+            *y = y.min(*q2);
+        }
+        td_targets(&mut s.y, &rewards, &batch.terminated, self.config.gamma);
+
+        // 3. Both critics regress to y.
+        let (critic, q_mean) = regress(
+            &mut h.critics,
+            batch,
+            s,
+            &mut h.critic_grads,
+            &mut self.critic_opt,
+        )?;
+        self.updates += 1;
+
+        // 4. The actor ascends Q1(s, π(s)), then the targets move.
+        let mut actor = None;
+        if self.updates.is_multiple_of(self.config.td3.policy_delay) {
+            actor = Some(ascend(
+                &mut h.actor,
+                &mut h.critics[0],
+                batch,
+                &self.inv_bounds,
+                self.config.action_l2,
+                s,
+                &mut h.actor_grads,
+                &mut self.actor_opt,
+            )?);
+            let tau = self.config.td3.tau;
+            soft_update(&self.actor_target_vs, &self.actor_vs, tau);
+            soft_update(self.twin_target.store(), self.twin.store(), tau);
+        }
+        Ok(Losses {
+            critic,
+            actor,
+            q_mean,
+            td_errors: s.err.clone(),
+        })
     }
 }
 
@@ -143,6 +262,9 @@ impl Agent for Td3 {
     }
 
     fn update(&mut self, batch: &Batch) -> Result<Losses, LearnerError> {
+        if self.host.is_some() {
+            return self.update_host(batch);
+        }
         let b = BatchTensors::new(batch, &self.config, self.device)?;
         let size = b.actions.size();
         let noise = self.smoothing_noise(size[0], size[1]);
@@ -304,20 +426,35 @@ mod tests {
         }
     }
 
-    /// The batched twin, the fused loops and the frozen critic take the steps the previous
-    /// formulation takes, within float rounding, in the κ mode and a camera mode.
+    /// The host networks (on the CPU) take the steps the previous formulation takes, within
+    /// float rounding: in the κ mode and a camera mode, and with κ for the critics, no
+    /// LayerNorm and no action regulariser.
     #[test]
     fn the_update_is_the_previous_formulation() {
-        for obs in [
-            pour_common::ObsMode::NonvisualKappa,
-            pour_common::ObsMode::Structural,
+        let plain = AgentConfig {
+            obs: pour_common::ObsMode::NonvisualKappa,
+            action_l2: 0.0,
+            net: pour_common::config::NetConfig {
+                critic_kappa: true,
+                layer_norm: false,
+                ..Default::default()
+            },
+            ..AgentConfig::default()
+        };
+        for config in [
+            AgentConfig::default(),
+            AgentConfig {
+                obs: pour_common::ObsMode::Structural,
+                ..AgentConfig::default()
+            },
+            plain,
         ] {
             let config = AgentConfig {
-                obs,
                 batch_size: 32,
-                ..AgentConfig::default()
+                ..config
             };
             let mut new = Td3::new(config.clone(), Device::Cpu);
+            assert!(new.host.is_some(), "the CPU runs the host networks");
             let mut old = Td3::new(config.clone(), Device::Cpu);
             // The previous formulation trains the per-critic variables themselves; its twin
             // follows them, so that `stores()` (which writes the twin into them) reads them.
