@@ -556,6 +556,14 @@ impl Stream {
             return true;
         };
         if in_log || seen.contains(&seq) {
+            // A record the log holds is no hole, nor is any before it (the log holds each
+            // actor's records in order): the stream goes on past it. Otherwise, when a resend
+            // of logged records came first after the restart, the first new record counted
+            // every one of them as skipped (a chaos run once reported 209 such "gaps", each
+            // also a duplicate).
+            if in_log && seq >= self.next_seq {
+                self.next_seq = seq + 1;
+            }
             return false;
         }
         if seq >= self.next_seq {
@@ -576,5 +584,45 @@ impl Stream {
     /// Records the actor may forget: everything before the oldest one not yet durable.
     fn durable(&self) -> u64 {
         self.outstanding.first().copied().unwrap_or(self.next_seq)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// After a restart the first records here may be resends of what the log holds: they are
+    /// duplicates, and the new records after them are no gap.
+    #[test]
+    fn logged_resends_before_new_records_are_duplicates_not_gaps() {
+        let mut gaps = 0;
+        let mut s = Stream::new(0, 10, true);
+        for seq in 10..15 {
+            assert!(!s.take(seq, true, &mut gaps), "{seq} is in the log");
+        }
+        for seq in 15..20 {
+            assert!(s.take(seq, false, &mut gaps), "{seq} is new");
+        }
+        assert_eq!(gaps, 0);
+        // A real hole still counts, and a late resend fills it.
+        assert!(s.take(22, false, &mut gaps));
+        assert_eq!(gaps, 2);
+        assert!(s.take(20, false, &mut gaps));
+        assert_eq!(gaps, 1);
+        assert!(!s.take(20, false, &mut gaps), "taken twice");
+        assert_eq!(s.next_seq, 23);
+    }
+
+    /// The order the supervisor's restart usually gives: the actor's blocked new record first,
+    /// then its resends (in the log, or not).
+    #[test]
+    fn a_new_record_before_the_resends_counts_no_gap() {
+        let mut gaps = 0;
+        let mut s = Stream::new(0, 30, true);
+        assert!(s.take(30, false, &mut gaps));
+        assert!(!s.take(25, true, &mut gaps));
+        assert!(s.take(28, false, &mut gaps));
+        assert!(s.take(31, false, &mut gaps));
+        assert_eq!((gaps, s.next_seq), (0, 32));
     }
 }
