@@ -20,7 +20,7 @@ perf report -i "$data" --no-children --sort dso,sym 2>/dev/null | python3 -c '
 import re, sys
 cats = [
     ("matrix products (MKL sgemm)", lambda d, s: "mkl_blas" in s or "gemm" in s),
-    ("Adam step and soft update (fused loops; the old Adam in element-wise kernels)", lambda d, s: "adam::" in s or "soft_update" in s or "fused::" in s),
+    ("fused host loops: Adam, the soft update, LayerNorm, ReLU and bias of the host networks (the old Adam in element-wise kernels)", lambda d, s: "adam::" in s or "soft_update" in s or "fused::" in s or "host::" in s),
     ("LayerNorm kernels", lambda d, s: "LayerNorm" in s or "RowwiseMoments" in s),
     ("element-wise kernels", lambda d, s: "VectorizedLoop" in s or "cpu_kernel" in s or "_kernel" in s),
     ("allocator (glibc malloc/free, page faults)", lambda d, s: d in ("libc.so.6", "[kernel.kallsyms]") and re.search("malloc|free|alloc|page|unlink|consolidate|fault|clear_page|mmap|unmap", s)),

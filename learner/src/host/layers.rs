@@ -139,13 +139,16 @@ impl Linear {
 /// `out[j] ← Σ_r m[r, j]` over `rows` rows of `cols`.
 fn column_sums(m: &[f32], rows: usize, cols: usize, out: &mut [f32]) {
     out[..cols].fill(0.0);
-    wide(|| {
-        for row in m[..rows * cols].chunks_exact(cols) {
-            for (o, x) in out.iter_mut().zip(row) {
-                *o += x;
+    wide(
+        #[inline(always)]
+        || {
+            for row in m[..rows * cols].chunks_exact(cols) {
+                for (o, x) in out.iter_mut().zip(row) {
+                    *o += x;
+                }
             }
-        }
-    });
+        },
+    );
 }
 
 /// tch's LayerNorm epsilon.
@@ -181,25 +184,28 @@ impl Norm {
         self.rstd.resize(rows, 0.0);
         let (g, b) = (self.gamma.values(), self.beta.values());
         let (xhat, rstds) = (&mut self.xhat, &mut self.rstd);
-        wide(|| {
-            for r in 0..rows {
-                let row = &x[r * n..(r + 1) * n];
-                let mean = lanes(row, row, row, |v, _, _| v) / n as f32;
-                let var = lanes(row, row, row, |v, _, _| (v - mean) * (v - mean)) / n as f32;
-                let rstd = 1.0 / (var + LN_EPS as f32).sqrt();
-                rstds[r] = rstd;
-                let xhat = &mut xhat[r * n..(r + 1) * n];
-                let out = &mut y[r * n..(r + 1) * n];
-                for ((o, h), ((v, g), b)) in out
-                    .iter_mut()
-                    .zip(xhat.iter_mut())
-                    .zip(row.iter().zip(g).zip(b))
-                {
-                    *h = (v - mean) * rstd;
-                    *o = *h * g + b;
+        wide(
+            #[inline(always)]
+            || {
+                for r in 0..rows {
+                    let row = &x[r * n..(r + 1) * n];
+                    let mean = lanes(row, row, row, |v, _, _| v) / n as f32;
+                    let var = lanes(row, row, row, |v, _, _| (v - mean) * (v - mean)) / n as f32;
+                    let rstd = 1.0 / (var + LN_EPS as f32).sqrt();
+                    rstds[r] = rstd;
+                    let xhat = &mut xhat[r * n..(r + 1) * n];
+                    let out = &mut y[r * n..(r + 1) * n];
+                    for ((o, h), ((v, g), b)) in out
+                        .iter_mut()
+                        .zip(xhat.iter_mut())
+                        .zip(row.iter().zip(g).zip(b))
+                    {
+                        *h = (v - mean) * rstd;
+                        *o = *h * g + b;
+                    }
                 }
-            }
-        });
+            },
+        );
     }
 
     /// From `dy`: γ's and β's gradients into `grads` (when given) and `dx`:
@@ -215,34 +221,40 @@ impl Norm {
         if let Some(grads) = grads {
             if let Some(gg) = self.gamma.grad(grads) {
                 gg.fill(0.0);
-                wide(|| {
-                    for (d, h) in dy[..rows * n]
-                        .chunks_exact(n)
-                        .zip(self.xhat.chunks_exact(n))
-                    {
-                        for ((g, d), h) in gg.iter_mut().zip(d).zip(h) {
-                            *g += d * h;
+                wide(
+                    #[inline(always)]
+                    || {
+                        for (d, h) in dy[..rows * n]
+                            .chunks_exact(n)
+                            .zip(self.xhat.chunks_exact(n))
+                        {
+                            for ((g, d), h) in gg.iter_mut().zip(d).zip(h) {
+                                *g += d * h;
+                            }
                         }
-                    }
-                });
+                    },
+                );
             }
             if let Some(gb) = self.beta.grad(grads) {
                 column_sums(dy, rows, n, gb);
             }
         }
         let gamma = self.gamma.values();
-        wide(|| {
-            for r in 0..rows {
-                let (d, h) = (&dy[r * n..(r + 1) * n], &self.xhat[r * n..(r + 1) * n]);
-                let m1 = lanes(d, gamma, h, |d, g, _| d * g) / n as f32;
-                let m2 = lanes(d, gamma, h, |d, g, h| d * g * h) / n as f32;
-                let rstd = self.rstd[r];
-                let out = &mut dx[r * n..(r + 1) * n];
-                for ((o, h), (d, g)) in out.iter_mut().zip(h).zip(d.iter().zip(gamma)) {
-                    *o = rstd * (d * g - m1 - h * m2);
+        wide(
+            #[inline(always)]
+            || {
+                for r in 0..rows {
+                    let (d, h) = (&dy[r * n..(r + 1) * n], &self.xhat[r * n..(r + 1) * n]);
+                    let m1 = lanes(d, gamma, h, |d, g, _| d * g) / n as f32;
+                    let m2 = lanes(d, gamma, h, |d, g, h| d * g * h) / n as f32;
+                    let rstd = self.rstd[r];
+                    let out = &mut dx[r * n..(r + 1) * n];
+                    for ((o, h), (d, g)) in out.iter_mut().zip(h).zip(d.iter().zip(gamma)) {
+                        *o = rstd * (d * g - m1 - h * m2);
+                    }
                 }
-            }
-        });
+            },
+        );
     }
 }
 
@@ -272,19 +284,25 @@ fn lanes(a: &[f32], b: &[f32], c: &[f32], f: impl Fn(f32, f32, f32) -> f32) -> f
 
 /// `y ← max(x, 0)`.
 pub(crate) fn relu(x: &[f32], y: &mut [f32]) {
-    wide(|| {
-        for (y, x) in y.iter_mut().zip(x) {
-            *y = x.max(0.0);
-        }
-    });
+    wide(
+        #[inline(always)]
+        || {
+            for (y, x) in y.iter_mut().zip(x) {
+                *y = x.max(0.0);
+            }
+        },
+    );
 }
 
 /// `d ← d` where `y > 0`, else 0 (ReLU's backward, from its output, as libtorch takes it).
 /// Written as a select, not a conditional store, so it vectorises.
 pub(crate) fn relu_backward(y: &[f32], d: &mut [f32]) {
-    wide(|| {
-        for (d, y) in d.iter_mut().zip(y) {
-            *d = if *y > 0.0 { *d } else { 0.0 };
-        }
-    });
+    wide(
+        #[inline(always)]
+        || {
+            for (d, y) in d.iter_mut().zip(y) {
+                *d = if *y > 0.0 { *d } else { 0.0 };
+            }
+        },
+    );
 }
