@@ -159,15 +159,12 @@ fn ddpg_updates_its_actor_every_time_and_ddqn_copies_its_target_every_second() {
             "update {u}: target equals online = {same}"
         );
     }
-    let mut bad = batch(&c, 8);
-    bad.actions[0] = 9.0;
-    assert!(
-        agent
-            .update(&bad)
-            .unwrap_err()
-            .to_string()
-            .contains("outside 0..9")
-    );
+    for index in [9.0, -1.0, f32::NAN] {
+        let mut bad = batch(&c, 8);
+        bad.actions[0] = index;
+        let err = agent.update(&bad).unwrap_err().to_string();
+        assert!(err.contains("outside 0..9"), "{index}: {err}");
+    }
 }
 
 #[test]

@@ -17,7 +17,7 @@ use super::{
 use crate::AgentConfig;
 use crate::LearnerError;
 use crate::adam::Adam;
-use crate::host::{HostActor, HostCritic, HostError, Source};
+use crate::host::{HostCritic, HostError, HostNet, Source};
 use crate::nets::{ActorNet, CriticNet};
 use crate::target::{hard_copy, soft_update};
 
@@ -44,8 +44,8 @@ pub struct Ddpg {
 /// DDPG's four networks on the host ([`crate::host`]), with the gradient buffers and the
 /// scratch of one update.
 struct HostDdpg {
-    actor: HostActor,
-    actor_target: HostActor,
+    actor: HostNet,
+    actor_target: HostNet,
     critic: HostCritic,
     critic_target: HostCritic,
     actor_grads: Vec<Vec<f32>>,
@@ -60,7 +60,7 @@ impl HostDdpg {
         let bounds = d.config.bounds();
         let kappa = d.config.net.critic_kappa;
         let (actor_names, critic_names) = (d.actor_opt.names(), d.critic_opt.names());
-        let actor = |vs, names| HostActor::new(&Source::plain(vs, names), layout, &bounds);
+        let actor = |vs, names| HostNet::actor(&Source::plain(vs, names), layout, &bounds);
         let critic = |vs, names| HostCritic::new(&Source::plain(vs, names), layout, &bounds, kappa);
         Ok(HostDdpg {
             actor: actor(&d.actor_vs, Some(&actor_names))?,

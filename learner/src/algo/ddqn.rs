@@ -11,10 +11,15 @@ use rand::rngs::StdRng;
 use tch::nn::VarStore;
 use tch::{Device, Kind, Tensor};
 
-use super::{Agent, BatchTensors, Losses, ddqn_target, finite, to_vec, weighted_mse};
+use super::host::td_targets;
+use super::{
+    Agent, BatchTensors, Losses, check_batch, ddqn_target, finite, scaled_rewards, to_vec,
+    weighted_mse,
+};
 use crate::AgentConfig;
 use crate::LearnerError;
 use crate::adam::Adam;
+use crate::host::{HostError, HostNet, Source};
 use crate::nets::QNet;
 use crate::target::hard_copy;
 
@@ -29,6 +34,43 @@ pub struct Ddqn {
     opt: Adam,
     n_actions: i64,
     updates: u64,
+    /// The networks as host computations, when they live on the CPU (what [`Ddqn::update`]
+    /// then runs); `None` elsewhere, where the libtorch formulation runs.
+    host: Option<Box<HostDdqn>>,
+}
+
+/// Double-DQN's two networks on the host ([`crate::host`]), with the gradient buffers and the
+/// scratch of one update.
+struct HostDdqn {
+    online: HostNet,
+    target: HostNet,
+    grads: Vec<Vec<f32>>,
+    /// The online network's Q values of s', `[rows, n]`.
+    next: Vec<f32>,
+    /// Per row: the action taken, the TD target, the error Q − y.
+    index: Vec<usize>,
+    y: Vec<f32>,
+    err: Vec<f32>,
+    /// The loss's gradient in the Q values, `[rows, n]`.
+    dq: Vec<f32>,
+}
+
+impl HostDdqn {
+    fn new(d: &Ddqn) -> Result<HostDdqn, HostError> {
+        let layout = d.config.obs.layout();
+        let n = d.n_actions as usize;
+        let names = d.opt.names();
+        Ok(HostDdqn {
+            online: HostNet::q_net(&Source::plain(&d.online_vs, Some(&names)), layout, n)?,
+            target: HostNet::q_net(&Source::plain(&d.target_vs, None), layout, n)?,
+            grads: d.opt.host_grads(),
+            next: Vec::new(),
+            index: Vec::new(),
+            y: Vec::new(),
+            err: Vec::new(),
+            dq: Vec::new(),
+        })
+    }
 }
 
 impl Ddqn {
@@ -43,7 +85,7 @@ impl Ddqn {
         let target = QNet::new(&target_vs.root(), layout, n, &config.net, &mut rng);
         hard_copy(&target_vs, &online_vs);
         let opt = Adam::new(&online_vs, config.ddqn.lr);
-        Ddqn {
+        let mut ddqn = Ddqn {
             config,
             device,
             online_vs,
@@ -53,7 +95,85 @@ impl Ddqn {
             opt,
             n_actions: n as i64,
             updates: 0,
+            host: None,
+        };
+        if device == Device::Cpu {
+            let host = HostDdqn::new(&ddqn).expect("the host networks read the stores built above");
+            ddqn.host = Some(Box::new(host));
         }
+        ddqn
+    }
+
+    /// The update on the host networks ([`HostDdqn`]): the same steps as the libtorch
+    /// formulation in [`Agent::update`], each written out.
+    fn update_host(&mut self, batch: &Batch) -> Result<Losses, LearnerError> {
+        check_batch(batch, &self.config)?;
+        let (rows, n) = (batch.size, self.n_actions as usize);
+        let Some(h) = self.host.as_deref_mut() else {
+            unreachable!("update_host runs only with the host networks");
+        };
+        h.index.clear();
+        for a in &batch.actions {
+            let r = a.round();
+            if !(r >= 0.0 && r < n as f32) {
+                return Err(LearnerError::BatchShape(format!(
+                    "discrete action index {r} outside 0..{n}"
+                )));
+            }
+            h.index.push(r as usize);
+        }
+        let rewards = scaled_rewards(batch, &self.config);
+        for buf in [&mut h.y, &mut h.err] {
+            buf.resize(rows, 0.0);
+        }
+        h.dq.resize(rows * n, 0.0);
+
+        // The online network picks a* = argmax Q(s', ·) (the first of equal maxima, as
+        // argmax does), the target network values it.
+        h.next.clear();
+        h.next
+            .extend_from_slice(h.online.forward(&batch.next_obs, rows));
+        let values = h.target.forward(&batch.next_obs, rows);
+        for (i, y) in h.y.iter_mut().enumerate() {
+            let row = &h.next[i * n..(i + 1) * n];
+            let best = (1..n).fold(0, |b, j| if row[j] > row[b] { j } else { b });
+            *y = values[i * n + best];
+        }
+        td_targets(&mut h.y, &rewards, &batch.terminated, self.config.gamma);
+
+        // Q(s, a) regresses to y: loss mean_i w_i·(Q − y)², ∂/∂Q(s_i, a_i) = 2w(Q − y)/B.
+        let q = h.online.forward(&batch.obs, rows);
+        let (mut sum, mut q_sum) = (0.0f64, 0.0f64);
+        for (i, (e, y)) in h.err.iter_mut().zip(&h.y).enumerate() {
+            let qi = q[i * n + h.index[i]];
+            *e = qi - y;
+            sum += (*e * *e * batch.weights[i]) as f64;
+            q_sum += qi as f64;
+        }
+        let critic = (sum / rows as f64) as f32;
+        if !critic.is_finite() {
+            return Err(LearnerError::NonFinite("Q loss"));
+        }
+        let scale = 2.0 / rows as f32;
+        h.dq.fill(0.0);
+        for (i, e) in h.err.iter().enumerate() {
+            h.dq[i * n + h.index[i]] = e * batch.weights[i] * scale;
+        }
+        h.online.backward(&h.dq, &mut h.grads);
+        self.opt.step_host(&h.grads);
+        self.updates += 1;
+        if self
+            .updates
+            .is_multiple_of(self.config.ddqn.target_update_every)
+        {
+            hard_copy(&self.target_vs, &self.online_vs);
+        }
+        Ok(Losses {
+            critic,
+            actor: None,
+            q_mean: (q_sum / rows as f64) as f32,
+            td_errors: h.err.clone(),
+        })
     }
 
     /// Q values of a batch of observations, `[B, n]` (tests, diagnostics).
@@ -68,6 +188,9 @@ impl Agent for Ddqn {
     }
 
     fn update(&mut self, batch: &Batch) -> Result<Losses, LearnerError> {
+        if self.host.is_some() {
+            return self.update_host(batch);
+        }
         let b = BatchTensors::new(batch, &self.config, self.device)?;
         let index = b.actions.squeeze_dim(1).round().to_kind(Kind::Int64);
         let (lo, hi) = (index.min().int64_value(&[]), index.max().int64_value(&[]));

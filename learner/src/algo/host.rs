@@ -6,7 +6,7 @@ use pour_common::Batch;
 
 use crate::LearnerError;
 use crate::adam::Adam;
-use crate::host::{HostActor, HostCritic};
+use crate::host::{HostCritic, HostNet};
 
 /// Per-row and per-action buffers of one update, kept from one update to the next.
 #[derive(Default)]
@@ -88,7 +88,7 @@ pub(crate) fn regress(
 /// Returns the loss; a non-finite one is an error before any weight moves.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn ascend(
-    actor: &mut HostActor,
+    actor: &mut HostNet,
     critic: &mut HostCritic,
     batch: &Batch,
     inv_bounds: &[f32],

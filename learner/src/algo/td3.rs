@@ -20,7 +20,7 @@ use super::{
 use crate::AgentConfig;
 use crate::LearnerError;
 use crate::adam::Adam;
-use crate::host::{HostActor, HostCritic, HostError, Source};
+use crate::host::{HostCritic, HostError, HostNet, Source};
 use crate::nets::{ActorNet, CriticNet};
 use crate::target::{hard_copy, normals, soft_update};
 use crate::twin::{TwinCritic, first_mean};
@@ -61,8 +61,8 @@ pub struct Td3 {
 /// TD3's four networks on the host ([`crate::host`]), with the gradient buffers and the
 /// scratch of one update, kept from one update to the next.
 struct HostTd3 {
-    actor: HostActor,
-    actor_target: HostActor,
+    actor: HostNet,
+    actor_target: HostNet,
     critics: [HostCritic; 2],
     targets: [HostCritic; 2],
     actor_grads: Vec<Vec<f32>>,
@@ -77,7 +77,7 @@ impl HostTd3 {
         let bounds = t.config.bounds();
         let kappa = t.config.net.critic_kappa;
         let (actor_names, critic_names) = (t.actor_opt.names(), t.critic_opt.names());
-        let actor = |vs, names| HostActor::new(&Source::plain(vs, names), layout, &bounds);
+        let actor = |vs, names| HostNet::actor(&Source::plain(vs, names), layout, &bounds);
         let critic =
             |vs, k, names| HostCritic::new(&Source::twin(vs, k, names), layout, &bounds, kappa);
         let (twin, twin_target) = (t.twin.store(), t.twin_target.store());

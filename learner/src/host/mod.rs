@@ -1,6 +1,6 @@
 //! The update's networks forward and backward written out on the host, without autograd: what
-//! TD3 and DDPG run when their networks live on the CPU ([`crate::algo::td3`],
-//! [`crate::algo::ddpg`]). Same mathematics as the libtorch formulation (tests compare every
+//! TD3, DDPG and Double-DQN run when their networks live on the CPU ([`crate::algo::td3`],
+//! [`crate::algo::ddpg`], [`crate::algo::ddqn`]). Same mathematics as the libtorch formulation (tests compare every
 //! output and every gradient), a fraction of its cost at batch 64:
 //!
 //! - the matrix products go straight to MKL's `sgemm` ([`gemm`]), the BLAS libtorch calls
@@ -17,7 +17,7 @@ mod gemm;
 mod layers;
 mod nets;
 
-pub(crate) use nets::{HostActor, HostCritic, Source};
+pub(crate) use nets::{HostCritic, HostNet, Source};
 
 /// Why a store cannot be run on the host (another device or kind, or a layout the host
 /// networks do not know): the agent then takes the libtorch path.

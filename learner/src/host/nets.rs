@@ -453,34 +453,53 @@ struct KappaBranch {
     z2: Vec<f32>,
 }
 
-/// The deterministic policy, as [`pour_agent::nets::ActorNet::forward`] computes it:
-/// `tanh(head(trunk) − κ branch)·bounds`.
-pub(crate) struct HostActor {
+/// A network from the observation alone: the deterministic policy of TD3 and DDPG, as
+/// [`pour_agent::nets::ActorNet::forward`] computes it (`tanh(head(trunk) − κ branch)·bounds`),
+/// or Double-DQN's Q network, as [`pour_agent::nets::QNet::forward`] does (`head(trunk) − κ
+/// branch`, one value per discrete action).
+pub(crate) struct HostNet {
     trunk: Trunk,
     head: Linear,
     kappa: Option<KappaBranch>,
-    bounds: Vec<f32>,
+    /// The actor's bounds (its output is tanh scaled to them); `None`: the Q network's plain
+    /// output.
+    bounds: Option<Vec<f32>>,
+    n: usize,
     state: usize,
     obs_dim: usize,
     rows: usize,
+    /// The output before the scaling: tanh's for the actor, the Q values for the Q network.
     tanh: Vec<f32>,
     out: Vec<f32>,
     dpre: Vec<f32>,
     dr: Vec<f32>,
 }
 
-impl HostActor {
+impl HostNet {
     /// The actor in `src`, for `layout` and `bounds`.
-    pub(crate) fn new(
+    pub(crate) fn actor(
         src: &Source,
         layout: ObsLayout,
         bounds: &[f32],
-    ) -> Result<HostActor, HostError> {
+    ) -> Result<HostNet, HostError> {
+        HostNet::new(src, layout, bounds.len(), Some(bounds.to_vec()))
+    }
+
+    /// The Q network in `src`, for `layout` and `n` discrete actions.
+    pub(crate) fn q_net(src: &Source, layout: ObsLayout, n: usize) -> Result<HostNet, HostError> {
+        HostNet::new(src, layout, n, None)
+    }
+
+    fn new(
+        src: &Source,
+        layout: ObsLayout,
+        n: usize,
+        bounds: Option<Vec<f32>>,
+    ) -> Result<HostNet, HostError> {
         let trunk = Trunk::new(src, layout, layout.state)?;
         let head = src.linear("head")?;
-        let n = bounds.len();
         if head.input != trunk.width || head.output != n {
-            return Err(HostError("the actor's head does not fit".into()));
+            return Err(HostError("the network's head does not fit".into()));
         }
         let kappa = if layout.kappa {
             let (fc1, fc2) = (src.linear("kappa1")?, src.linear("kappa2")?);
@@ -499,11 +518,12 @@ impl HostActor {
         } else {
             None
         };
-        Ok(HostActor {
+        Ok(HostNet {
             trunk,
             head,
             kappa,
-            bounds: bounds.to_vec(),
+            bounds,
+            n,
             state: layout.state,
             obs_dim: layout.dim(),
             rows: 0,
@@ -514,9 +534,10 @@ impl HostActor {
         })
     }
 
-    /// The actions for `rows` rows of `obs`, `[rows, n]`, each within ±its bound.
+    /// The outputs for `rows` rows of `obs`, `[rows, n]`: the actions, each within ±its
+    /// bound, or the Q values.
     pub(crate) fn forward(&mut self, obs: &[f32], rows: usize) -> &[f32] {
-        let (d, s, n) = (self.obs_dim, self.state, self.bounds.len());
+        let (d, s, n) = (self.obs_dim, self.state, self.n);
         if rows != self.rows {
             self.trunk.resize(rows);
             for buf in [&mut self.tanh, &mut self.out, &mut self.dpre] {
@@ -549,20 +570,28 @@ impl HostActor {
                 *p -= z;
             }
         }
+        let Some(bounds) = &self.bounds else {
+            return &self.tanh;
+        };
         for (i, t) in self.tanh.iter_mut().enumerate() {
             *t = t.tanh();
-            self.out[i] = *t * self.bounds[i % n];
+            self.out[i] = *t * bounds[i % n];
         }
         &self.out
     }
 
-    /// From `da` (`[rows, n]`, the loss's gradient in the last forward's actions): the actor's
-    /// gradients into `grads`.
+    /// From `da` (`[rows, n]`, the loss's gradient in the last forward's outputs): the
+    /// network's gradients into `grads`.
     pub(crate) fn backward(&mut self, da: &[f32], grads: &mut Grads) {
-        let (rows, n) = (self.rows, self.bounds.len());
-        for (i, d) in self.dpre.iter_mut().enumerate() {
-            let t = self.tanh[i];
-            *d = (da[i] * self.bounds[i % n]) * (1.0 - t * t);
+        let (rows, n) = (self.rows, self.n);
+        match &self.bounds {
+            Some(bounds) => {
+                for (i, d) in self.dpre.iter_mut().enumerate() {
+                    let t = self.tanh[i];
+                    *d = (da[i] * bounds[i % n]) * (1.0 - t * t);
+                }
+            }
+            None => self.dpre.copy_from_slice(&da[..rows * n]),
         }
         self.head.backward(
             &self.trunk.r,

@@ -1,6 +1,6 @@
 //! The host networks against libtorch's: every output, every weight gradient and the actions'
 //! gradient, in every observation mode and network option.
-use pour_agent::nets::{ActorNet, CriticNet};
+use pour_agent::nets::{ActorNet, CriticNet, QNet};
 use pour_common::ObsMode;
 use pour_common::config::NetConfig;
 use rand::SeedableRng;
@@ -99,12 +99,36 @@ fn the_host_actor_is_the_actor_net() {
             &mut StdRng::seed_from_u64(2),
         );
         let names = names_of(&vs);
-        let mut host = HostActor::new(&Source::plain(&vs, Some(&names)), layout, &bounds).unwrap();
+        let mut host = HostNet::actor(&Source::plain(&vs, Some(&names)), layout, &bounds).unwrap();
         let (obs, _) = batch(mode, &bounds);
         let want = net.forward(&obs);
         let got = host.forward(&values(&obs), ROWS as usize).to_vec();
         assert_close(&got, &values(&want), 1e-5, &format!("{mode:?} actions"));
         // The gradients of Σ c·π(s) for a random c.
+        let c = Tensor::randn(want.size(), (Kind::Float, Device::Cpu));
+        let want = autograd(&(&want * &c).sum(Kind::Float), &vs, &names);
+        let mut got = zero_grads(&vs, &names);
+        host.backward(&values(&c), &mut got);
+        for ((name, g), w) in names.iter().zip(&got).zip(&want) {
+            assert_close(g, w, 1e-4, &format!("{mode:?} ∂{name}"));
+        }
+    }
+}
+
+/// Double-DQN's Q network: one value per discrete action, the κ branch subtracted.
+#[test]
+fn the_host_q_net_is_the_q_net() {
+    for (mode, cfg) in cases() {
+        let layout = mode.layout();
+        let n = 9;
+        let vs = VarStore::new(Device::Cpu);
+        let net = QNet::new(&vs.root(), layout, n, &cfg, &mut StdRng::seed_from_u64(4));
+        let names = names_of(&vs);
+        let mut host = HostNet::q_net(&Source::plain(&vs, Some(&names)), layout, n).unwrap();
+        let (obs, _) = batch(mode, &[0.05, 0.05]);
+        let want = net.forward(&obs);
+        let got = host.forward(&values(&obs), ROWS as usize).to_vec();
+        assert_close(&got, &values(&want), 1e-5, &format!("{mode:?} Q"));
         let c = Tensor::randn(want.size(), (Kind::Float, Device::Cpu));
         let want = autograd(&(&want * &c).sum(Kind::Float), &vs, &names);
         let mut got = zero_grads(&vs, &names);
@@ -199,9 +223,9 @@ fn a_store_on_another_layout_is_refused() {
     assert!(HostCritic::new(&Source::twin(&vs, 0, None), layout, &[0.05, 0.05], false).is_err());
     assert!(HostCritic::new(&Source::plain(&vs, None), layout, &[0.05, 0.05], false).is_err());
     let other = ObsMode::Structural.layout();
-    assert!(HostActor::new(&Source::plain(&vs, None), other, &[0.05, 0.05]).is_err());
+    assert!(HostNet::actor(&Source::plain(&vs, None), other, &[0.05, 0.05]).is_err());
     let names = vec!["head.weight".to_owned()];
-    let err = HostActor::new(&Source::plain(&vs, Some(&names)), layout, &[0.05, 0.05])
+    let err = HostNet::actor(&Source::plain(&vs, Some(&names)), layout, &[0.05, 0.05])
         .err()
         .unwrap();
     assert!(err.to_string().contains("not in the optimiser"), "{err}");
