@@ -1,4 +1,4 @@
-//! The actor and the critic of TD3 and DDPG ([`pour_agent::nets`]) as host computations over
+//! The networks of TD3, DDPG and Double-DQN ([`pour_agent::nets`]) as host computations over
 //! their stores' tensors: the same layers, in the same order, with every activation the
 //! backward needs kept in buffers reused from one update to the next.
 use std::collections::HashMap;
