@@ -128,15 +128,18 @@ impl Ddqn {
         }
         h.dq.resize(rows * n, 0.0);
 
-        // The online network picks a* = argmax Q(s', ·) (the first of equal maxima, as
-        // argmax does), the target network values it.
+        // The online network picks a* = argmax Q(s', ·) (as torch.argmax does: the first of
+        // equal maxima, a NaN before any number), the target network values it.
         h.next.clear();
         h.next
             .extend_from_slice(h.online.forward(&batch.next_obs, rows));
         let values = h.target.forward(&batch.next_obs, rows);
         for (i, y) in h.y.iter_mut().enumerate() {
             let row = &h.next[i * n..(i + 1) * n];
-            let best = (1..n).fold(0, |b, j| if row[j] > row[b] { j } else { b });
+            let best = (1..n).fold(0, |b, j| {
+                let better = row[j] > row[b] || (row[j].is_nan() && !row[b].is_nan());
+                if better { j } else { b }
+            });
             *y = values[i * n + best];
         }
         td_targets(&mut h.y, &rewards, &batch.terminated, self.config.gamma);

@@ -216,7 +216,8 @@ impl Td3 {
         s.y.copy_from_slice(h.targets[0].forward(&batch.next_obs, &s.a, rows));
         let q2 = h.targets[1].forward(&batch.next_obs, &s.a, rows);
         for (y, q2) in s.y.iter_mut().zip(q2) {
-            *y = y.min(*q2);
+            // torch.minimum: NaN if either is (f32::min would drop it).
+            *y = if q2.is_nan() { *q2 } else { y.min(*q2) };
         }
         td_targets(&mut s.y, &rewards, &batch.terminated, self.config.gamma);
 
@@ -423,6 +424,29 @@ mod tests {
             actor,
             q_mean: q1.detach().mean(tch::Kind::Float).double_value(&[]) as f32,
             td_errors: to_vec(&err),
+        }
+    }
+
+    /// A network with a NaN weight fails the update with a non-finite loss (as libtorch's
+    /// does), instead of training on silently: NaN must survive every host layer, ReLU's
+    /// included.
+    #[test]
+    fn a_diverged_critic_is_an_error_not_a_silent_update() {
+        let config = AgentConfig {
+            batch_size: 16,
+            ..AgentConfig::default()
+        };
+        let batch = &crate::algo::testing::batches(&config, 1)[0];
+        for var in ["state.fc2.weight", "state.ln2.bias", "head.bias"] {
+            let mut t = Td3::new(config.clone(), Device::Cpu);
+            tch::no_grad(|| {
+                let _ = t.twin.store().variables()[var].get(1).fill_(f64::NAN);
+            });
+            let err = t.update(batch).unwrap_err();
+            assert!(
+                matches!(err, LearnerError::NonFinite("critic loss")),
+                "{var}: {err}"
+            );
         }
     }
 

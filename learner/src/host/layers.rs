@@ -282,26 +282,27 @@ fn lanes(a: &[f32], b: &[f32], c: &[f32], f: impl Fn(f32, f32, f32) -> f32) -> f
     ((acc[0] + acc[4]) + (acc[2] + acc[6])) + ((acc[1] + acc[5]) + (acc[3] + acc[7])) + tail
 }
 
-/// `y ← max(x, 0)`.
+/// `y ← max(x, 0)`, NaN staying NaN as in libtorch (`f32::max` would turn it into 0 and hide
+/// a diverged network from the loss's finiteness check).
 pub(crate) fn relu(x: &[f32], y: &mut [f32]) {
     wide(
         #[inline(always)]
         || {
             for (y, x) in y.iter_mut().zip(x) {
-                *y = x.max(0.0);
+                *y = if *x < 0.0 { 0.0 } else { *x };
             }
         },
     );
 }
 
-/// `d ← d` where `y > 0`, else 0 (ReLU's backward, from its output, as libtorch takes it).
-/// Written as a select, not a conditional store, so it vectorises.
+/// `d ← 0` where `y ≤ 0`, else `d` (ReLU's backward from its output, libtorch's
+/// `threshold_backward`). Written as a select, not a conditional store, so it vectorises.
 pub(crate) fn relu_backward(y: &[f32], d: &mut [f32]) {
     wide(
         #[inline(always)]
         || {
             for (d, y) in d.iter_mut().zip(y) {
-                *d = if *y > 0.0 { *d } else { 0.0 };
+                *d = if *y <= 0.0 { 0.0 } else { *d };
             }
         },
     );
