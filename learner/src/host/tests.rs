@@ -147,10 +147,10 @@ fn the_host_critics_are_the_critic_nets() {
         let bounds = vec![0.05; mode.action_dim()];
         let mut rng = StdRng::seed_from_u64(3);
         let vs = VarStore::new(Device::Cpu);
-        let _nets = [
-            CriticNet::new(&(vs.root() / "q1"), layout, &bounds, &cfg, &mut rng),
-            CriticNet::new(&(vs.root() / "q2"), layout, &bounds, &cfg, &mut rng),
-        ];
+        // Two critics as TD3 builds them (their variables are what the twin stacks).
+        for name in ["q1", "q2"] {
+            let _ = CriticNet::new(&(vs.root() / name), layout, &bounds, &cfg, &mut rng);
+        }
         let twin = TwinCritic::stack(&vs, layout, &bounds, cfg.critic_kappa).unwrap();
         let (obs, act) = batch(mode, &bounds);
         let act = act.set_requires_grad(true);
