@@ -118,6 +118,15 @@ impl Ddpg {
         ddpg
     }
 
+    /// Ends an update: both targets move by τ toward their networks (eq. 3.4), and the update
+    /// is counted.
+    fn move_targets(&mut self) {
+        let tau = self.config.ddpg.tau;
+        soft_update(&self.actor_target_vs, &self.actor_vs, tau);
+        soft_update(&self.critic_target_vs, &self.critic_vs, tau);
+        self.updates += 1;
+    }
+
     /// The update on the host networks ([`HostDdpg`]): the same steps as the libtorch
     /// formulation in [`Agent::update`], each written out.
     fn update_host(&mut self, batch: &Batch) -> Result<Losses, LearnerError> {
@@ -149,15 +158,13 @@ impl Ddpg {
             &mut h.actor_grads,
             &mut self.actor_opt,
         )?;
-        let tau = self.config.ddpg.tau;
-        soft_update(&self.actor_target_vs, &self.actor_vs, tau);
-        soft_update(&self.critic_target_vs, &self.critic_vs, tau);
-        self.updates += 1;
+        let td_errors = s.err.clone();
+        self.move_targets();
         Ok(Losses {
             critic,
             actor: Some(actor),
             q_mean,
-            td_errors: s.err.clone(),
+            td_errors,
         })
     }
 }
@@ -191,10 +198,7 @@ impl Agent for Ddpg {
         let actor_loss = actor_loss(&q_pi, &a, &inv, self.config.action_l2);
         let actor = finite(&actor_loss, "actor loss")?;
         self.actor_opt.backward_step(&actor_loss)?;
-        let tau = self.config.ddpg.tau;
-        soft_update(&self.actor_target_vs, &self.actor_vs, tau);
-        soft_update(&self.critic_target_vs, &self.critic_vs, tau);
-        self.updates += 1;
+        self.move_targets();
         Ok(Losses {
             critic,
             actor: Some(actor),

@@ -104,6 +104,18 @@ impl Ddqn {
         ddqn
     }
 
+    /// Counts an update; the target network becomes a copy of the online one every
+    /// `target_update_every` updates.
+    fn count_update(&mut self) {
+        self.updates += 1;
+        if self
+            .updates
+            .is_multiple_of(self.config.ddqn.target_update_every)
+        {
+            hard_copy(&self.target_vs, &self.online_vs);
+        }
+    }
+
     /// The update on the host networks ([`HostDdqn`]): the same steps as the libtorch
     /// formulation in [`Agent::update`], each written out.
     fn update_host(&mut self, batch: &Batch) -> Result<Losses, LearnerError> {
@@ -164,18 +176,13 @@ impl Ddqn {
         }
         h.online.backward(&h.dq, &mut h.grads);
         self.opt.step_host(&h.grads);
-        self.updates += 1;
-        if self
-            .updates
-            .is_multiple_of(self.config.ddqn.target_update_every)
-        {
-            hard_copy(&self.target_vs, &self.online_vs);
-        }
+        let td_errors = h.err.clone();
+        self.count_update();
         Ok(Losses {
             critic,
             actor: None,
             q_mean: (q_sum / rows as f64) as f32,
-            td_errors: h.err.clone(),
+            td_errors,
         })
     }
 
@@ -218,13 +225,7 @@ impl Agent for Ddqn {
         let (loss, err) = weighted_mse(&q, &y, &b.weights);
         let critic = finite(&loss, "Q loss")?;
         self.opt.backward_step(&loss)?;
-        self.updates += 1;
-        if self
-            .updates
-            .is_multiple_of(self.config.ddqn.target_update_every)
-        {
-            hard_copy(&self.target_vs, &self.online_vs);
-        }
+        self.count_update();
         Ok(Losses {
             critic,
             actor: None,

@@ -194,6 +194,13 @@ impl Td3 {
             .collect()
     }
 
+    /// Every target network moves by τ toward its online network (eq. 3.4).
+    fn move_targets(&self) {
+        let tau = self.config.td3.tau;
+        soft_update(&self.actor_target_vs, &self.actor_vs, tau);
+        soft_update(self.twin_target.store(), self.twin.store(), tau);
+    }
+
     /// The update on the host networks ([`HostTd3`]): the same steps as the libtorch
     /// formulation in [`Agent::update`], each written out.
     fn update_host(&mut self, batch: &Batch) -> Result<Losses, LearnerError> {
@@ -244,15 +251,16 @@ impl Td3 {
                 &mut h.actor_grads,
                 &mut self.actor_opt,
             )?);
-            let tau = self.config.td3.tau;
-            soft_update(&self.actor_target_vs, &self.actor_vs, tau);
-            soft_update(self.twin_target.store(), self.twin.store(), tau);
+        }
+        let td_errors = s.err.clone();
+        if actor.is_some() {
+            self.move_targets();
         }
         Ok(Losses {
             critic,
             actor,
             q_mean,
-            td_errors: s.err.clone(),
+            td_errors,
         })
     }
 }
@@ -296,9 +304,7 @@ impl Agent for Td3 {
             let actor_loss = actor_loss(&q, &a, &self.inv_bounds, self.config.action_l2);
             actor = Some(finite(&actor_loss, "actor loss")?);
             self.actor_opt.backward_step(&actor_loss)?;
-            let tau = self.config.td3.tau;
-            soft_update(&self.actor_target_vs, &self.actor_vs, tau);
-            soft_update(self.twin_target.store(), self.twin.store(), tau);
+            self.move_targets();
         }
         Ok(Losses {
             critic,

@@ -102,16 +102,35 @@ fn the_host_actor_is_the_actor_net() {
         let mut host = HostNet::actor(&Source::plain(&vs, Some(&names)), layout, &bounds).unwrap();
         let (obs, _) = batch(mode, &bounds);
         let want = net.forward(&obs);
-        let got = host.forward(&values(&obs), ROWS as usize).to_vec();
-        assert_close(&got, &values(&want), 1e-5, &format!("{mode:?} actions"));
-        // The gradients of Σ c·π(s) for a random c.
-        let c = Tensor::randn(want.size(), (Kind::Float, Device::Cpu));
-        let want = autograd(&(&want * &c).sum(Kind::Float), &vs, &names);
-        let mut got = zero_grads(&vs, &names);
-        host.backward(&values(&c), &mut got);
-        for ((name, g), w) in names.iter().zip(&got).zip(&want) {
-            assert_close(g, w, 1e-4, &format!("{mode:?} ∂{name}"));
-        }
+        assert_same_net(
+            &mut host,
+            &obs,
+            &want,
+            &vs,
+            &names,
+            &format!("{mode:?} actor"),
+        );
+    }
+}
+
+/// `host` computes `want` (libtorch's output for `obs`, still in autograd's graph), and the
+/// gradients of Σ c·output in `vs`'s variables that autograd computes, for a random c.
+fn assert_same_net(
+    host: &mut HostNet,
+    obs: &Tensor,
+    want: &Tensor,
+    vs: &VarStore,
+    names: &[String],
+    what: &str,
+) {
+    let got = host.forward(&values(obs), ROWS as usize).to_vec();
+    assert_close(&got, &values(want), 1e-5, &format!("{what} outputs"));
+    let c = Tensor::randn(want.size(), (Kind::Float, Device::Cpu));
+    let want = autograd(&(want * &c).sum(Kind::Float), vs, names);
+    let mut got = zero_grads(vs, names);
+    host.backward(&values(&c), &mut got);
+    for ((name, g), w) in names.iter().zip(&got).zip(&want) {
+        assert_close(g, w, 1e-4, &format!("{what} ∂{name}"));
     }
 }
 
@@ -127,15 +146,14 @@ fn the_host_q_net_is_the_q_net() {
         let mut host = HostNet::q_net(&Source::plain(&vs, Some(&names)), layout, n).unwrap();
         let (obs, _) = batch(mode, &[0.05, 0.05]);
         let want = net.forward(&obs);
-        let got = host.forward(&values(&obs), ROWS as usize).to_vec();
-        assert_close(&got, &values(&want), 1e-5, &format!("{mode:?} Q"));
-        let c = Tensor::randn(want.size(), (Kind::Float, Device::Cpu));
-        let want = autograd(&(&want * &c).sum(Kind::Float), &vs, &names);
-        let mut got = zero_grads(&vs, &names);
-        host.backward(&values(&c), &mut got);
-        for ((name, g), w) in names.iter().zip(&got).zip(&want) {
-            assert_close(g, w, 1e-4, &format!("{mode:?} ∂{name}"));
-        }
+        assert_same_net(
+            &mut host,
+            &obs,
+            &want,
+            &vs,
+            &names,
+            &format!("{mode:?} Q net"),
+        );
     }
 }
 
