@@ -33,7 +33,7 @@ edit() {
     fan-in-init) sed 's/^output_init = 0.003 /output_init = 0.0 /' "$base" ;;
     timeouts-bootstrap) sed 's/^timeouts_terminal = true /timeouts_terminal = false /' "$base" ;;
     no-action-l2) sed 's/^action_l2 = 0.1 /action_l2 = 0.0 /' "$base" ;;
-    best-by-training-reward) sed 's/^validate_every = 25 /validate_every = 0 /' "$base" ;;
+    best-by-training-reward) sed 's/^validate_every = 10 /validate_every = 0 /' "$base" ;;
     critic-kappa) sed 's/^critic_kappa = false /critic_kappa = true /' "$base" ;;
     ddqn) ddqn ;;
     ddqn-slow-epsilon) ddqn | sed 's/^epsilon_decay = 0.001$/epsilon_decay = 0.0001/' ;;

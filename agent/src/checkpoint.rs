@@ -38,6 +38,8 @@ pub struct TrainState {
     pub best_validation: Option<[f64; 2]>,
     /// Validations run.
     pub validations: u64,
+    /// Validations since the best one (early stopping with validation counts these too).
+    pub validations_since_best: u64,
 }
 
 fn err(path: &Path, e: impl std::fmt::Display) -> AgentError {

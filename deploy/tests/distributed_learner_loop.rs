@@ -13,11 +13,11 @@ fn config(dir: &std::path::Path, patience: u64) -> std::path::PathBuf {
     let text = std::fs::read_to_string(&path)
         .unwrap()
         .replace("score_window = 100", "score_window = 2")
-        .replace("validate_every_s = 30.0", "validate_every_s = 0.0")
+        .replace("validate_every = 10 ", "validate_every = 0 ")
         .replace("patience = 200", &format!("patience = {patience}"));
     assert!(
-        text.contains("validate_every_s = 0.0"),
-        "pour.toml names validate_every_s"
+        text.contains("validate_every = 0 "),
+        "pour.toml names validate_every"
     );
     std::fs::write(&path, text).unwrap();
     path
@@ -62,9 +62,9 @@ fn a_distributed_learner_validates_snapshots_and_keeps_the_best() {
     let path = small_config(dir.path(), 1 << 20);
     let text = std::fs::read_to_string(&path)
         .unwrap()
-        .replace("validate_every_s = 30.0", "validate_every_s = 2.0")
-        .replace("validation_episodes = 10", "validation_episodes = 1");
-    assert!(text.contains("validate_every_s = 2.0") && text.contains("validation_episodes = 1"));
+        .replace("validate_every = 10 ", "validate_every = 2 ")
+        .replace("validation_episodes = 20", "validation_episodes = 1");
+    assert!(text.contains("validate_every = 2 ") && text.contains("validation_episodes = 1"));
     std::fs::write(&path, text).unwrap();
     let out = start_ok(&run_dir, &path, &["--actors", "1", "--duration", "25"]);
     let s = summary(&out);

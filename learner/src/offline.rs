@@ -78,8 +78,13 @@ pub fn train(
         min_len: run.agent.batch_size,
     };
     let mut recent = VecDeque::with_capacity(1000);
-    // Greedy validation by time, as in distributed runs (an evaluator process on a snapshot).
-    let mut validator = ProcessValidator::new(run_dir, run.train.validate_every_s);
+    // Greedy validation by time: an evaluator process on a snapshot, as in distributed runs.
+    let mut validator = ProcessValidator::new(
+        run_dir,
+        &run.train,
+        trainer.validation_clock(),
+        trainer.state().episodes,
+    );
     for u in 1..=updates {
         trainer.learn(&mut source, &mut NoActors)?;
         if let Some(v) = validator.as_mut() {

@@ -163,7 +163,6 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
     let config = RunConfig::load_run(run_dir)?;
     tch::set_num_threads(config.train.torch_threads);
     let mut trainer = Trainer::open(&config, run_dir)?;
-    trainer.validate_by_time();
     if trainer.agent().updates() > 0 {
         eprintln!(
             "learner: resumed from checkpoints/latest at {} updates and {} episodes; policy versions go on after v{}",
@@ -194,7 +193,13 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
     let mut weights = IoxWeights(iox::weights_service(&node, policy_len)?.publisher()?);
     let mut stats = iox::stats_service(&node)?.publisher()?;
 
-    let mut validator = ProcessValidator::new(run_dir, config.train.validate_every_s);
+    // Validation every `train.validate_every` episodes the actors finished, by an evaluator.
+    let mut validator = ProcessValidator::new(
+        run_dir,
+        &config.train,
+        trainer.validation_clock(),
+        trainer.state().episodes,
+    );
     trainer.publish_next(&mut weights)?;
     for _ in 0..config.train.requests_in_flight {
         replay.request()?;

@@ -5,8 +5,9 @@
 //! training (`learner --from-dump`) drive this same loop, so every mode has the same features:
 //!
 //! - `metrics.csv`, one row per finished episode (the columns of [`METRICS_HEADER`]);
-//! - greedy validation every `train.validate_every` episodes (or, in distributed runs, every
-//!   `train.validate_every_s` seconds) through a [`Validator`]: `checkpoints/best` is the policy
+//! - greedy validation every `train.validate_every` episodes (or, in offline runs, which have
+//!   no episodes, every `train.validate_every_s` seconds) through a [`Validator`] in serial
+//!   runs and an evaluator process otherwise: `checkpoints/best` is the policy
 //!   with the fewest objects outside the box in validation (outliers plus objects left in the
 //!   cup; the reward breaks ties), and early stopping counts episodes since it improved
 //!   (patience 200, thesis Table 3.1). Without validation, both use the mean training reward
@@ -196,7 +197,16 @@ pub struct Trainer {
     session_updates: u64,
     pending_validation: Option<Validation>,
     last_validation: Option<Validation>,
-    validates_by_time: bool,
+    clock: ValidationClock,
+}
+
+/// What a run's validations are counted in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ValidationClock {
+    /// Finished episodes (`train.validate_every`): serial and distributed runs.
+    Episodes,
+    /// Seconds (`train.validate_every_s`): offline runs, which step no environment.
+    Seconds,
 }
 
 impl Trainer {
@@ -275,7 +285,7 @@ impl Trainer {
             session_updates: 0,
             pending_validation: None,
             last_validation: None,
-            validates_by_time: false,
+            clock: ValidationClock::Episodes,
         })
     }
 
@@ -294,20 +304,25 @@ impl Trainer {
         self.agent.as_ref()
     }
 
-    /// Validation comes by time (`train.validate_every_s`, distributed and offline runs, an
-    /// evaluator process) rather than by episodes (`train.validate_every`, serial runs).
+    /// Validation comes by time (`train.validate_every_s`: offline runs, whose evaluator
+    /// process scores snapshots) rather than by finished episodes (`train.validate_every`:
+    /// serial and distributed runs, the default).
     pub fn validate_by_time(&mut self) {
-        self.validates_by_time = true;
+        self.clock = ValidationClock::Seconds;
+    }
+
+    /// What this run's validations are counted in.
+    pub fn validation_clock(&self) -> ValidationClock {
+        self.clock
     }
 
     /// Whether greedy validation decides `checkpoints/best` and early stopping: the config
     /// validates on this run's clock (episodes, or seconds).
     pub fn validates(&self) -> bool {
         let t = &self.config.train;
-        if self.validates_by_time {
-            t.validate_every_s > 0.0
-        } else {
-            t.validate_every > 0
+        match self.clock {
+            ValidationClock::Seconds => t.validate_every_s > 0.0,
+            ValidationClock::Episodes => t.validate_every > 0,
         }
     }
 
@@ -315,7 +330,7 @@ impl Trainer {
     /// `train.validate_every` episodes, once learning has started).
     pub fn validation_due(&self) -> bool {
         let every = self.config.train.validate_every;
-        !self.validates_by_time
+        self.clock == ValidationClock::Episodes
             && every > 0
             && self.agent.updates() > 0
             && (self.state.episodes + 1).is_multiple_of(every)
@@ -395,6 +410,9 @@ impl Trainer {
         if best {
             self.state.best_validation = Some([v.not_in_box(), v.mean_reward]);
             self.state.episodes_since_best = 0;
+            self.state.validations_since_best = 0;
+        } else {
+            self.state.validations_since_best += 1;
         }
         best
     }
@@ -589,10 +607,23 @@ impl Trainer {
         {
             self.save_latest()?;
         }
-        Ok(
-            (self.state.episodes_since_best >= self.config.train.patience)
-                .then_some(StopReason::EarlyStopping),
-        )
+        Ok(self.patience_spent().then_some(StopReason::EarlyStopping))
+    }
+
+    /// Whether early stopping's patience is spent: `train.patience` episodes without a better
+    /// score. With validation, also as many validations as come in that span in a serial run,
+    /// `(patience − 1) / validate_every` (7 for 200 and 25): an evaluator process that falls
+    /// behind the actors of a distributed run must not end it on fewer validations. In serial
+    /// runs the second condition holds whenever the first does.
+    fn patience_spent(&self) -> bool {
+        let t = &self.config.train;
+        let episodes = self.state.episodes_since_best >= t.patience;
+        if self.validates() && self.clock == ValidationClock::Episodes {
+            let needed = t.patience.saturating_sub(1) / t.validate_every;
+            episodes && self.state.validations_since_best >= needed
+        } else {
+            episodes
+        }
     }
 
     /// Writes `checkpoints/latest` now.

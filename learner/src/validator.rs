@@ -1,15 +1,25 @@
 //! Greedy validation for the learner process and offline training, which step no environment:
 //! an evaluator process (Ape-X's), `actor validate`, on a snapshot of the policy. Every
-//! `train.validate_every_s` seconds the learner saves a snapshot checkpoint
-//! (`checkpoints/validating`), starts `actor validate --checkpoint … --json` beside itself and
-//! goes on learning; when the evaluator is done, [`Trainer::record_snapshot_validation`] keeps
-//! the snapshot as `checkpoints/best` if it beats the best so far.
+//! `train.validate_every` episodes the actors finished (distributed runs), or every
+//! `train.validate_every_s` seconds (offline runs, which have no episodes), the learner saves a
+//! snapshot checkpoint (`checkpoints/validating`), starts `actor validate --checkpoint … --json`
+//! beside itself and goes on learning; when the evaluator is done,
+//! [`Trainer::record_snapshot_validation`] keeps the snapshot as `checkpoints/best` if it beats
+//! the best so far. A validation that falls due while the previous one still runs starts as
+//! soon as that one is done; validations never queue up.
+//!
+//! Distributed runs count in episodes, as serial runs do, so a run validates as often per
+//! episode whatever the machine's speed: counted in seconds, a faster learner (issue 16) made
+//! validations sparser per episode and early stopping (counted in episodes) ended runs two or
+//! three validations after their best.
 use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use crate::trainer::{Trainer, TrainerError, Validation};
+use pour_common::config::TrainConfig;
+
+use crate::trainer::{Trainer, TrainerError, Validation, ValidationClock};
 
 /// Why a validation run failed.
 #[derive(Debug, thiserror::Error)]
@@ -28,34 +38,58 @@ pub enum ValidatorError {
     Failed(String),
 }
 
-/// The time-driven evaluator of a run.
+/// When the next validation is due.
+#[derive(Debug, Clone, Copy)]
+enum Due {
+    /// At this instant, then every `every`.
+    Time { next: Instant, every: Duration },
+    /// Once the run has this many finished episodes, then every `every` episodes.
+    Episodes { next: u64, every: u64 },
+}
+
+/// The evaluator of a run that steps no environment itself.
 pub struct ProcessValidator {
     exe: PathBuf,
     snapshot: PathBuf,
-    every: Duration,
-    next: Instant,
+    due: Due,
     running: Option<Child>,
     /// Validations that failed (the run goes on; each is reported on stderr).
     pub failures: u64,
 }
 
 impl ProcessValidator {
-    /// A validator of `run_dir` every `every_s` seconds (`None` when 0), running the `actor`
-    /// binary found beside the current executable.
-    pub fn new(run_dir: &Path, every_s: f64) -> Option<ProcessValidator> {
-        if every_s <= 0.0 {
-            return None;
-        }
+    /// A validator of `run_dir` on the trainer's clock: every `train.validate_every` episodes
+    /// after `episodes` (the run's count when it starts or resumes), or every
+    /// `train.validate_every_s` seconds; `None` when that is 0. It runs the `actor` binary
+    /// found beside the current executable.
+    pub fn new(
+        run_dir: &Path,
+        train: &TrainConfig,
+        clock: ValidationClock,
+        episodes: u64,
+    ) -> Option<ProcessValidator> {
+        let due = match clock {
+            ValidationClock::Seconds if train.validate_every_s > 0.0 => {
+                let every = Duration::from_secs_f64(train.validate_every_s);
+                Due::Time {
+                    next: Instant::now() + every,
+                    every,
+                }
+            }
+            ValidationClock::Episodes if train.validate_every > 0 => Due::Episodes {
+                next: next_multiple(episodes, train.validate_every),
+                every: train.validate_every,
+            },
+            _ => return None,
+        };
         let exe = std::env::current_exe()
             .ok()
             .and_then(|p| p.parent().map(|d| d.join("actor")))
             .unwrap_or_else(|| PathBuf::from("actor"));
-        let every = Duration::from_secs_f64(every_s);
         Some(ProcessValidator {
             exe,
             snapshot: run_dir.join("checkpoints").join("validating"),
-            every,
-            next: Instant::now() + every,
+            due,
             running: None,
             failures: 0,
         })
@@ -85,8 +119,7 @@ impl ProcessValidator {
                 }
             }
         }
-        if Instant::now() >= self.next && trainer.agent().updates() > 0 {
-            self.next = Instant::now() + self.every;
+        if trainer.agent().updates() > 0 && self.is_due(trainer.state().episodes) {
             trainer.save_snapshot(&self.snapshot)?;
             match Command::new(&self.exe)
                 .arg("validate")
@@ -110,6 +143,27 @@ impl ProcessValidator {
             }
         }
         Ok(done)
+    }
+
+    /// Whether a validation is due; if so, the next one is scheduled (validations missed while
+    /// one ran are not made up: the next is the next multiple, or `every` from now).
+    fn is_due(&mut self, episodes: u64) -> bool {
+        match &mut self.due {
+            Due::Time { next, every } => {
+                let now = Instant::now();
+                if now < *next {
+                    return false;
+                }
+                *next = now + *every;
+            }
+            Due::Episodes { next, every } => {
+                if episodes < *next {
+                    return false;
+                }
+                *next = next_multiple(episodes, *every);
+            }
+        }
+        true
     }
 
     /// Ends validation at the end of a run: a validation still running is stopped and not
@@ -147,6 +201,11 @@ impl ProcessValidator {
     }
 }
 
+/// The first multiple of `every` above `n`.
+fn next_multiple(n: u64, every: u64) -> u64 {
+    (n / every + 1) * every
+}
+
 /// The `actor validate --json` summary on the last line of `out`.
 fn parse_summary(out: &str) -> Result<Validation, ValidatorError> {
     let line = out
@@ -173,6 +232,47 @@ fn parse_summary(out: &str) -> Result<Validation, ValidatorError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn episode_validations_fall_on_multiples_and_are_not_made_up() {
+        let train = TrainConfig {
+            validate_every: 25,
+            ..TrainConfig::default()
+        };
+        let mut v = ProcessValidator::new(
+            Path::new("/nonexistent"),
+            &train,
+            ValidationClock::Episodes,
+            0,
+        )
+        .unwrap();
+        assert!(!v.is_due(24));
+        assert!(v.is_due(25));
+        assert!(!v.is_due(26), "one validation per 25 episodes");
+        // A validation that ran while 60 more episodes finished: one is due, the next at 100.
+        assert!(v.is_due(87));
+        assert!(!v.is_due(99));
+        assert!(v.is_due(100));
+        // A resumed run at episode 130 validates first at 150.
+        let mut r = ProcessValidator::new(
+            Path::new("/nonexistent"),
+            &train,
+            ValidationClock::Episodes,
+            130,
+        )
+        .unwrap();
+        assert!(!r.is_due(149));
+        assert!(r.is_due(150));
+        // Off on either clock when its period is 0.
+        let off = TrainConfig {
+            validate_every: 0,
+            validate_every_s: 0.0,
+            ..TrainConfig::default()
+        };
+        for clock in [ValidationClock::Episodes, ValidationClock::Seconds] {
+            assert!(ProcessValidator::new(Path::new("/x"), &off, clock, 0).is_none());
+        }
+    }
 
     #[test]
     fn the_summary_is_read_from_the_last_line_and_bad_output_is_an_error() {

@@ -249,3 +249,38 @@ fn validation_decides_the_best_checkpoint_and_early_stopping() {
     assert!(lines[2].ends_with("2.0000,0.0000,100.0000"), "{}", lines[2]);
     assert!(lines[1].ends_with(",,,"), "{}", lines[1]);
 }
+
+#[test]
+fn early_stopping_waits_for_the_validations_a_lagging_evaluator_owes() {
+    // A distributed run's evaluator may fall behind its actors: patience 5 episodes at one
+    // validation every 2 is 2 validations without a better one, however many episodes finish.
+    let dir = tempfile::tempdir().unwrap();
+    let mut c = config();
+    c.train.validate_every = 2;
+    c.train.patience = 5;
+    let mut t = Trainer::open(&c, dir.path()).unwrap();
+    let mut sink = Collect::default();
+    t.publish_next(&mut sink).unwrap();
+    while t.learn(&mut source(&c, 3), &mut sink).unwrap() {}
+    let mut v = Scripted(vec![(1.0, 0.0, 300.0), (2.0, 0.0, 0.0), (3.0, 0.0, 0.0)]);
+    t.validate(&mut v).unwrap();
+    // Twelve episodes, no validation result yet: patience in episodes is spent, the run goes on.
+    for e in 0..12 {
+        assert_eq!(
+            t.end_episode(&episode(e as f32)).unwrap(),
+            None,
+            "episode {e}"
+        );
+    }
+    assert_eq!(t.state().episodes_since_best, 12);
+    // One worse validation: still one short.
+    t.validate(&mut v).unwrap();
+    assert_eq!(t.end_episode(&episode(0.0)).unwrap(), None);
+    // The second worse one: the next episode ends the run.
+    t.validate(&mut v).unwrap();
+    assert_eq!(t.state().validations_since_best, 2);
+    assert_eq!(
+        t.end_episode(&episode(0.0)).unwrap(),
+        Some(StopReason::EarlyStopping)
+    );
+}

@@ -11,12 +11,12 @@ use super::ConfigError;
 pub enum ValidationPiles {
     /// Episode i is the setting's episode of seed `validation_seed + i`: sizes and amounts
     /// drawn as in training.
-    #[default]
     Drawn,
     /// Only the setting's largest objects, each amount in turn: episode i is the first seed
     /// after episode i − 1's (from `validation_seed`) whose pile has the largest size and the
     /// (i mod amounts)-th amount. The smaller training objects pour without an outlier from
     /// any sensible spot, so their episodes cannot rank two policies.
+    #[default]
     Largest,
 }
 
@@ -26,29 +26,36 @@ pub enum ValidationPiles {
 pub struct TrainConfig {
     /// Most episodes in all ("epoch" 1000, Table 3.1).
     pub max_episodes: u64,
-    /// Early stopping: stop when the score has not improved for this many episodes (200).
+    /// Early stopping: stop when the score has not improved for this many episodes (200). With
+    /// validation, also only after `(patience − 1) / validate_every` validations without a
+    /// better one (19 for 200 and 10), the validations a serial run has in that span: a
+    /// distributed run's evaluator may fall behind its actors.
     pub patience: u64,
     /// Episodes averaged into the early-stopping score (mean training reward); ours: 100. (With
     /// 20 the score is so noisy that a lucky early window stops runs after 350–400 episodes.)
     pub score_window: usize,
-    /// Greedy validation: episodes between validations in serial and offline training (0: no
-    /// validation; then `checkpoints/best` and early stopping use the training reward as the
-    /// thesis does). Ours: 25 (10 with `validation_piles = "largest"` keeps better serial TD3
-    /// policies, but the main job then stops early: docs/results.md, "Validation on the largest
-    /// training objects"). Each validation runs the current policy
-    /// without exploration on the same `validation_episodes` episodes of the run's setting
+    /// Greedy validation: episodes between validations in serial and distributed training (0:
+    /// no validation; then `checkpoints/best` and early stopping use the training reward as the
+    /// thesis does). Distributed runs count the episodes their actors finished, and an
+    /// evaluator process validates a snapshot beside the learner. Ours: 10, with 20 episodes of
+    /// the largest objects (25 used to be the default with 10 drawn episodes; the largest-object
+    /// validation every 10 keeps better policies in serial and distributed runs:
+    /// docs/results.md, "Validation on the largest training objects"). Each validation runs the
+    /// current policy without exploration on the same `validation_episodes` episodes of the run's setting
     /// (`validation_piles`, seeds from `validation_seed`, never the testing seeds) from the
     /// nominal start; `checkpoints/best` is the policy with the fewest validation outliers (the
     /// higher reward breaks ties), and early stopping counts episodes since that improved.
     pub validate_every: u64,
-    /// Distributed runs: seconds between validations (ours: 30; 0: none).
+    /// Offline runs (`learner --from-dump`, which have no episodes): seconds between
+    /// validations (ours: 30; 0: none). Until 2026-12-20 distributed runs validated by time
+    /// too; a faster learner then made validations sparser per episode.
     pub validate_every_s: f64,
-    /// Episodes per validation (ours: 10; 20 with `largest`, four of each training amount).
+    /// Episodes per validation (ours: 20, four piles of each training amount with `largest`).
     pub validation_episodes: u32,
     /// Seed of the first validation episode (ours: 2,000,000; the benchmark's testing episodes
     /// use 1,000,000 + i and training episodes a splitmix hash of (seed, actor, episode)).
     pub validation_seed: u64,
-    /// Which piles the validation episodes pour (see [`ValidationPiles`]; ours: `drawn`).
+    /// Which piles the validation episodes pour (see [`ValidationPiles`]; ours: `largest`).
     pub validation_piles: ValidationPiles,
     /// Transitions in the replay before the first update ("enough samples", Algorithm 3.1,
     /// line 11); ours: one batch, 64.
@@ -81,11 +88,11 @@ impl Default for TrainConfig {
             max_episodes: 1000,
             patience: 200,
             score_window: 100,
-            validate_every: 25,
+            validate_every: 10,
             validate_every_s: 30.0,
-            validation_episodes: 10,
+            validation_episodes: 20,
             validation_seed: 2_000_000,
-            validation_piles: ValidationPiles::Drawn,
+            validation_piles: ValidationPiles::Largest,
             learning_starts: 64,
             updates_per_step: 1,
             weights_every: 1,
