@@ -261,7 +261,8 @@ fn early_stopping_waits_for_the_validations_a_lagging_evaluator_owes() {
     let mut t = Trainer::open(&c, dir.path()).unwrap();
     let mut sink = Collect::default();
     t.publish_next(&mut sink).unwrap();
-    while t.learn(&mut source(&c, 3), &mut sink).unwrap() {}
+    let mut src = source(&c, 3);
+    while t.learn(&mut src, &mut sink).unwrap() {}
     let mut v = Scripted(vec![(1.0, 0.0, 300.0), (2.0, 0.0, 0.0), (3.0, 0.0, 0.0)]);
     t.validate(&mut v).unwrap();
     // Twelve episodes, no validation result yet: patience in episodes is spent, the run goes on.
