@@ -612,9 +612,11 @@ impl Trainer {
 
     /// Whether early stopping's patience is spent: `train.patience` episodes without a better
     /// score. With validation, also as many validations as come in that span in a serial run,
-    /// `(patience − 1) / validate_every` (7 for 200 and 25): an evaluator process that falls
-    /// behind the actors of a distributed run must not end it on fewer validations. In serial
-    /// runs the second condition holds whenever the first does.
+    /// `(patience − 1) / validate_every` (19 for 200 and 10, 7 for 200 and 25): an evaluator
+    /// process that falls behind the actors of a distributed run must not end it on fewer
+    /// validations. In serial runs the second condition holds whenever the first does: a best
+    /// from the validation before episode k·every is followed, by episode k·every + patience − 1,
+    /// by the validations before episodes (k + j)·every for every j·every ≤ patience − 1.
     fn patience_spent(&self) -> bool {
         let t = &self.config.train;
         let episodes = self.state.episodes_since_best >= t.patience;
