@@ -193,15 +193,22 @@ impl Validator for Scripted {
     }
 }
 
-#[test]
-fn validation_decides_the_best_checkpoint_and_early_stopping() {
-    let dir = tempfile::tempdir().unwrap();
+/// A trainer in `dir` that validates every 2 episodes with patience 5, its first weights
+/// published.
+fn validating_trainer(dir: &Path) -> (RunConfig, Trainer, Collect) {
     let mut c = config();
     c.train.validate_every = 2;
     c.train.patience = 5;
-    let mut t = Trainer::open(&c, dir.path()).unwrap();
+    let mut t = Trainer::open(&c, dir).unwrap();
     let mut sink = Collect::default();
     t.publish_next(&mut sink).unwrap();
+    (c, t, sink)
+}
+
+#[test]
+fn validation_decides_the_best_checkpoint_and_early_stopping() {
+    let dir = tempfile::tempdir().unwrap();
+    let (c, mut t, mut sink) = validating_trainer(dir.path());
     // No validation before the first update.
     assert!(!t.validation_due());
     let mut src = source(&c, 3);
@@ -255,12 +262,7 @@ fn early_stopping_waits_for_the_validations_a_lagging_evaluator_owes() {
     // A distributed run's evaluator may fall behind its actors: patience 5 episodes at one
     // validation every 2 is 2 validations without a better one, however many episodes finish.
     let dir = tempfile::tempdir().unwrap();
-    let mut c = config();
-    c.train.validate_every = 2;
-    c.train.patience = 5;
-    let mut t = Trainer::open(&c, dir.path()).unwrap();
-    let mut sink = Collect::default();
-    t.publish_next(&mut sink).unwrap();
+    let (c, mut t, mut sink) = validating_trainer(dir.path());
     let mut src = source(&c, 3);
     while t.learn(&mut src, &mut sink).unwrap() {}
     let mut v = Scripted(vec![(1.0, 0.0, 300.0), (2.0, 0.0, 0.0), (3.0, 0.0, 0.0)]);

@@ -41,10 +41,11 @@ pub struct TrainConfig {
     /// the largest objects (25 used to be the default with 10 drawn episodes; the largest-object
     /// validation every 10 keeps better policies in serial and distributed runs:
     /// docs/results.md, "Validation on the largest training objects"). Each validation runs the
-    /// current policy without exploration on the same `validation_episodes` episodes of the run's setting
-    /// (`validation_piles`, seeds from `validation_seed`, never the testing seeds) from the
-    /// nominal start; `checkpoints/best` is the policy with the fewest validation outliers (the
-    /// higher reward breaks ties), and early stopping counts episodes since that improved.
+    /// current policy without exploration on the same `validation_episodes` episodes of the
+    /// run's setting (`validation_piles`, seeds from `validation_seed`, never the testing seeds)
+    /// from the nominal start; `checkpoints/best` is the policy with the fewest validation
+    /// outliers (the higher reward breaks ties), and early stopping counts episodes (and
+    /// validations, see `patience`) since that improved.
     pub validate_every: u64,
     /// Offline runs (`learner --from-dump`, which have no episodes): seconds between
     /// validations (ours: 30; 0: none). Until 2026-12-20 distributed runs validated by time
