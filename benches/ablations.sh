@@ -22,7 +22,8 @@ mkdir -p "$out"
 base="$out/pour.base.toml"
 cp deploy/pour.toml "$base"
 
-# Double-DQN on the default config (the ddqn variants change its ε schedule and target period).
+# Double-DQN on the default config (the ddqn variants revert its still bias and target period,
+# or change its ε schedule).
 ddqn() { sed 's/^algo = "td3" /algo = "ddqn" /' "$base"; }
 
 # variant → the line of pour.toml it replaces and the replacement.
@@ -36,12 +37,14 @@ edit() {
     best-by-training-reward) sed 's/^validate_every = 10 /validate_every = 0 /' "$base" ;;
     critic-kappa) sed 's/^critic_kappa = false /critic_kappa = true /' "$base" ;;
     ddqn) ddqn ;;
+    ddqn-no-still-bias) ddqn | sed 's/^still_bias = 0.5 /still_bias = 0.0 /' ;;
+    ddqn-target2) ddqn | sed 's/^target_update_every = 100 /target_update_every = 2 /' ;;
+    ddqn-thesis) ddqn | sed 's/^still_bias = 0.5 /still_bias = 0.0 /' \
+      | sed 's/^target_update_every = 100 /target_update_every = 2 /' ;;
     ddqn-slow-epsilon) ddqn | sed 's/^epsilon_decay = 0.001$/epsilon_decay = 0.0001/' ;;
     ddqn-ez) ddqn | sed 's/^epsilon_repeat_mu = 0.0 /epsilon_repeat_mu = 2.0 /' ;;
     ddqn-ez-slow-epsilon) ddqn | sed 's/^epsilon_repeat_mu = 0.0 /epsilon_repeat_mu = 2.0 /' \
       | sed 's/^epsilon_decay = 0.001$/epsilon_decay = 0.0001/' ;;
-    ddqn-slow-epsilon-target100) ddqn | sed 's/^epsilon_decay = 0.001$/epsilon_decay = 0.0001/' \
-      | sed 's/^target_update_every = 2$/target_update_every = 100/' ;;
     *) echo "unknown variant $1" >&2; exit 2 ;;
   esac
 }
@@ -52,6 +55,10 @@ one() {
   edit "$v" > "$dir/config.in.toml"
   if [ "$v" != default ] && cmp -s "$dir/config.in.toml" "$base"; then
     echo "variant $v changed nothing in deploy/pour.toml" >&2; exit 2
+  fi
+  # A Double-DQN variant must change more than the algorithm (a line its sed missed).
+  if [ "${v#ddqn-}" != "$v" ] && cmp -s "$dir/config.in.toml" <(ddqn); then
+    echo "variant $v changed nothing in Double-DQN's config" >&2; exit 2
   fi
   local t0=$SECONDS
   "$bin/supervisor" start --serial --json --config "$dir/config.in.toml" --seed "$s" \
@@ -67,7 +74,8 @@ ev = json.loads(open(f"{d}/eval.jsonl").read().strip().splitlines()[-1])
 tr = json.loads(open(f"{d}/train.json").read().strip().splitlines()[-1])
 print(json.dumps({"variant": v, "seed": int(s), "train_s": int(train_s), "episodes": tr["episodes"],
   "mean_outliers": ev["mean_outliers"], "acceptable_successes": ev["acceptable_successes"],
-  "mean_reward": ev["mean_reward"], "eval_episodes": ev["episodes"]}))
+  "mean_reward": ev["mean_reward"], "eval_episodes": ev["episodes"],
+  "in_box_fraction": ev["in_box_fraction"], "kept_in_cup": ev["kept_in_cup"]}))
 PY
   echo "done $v seed $s: $(tail -n 1 "$out/results.jsonl")" >&2
 }
@@ -87,14 +95,17 @@ import json, sys, collections
 rows = [json.loads(l) for l in open(f"{sys.argv[1]}/results.jsonl")]
 by = collections.OrderedDict()
 for r in rows: by.setdefault(r["variant"], []).append(r)
-print("| variant | seeds | testing outliers per seed | mean | AS per seed | mean reward |")
-print("|---|---|---|---|---|---|")
+# In box and kept in cup tell a pour from a pile that never left the cup (0 outliers either way).
+print("| variant | seeds | testing outliers per seed | mean | AS per seed | mean reward | in box % per seed | episodes kept in cup per seed |")
+print("|---|---|---|---|---|---|---|---|")
 for v, rs in by.items():
     rs.sort(key=lambda r: r["seed"])
     outl = ", ".join("%.2f" % r["mean_outliers"] for r in rs)
     acc = ", ".join(str(r["acceptable_successes"]) for r in rs)
     mean = sum(r["mean_outliers"] for r in rs) / len(rs)
     rew = sum(r["mean_reward"] for r in rs) / len(rs)
-    print(f"| {v} | {len(rs)} | {outl} | {mean:.2f} | {acc} | {rew:.1f} |")
+    inbox = ", ".join("%.1f" % (100 * r["in_box_fraction"]) for r in rs)
+    kept = ", ".join(str(r["kept_in_cup"]) for r in rs)
+    print(f"| {v} | {len(rs)} | {outl} | {mean:.2f} | {acc} | {rew:.1f} | {inbox} | {kept} |")
 PY
 cat "$out/table.md"

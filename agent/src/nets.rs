@@ -273,23 +273,35 @@ pub struct QNet {
 }
 
 impl QNet {
-    /// Builds the Q network under `p` for `n` actions.
+    /// Builds the Q network under `p` for `n` actions. `still` = (index, bias) adds `bias` to
+    /// that action's initial output bias (`AgentConfig::still_bias`); the draws are the same
+    /// with or without it.
     pub fn new(
         p: &nn::Path,
         layout: ObsLayout,
         n: usize,
         cfg: &NetConfig,
+        still: Option<(usize, f32)>,
         rng: &mut StdRng,
     ) -> Self {
+        // Drawn in the order trunk, head, κ branch, as always.
+        let trunk = Trunk::new(p, layout, 0, cfg, rng);
+        let head = uniform_linear_within(
+            p / "head",
+            cfg.hidden[1],
+            n,
+            (cfg.output_init > 0.0).then_some(cfg.output_init),
+            rng,
+        );
+        if let (Some((index, bias)), Some(bs)) = (still, head.bs.as_ref()) {
+            let mut slot = bs.narrow(0, index as i64, 1);
+            tch::no_grad(|| {
+                let _ = slot.g_add_scalar_(f64::from(bias));
+            });
+        }
         QNet {
-            trunk: Trunk::new(p, layout, 0, cfg, rng),
-            head: uniform_linear_within(
-                p / "head",
-                cfg.hidden[1],
-                n,
-                (cfg.output_init > 0.0).then_some(cfg.output_init),
-                rng,
-            ),
+            trunk,
+            head,
             kappa: KappaBranch::new(p, layout, n, cfg, rng),
         }
     }
@@ -344,6 +356,41 @@ mod tests {
             fan_in > 0.2,
             "U(±1/√fan_in): a drift of a fifth of the bound or more, got {fan_in}"
         );
+    }
+
+    #[test]
+    fn a_still_bias_makes_the_still_action_greedy_and_changes_nothing_else() {
+        let layout = pour_common::ObsMode::NonvisualKappa.layout();
+        let obs = Tensor::rand(
+            [256, layout.dim() as i64],
+            (tch::Kind::Float, tch::Device::Cpu),
+        ) * 0.4
+            - 0.2;
+        let q_of = |still| {
+            let vs = nn::VarStore::new(tch::Device::Cpu);
+            let q = QNet::new(
+                &vs.root(),
+                layout,
+                9,
+                &NetConfig::default(),
+                still,
+                &mut StdRng::seed_from_u64(0),
+            );
+            tch::no_grad(|| q.forward(&obs))
+        };
+        let (plain, biased) = (q_of(None), q_of(Some((5, 0.5))));
+        let diff = &biased - &plain;
+        // +0.5 on action 5 in every state, and the same draws everywhere else.
+        let expected = Tensor::zeros([1, 9], (tch::Kind::Float, tch::Device::Cpu));
+        let _ = expected.narrow(1, 5, 1).fill_(0.5);
+        assert!(diff.allclose(&expected.expand_as(&diff), 1e-6, 1e-6, false));
+        let greedy = biased.argmax(1, false);
+        assert_eq!(
+            greedy.eq(5).all().int64_value(&[]),
+            1,
+            "the still action in every state"
+        );
+        assert_eq!(plain.argmax(1, false).eq(5).all().int64_value(&[]), 0);
     }
 
     #[test]

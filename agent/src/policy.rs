@@ -52,6 +52,7 @@ impl Policy {
                 layout,
                 config.n_actions(),
                 &config.net,
+                config.still_bias(),
                 &mut rng,
             ))
         } else {

@@ -104,6 +104,13 @@ impl ObsMode {
     pub fn discrete_actions(self) -> usize {
         if self.visual() { 27 } else { 9 }
     }
+
+    /// Index of the discrete action that neither moves the cup nor changes ω, in the thesis's
+    /// order (Appendix A.1): 5 of the 9, 13 of the 27. The actor's action tables are checked
+    /// against it.
+    pub fn discrete_still_action(self) -> usize {
+        if self.visual() { 13 } else { 5 }
+    }
 }
 
 impl Algo {

@@ -106,6 +106,19 @@ mod tests {
     }
 
     #[test]
+    fn the_still_action_of_the_config_is_the_zero_action() {
+        // Double-DQN's `still_bias` names its action by index (pour_common, which cannot see
+        // these tables); the index must be the one that neither moves nor turns.
+        for mode in [
+            pour_common::ObsMode::NonvisualKappa,
+            pour_common::ObsMode::Structural,
+        ] {
+            let a = discrete(mode.discrete_still_action(), mode.visual()).unwrap();
+            assert_eq!(a, Action::default(), "{mode:?}");
+        }
+    }
+
+    #[test]
     fn continuous_actions_are_clipped_and_nan_is_ignored() {
         let a = Action::continuous(&[0.5, -0.03, f32::NAN]);
         assert_eq!(

@@ -102,15 +102,32 @@ impl Default for DdpgConfig {
 pub struct DdqnConfig {
     /// Learning rate λ (2.5e-4).
     pub lr: f64,
-    /// Updates between copies of the online network into the target network (2).
+    /// Updates between copies of the online network into the target network. Ours: 100
+    /// (**deviation**; thesis, Table 3.4: 2). With 2 the target is nearly the online network
+    /// and the Q values ran away: a mean Q of 5–14 in scaled reward units within 30 episodes,
+    /// where no return exceeds ~5 (docs/results.md, "Double-DQN: the still action and the
+    /// target period").
     pub target_update_every: u64,
+    /// Added to the initial bias of the Q network's output for the still action (the one that
+    /// neither moves the cup nor changes ω), in the learner's scaled reward units. Ours: 0.5
+    /// (**deviation**; the thesis: 0, no bias).
+    ///
+    /// Why: the wrist turns only in the frames a move leaves (issue 13), so a pour needs ~26
+    /// still steps in a row. A fresh Q network's greedy action is an arbitrary move in every
+    /// state, and ε-greedy's uniform draws pick the still action 1 time in 9, so neither ever
+    /// pours, and Double-DQN learns from timeouts only. With this bias a new Q network
+    /// starts by pouring wherever the cup is, as a new actor with `net.output_init` starts
+    /// near the zero action; with exploring starts the pours come from all over the plane.
+    /// Training moves the bias like any other weight.
+    pub still_bias: f32,
 }
 
 impl Default for DdqnConfig {
     fn default() -> Self {
         Self {
             lr: 2.5e-4,
-            target_update_every: 2,
+            target_update_every: 100,
+            still_bias: 0.5,
         }
     }
 }
@@ -211,6 +228,13 @@ impl AgentConfig {
         }
     }
 
+    /// The still action's index and the bias its initial Q value gets
+    /// ([`DdqnConfig::still_bias`]); `None` when there is none to add.
+    pub fn still_bias(&self) -> Option<(usize, f32)> {
+        (self.algo.discrete() && self.ddqn.still_bias != 0.0)
+            .then(|| (self.obs.discrete_still_action(), self.ddqn.still_bias))
+    }
+
     /// Per-component bounds of the continuous action.
     pub fn bounds(&self) -> Vec<f32> {
         let mut b = vec![self.action_bound; 2];
@@ -251,6 +275,9 @@ impl AgentConfig {
                     format!("{name} must lie in (0, 1]"),
                 ));
             }
+        }
+        if !self.ddqn.still_bias.is_finite() {
+            return bad("ddqn.still_bias must be finite");
         }
         if self.td3.policy_delay == 0 || self.ddqn.target_update_every == 0 {
             return bad("policy_delay and target_update_every must be at least 1");
@@ -303,7 +330,8 @@ mod tests {
             (2.5e-5, 2.5e-4, 0.01)
         );
         assert_eq!(c.td3.policy_delay, 2);
-        assert_eq!(c.ddqn.target_update_every, 2);
+        // Our deviations (documented on the fields); the thesis preset keeps Table 3.4's.
+        assert_eq!((c.ddqn.target_update_every, c.ddqn.still_bias), (100, 0.5));
         assert_eq!(c.net.hidden, [400, 300]);
         let code = AgentConfig::thesis_code(Algo::Td3, ObsMode::NonvisualKappa);
         assert_eq!((code.td3.tau, code.td3.target_noise_clip), (0.001, 0.004));

@@ -120,7 +120,8 @@ impl RunConfig {
 
     /// The thesis's numbers as they stand (`deploy/thesis.toml`): its tables' learning numbers
     /// with no reward scaling, OU exploration from a zero state every episode, no warm-up, no
-    /// exploring starts, the output layers initialised like the others, and `checkpoints/best`
+    /// exploring starts, the output layers initialised like the others, Double-DQN's target
+    /// copied every 2 updates with no bias for the still action, and `checkpoints/best`
     /// and early stopping on the training reward (no validation). The environment is the
     /// task's (`[env]` defaults, the same for every preset).
     pub fn thesis() -> RunConfig {
@@ -134,6 +135,8 @@ impl RunConfig {
             ..RunConfig::default()
         };
         c.agent.net.output_init = 0.0;
+        c.agent.ddqn.target_update_every = 2;
+        c.agent.ddqn.still_bias = 0.0;
         c.replay.timeouts_terminal = true;
         c.train.validate_every = 0;
         c.train.validate_every_s = 0.0;
@@ -199,6 +202,10 @@ mod tests {
         assert_eq!((t.agent.td3.actor_lr, t.agent.td3.tau), (2.5e-5, 0.01));
         assert_eq!((t.explore.warmup_steps, t.explore.random_starts), (0, 0.0));
         assert_eq!(t.train.validate_every, 0);
+        assert_eq!(
+            (t.agent.ddqn.target_update_every, t.agent.ddqn.still_bias),
+            (2, 0.0)
+        );
     }
 
     #[test]

@@ -80,9 +80,10 @@ impl Ddqn {
         let layout = config.obs.layout();
         let n = config.n_actions();
         let online_vs = VarStore::new(device);
-        let online = QNet::new(&online_vs.root(), layout, n, &config.net, &mut rng);
+        let still = config.still_bias();
+        let online = QNet::new(&online_vs.root(), layout, n, &config.net, still, &mut rng);
         let target_vs = VarStore::new(device);
-        let target = QNet::new(&target_vs.root(), layout, n, &config.net, &mut rng);
+        let target = QNet::new(&target_vs.root(), layout, n, &config.net, still, &mut rng);
         hard_copy(&target_vs, &online_vs);
         let opt = Adam::new(&online_vs, config.ddqn.lr);
         let mut ddqn = Ddqn {

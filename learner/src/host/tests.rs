@@ -141,7 +141,14 @@ fn the_host_q_net_is_the_q_net() {
         let layout = mode.layout();
         let n = 9;
         let vs = VarStore::new(Device::Cpu);
-        let net = QNet::new(&vs.root(), layout, n, &cfg, &mut StdRng::seed_from_u64(4));
+        let net = QNet::new(
+            &vs.root(),
+            layout,
+            n,
+            &cfg,
+            None,
+            &mut StdRng::seed_from_u64(4),
+        );
         let names = names_of(&vs);
         let mut host = HostNet::q_net(&Source::plain(&vs, Some(&names)), layout, n).unwrap();
         let (obs, _) = batch(mode, &[0.05, 0.05]);
