@@ -199,11 +199,17 @@ impl Default for AgentConfig {
 }
 
 impl AgentConfig {
-    /// The thesis's tables for `algo` on `obs`.
+    /// The thesis's tables for `algo` on `obs` (Double-DQN's as Table 3.4: the target copied
+    /// every 2 updates, no still bias); the other fields are the defaults.
     pub fn thesis(algo: Algo, obs: ObsMode) -> AgentConfig {
         AgentConfig {
             algo,
             obs,
+            ddqn: DdqnConfig {
+                target_update_every: 2,
+                still_bias: 0.0,
+                ..DdqnConfig::default()
+            },
             ..AgentConfig::default()
         }
     }
