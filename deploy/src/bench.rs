@@ -333,7 +333,24 @@ pub fn load(out: &Path) -> Result<Vec<Outcome>> {
         .collect()
 }
 
-/// The thesis-style table: per group the median seed (by mean outliers) and the best seed,
+/// The order in which the table ranks a group's seeds: by the share of the objects that did not
+/// reach the box (outliers and objects kept in the cup), the mean outliers breaking ties. A cup
+/// that never pours has no outliers, so ranking by outliers alone called such a seed the best
+/// (a Double-DQN seed that kept all 200 piles, 2026-12-20). For agents that keep nothing the
+/// order is the outliers' (the episodes are paired, so every seed has the same objects).
+/// Results written before the in-box column rank by outliers alone.
+fn rank(a: &Outcome, b: &Outcome) -> std::cmp::Ordering {
+    let key = |o: &Outcome| {
+        (
+            o.eval["in_box_fraction"].as_f64().map_or(0.0, |v| 1.0 - v),
+            o.eval["mean_outliers"].as_f64().unwrap_or(f64::NAN),
+        )
+    };
+    let (x, y) = (key(a), key(b));
+    x.0.total_cmp(&y.0).then(x.1.total_cmp(&y.1))
+}
+
+/// The thesis-style table: per group the median seed and the best seed (ranked by [`rank`]),
 /// then one row per agent with wall time and env steps.
 pub fn table(outcomes: &[Outcome]) -> String {
     let mut groups: Vec<String> = Vec::new();
@@ -348,7 +365,7 @@ pub fn table(outcomes: &[Outcome]) -> String {
     );
     for g in &groups {
         let mut rows: Vec<&Outcome> = outcomes.iter().filter(|o| &o.job.group == g).collect();
-        rows.sort_by(|a, b| f(&a.eval, "mean_outliers").total_cmp(&f(&b.eval, "mean_outliers")));
+        rows.sort_by(|a, b| rank(a, b));
         let median = rows[(rows.len() - 1) / 2];
         for (label, o) in [("median", median), ("best", rows[0])] {
             out += &format!(
@@ -428,4 +445,52 @@ pub fn curves(outcomes: &[Outcome], out: &Path) -> Result<Vec<PathBuf>> {
         written.push(path);
     }
     Ok(written)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn outcome(seed: u64, mean_outliers: f64, in_box_fraction: f64) -> Outcome {
+        Outcome {
+            job: Job {
+                group: "G".into(),
+                algo: Algo::Ddqn,
+                obs: ObsMode::NonvisualKappa,
+                seed,
+                shapes: None,
+                thesis: false,
+            },
+            train: serde_json::json!({}),
+            eval: serde_json::json!({
+                "mean_outliers": mean_outliers,
+                "in_box_fraction": in_box_fraction,
+            }),
+            train_s: 0.0,
+            eval_s: 0.0,
+        }
+    }
+
+    #[test]
+    fn a_seed_that_keeps_its_piles_ranks_last_not_best() {
+        // Seed 4 has the fewest outliers because it never pours (nothing reaches the box).
+        let rows = [
+            outcome(0, 0.74, 0.982),
+            outcome(1, 0.62, 0.985),
+            outcome(2, 1.12, 0.972),
+            outcome(3, 0.85, 0.979),
+            outcome(4, 0.04, 0.0),
+        ];
+        let t = table(&rows);
+        assert!(t.contains("| G, median seed (3) |"), "{t}");
+        assert!(t.contains("| G, best seed (1) |"), "{t}");
+        // Without the in-box column (old results) the outliers decide.
+        let mut old = rows.clone();
+        for o in &mut old {
+            o.eval.as_object_mut().unwrap().remove("in_box_fraction");
+        }
+        let t = table(&old);
+        assert!(t.contains("| G, median seed (0) |"), "{t}");
+        assert!(t.contains("| G, best seed (4) |"), "{t}");
+    }
 }

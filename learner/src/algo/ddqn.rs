@@ -309,11 +309,13 @@ mod tests {
     /// The fused loops take the steps the previous formulation takes, within float rounding.
     #[test]
     fn the_update_is_the_previous_formulation() {
-        let config = AgentConfig {
+        let mut config = AgentConfig {
             algo: pour_common::Algo::Ddqn,
             batch_size: 32,
             ..AgentConfig::default()
         };
+        // Six updates must copy the target too (the default copies it every 100).
+        config.ddqn.target_update_every = 2;
         let mut new = Ddqn::new(config.clone(), Device::Cpu);
         let mut old = Ddqn::new(config, Device::Cpu);
         assert_same_updates(6, &mut new, &mut old, previous_update);
