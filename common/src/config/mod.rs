@@ -125,18 +125,18 @@ impl RunConfig {
     /// and early stopping on the training reward (no validation). The environment is the
     /// task's (`[env]` defaults, the same for every preset).
     pub fn thesis() -> RunConfig {
+        let ours = AgentConfig::default();
         let mut c = RunConfig {
             agent: AgentConfig {
                 reward_scale: 1.0,
                 action_l2: 0.0,
-                ..AgentConfig::default()
+                // Table 3.4's Double-DQN numbers, kept in one place.
+                ..AgentConfig::thesis(ours.algo, ours.obs)
             },
             explore: ExploreConfig::thesis(),
             ..RunConfig::default()
         };
         c.agent.net.output_init = 0.0;
-        c.agent.ddqn.target_update_every = 2;
-        c.agent.ddqn.still_bias = 0.0;
         c.replay.timeouts_terminal = true;
         c.train.validate_every = 0;
         c.train.validate_every_s = 0.0;
