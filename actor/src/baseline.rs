@@ -31,6 +31,9 @@ pub struct EpisodeResult {
     /// Where the cup centre ended, relative to the box's top centre (y toward the box side, z
     /// up), m: for a policy that holds still while pouring, where it poured.
     pub end: [f32; 2],
+    /// The cup's angular velocity ω at the end, rad/s: how fast it poured (ω₀ throughout for
+    /// the non-visual models, which do not steer it).
+    pub end_omega: f32,
 }
 
 impl EpisodeResult {
@@ -75,6 +78,7 @@ impl EpisodeResult {
                 last.observation.get(2).copied().unwrap_or(f32::NAN),
                 last.observation.get(3).copied().unwrap_or(f32::NAN),
             ],
+            end_omega: last.observation.get(1).copied().unwrap_or(f32::NAN),
         }
     }
 }

@@ -301,6 +301,7 @@ mod tests {
             truncated: false,
             side: 0.02,
             end: [0.0, 0.0],
+            end_omega: -0.4,
         };
         // A pour, a cup that kept its pile, and one that kept 1 of 40 (under 5 %).
         let s = Summary::of(&[episode(40, 0, 0), episode(0, 40, 0), episode(38, 1, 1)]);

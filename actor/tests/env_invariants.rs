@@ -234,6 +234,8 @@ fn rotation_terminates_and_the_step_limit_truncates() {
     let mut env = PourEnv::new(EnvConfig::default()).unwrap();
     let r = baseline::stay(&mut env, 3).unwrap();
     assert!(!r.truncated && r.steps < 80);
+    // A non-visual episode turns at the fixed ω₀ throughout.
+    assert_eq!(r.end_omega, EnvConfig::default().omega_initial);
     // No rotation and no movement at all (a square that contains the start, so a zero action is
     // never clipped): the episode runs into the 80-step limit, which is a truncation.
     let mut env = PourEnv::new(EnvConfig {
@@ -293,6 +295,14 @@ fn a_cup_turned_fast_past_the_done_angle_pours_its_pile_before_it_is_counted() {
             }
         };
         assert!(last.terminated && steps < 20, "seed {seed}: {steps} steps");
+        // The result reports the speed the steps reached: ω₀ − 0.1 per step.
+        let r = baseline::EpisodeResult::from_last_step(seed, 0.0, &last);
+        let expected = EnvConfig::default().omega_initial - 0.1 * steps as f32;
+        assert!(
+            (r.end_omega - expected).abs() < 1e-4,
+            "{} against {expected}",
+            r.end_omega
+        );
         let c = last.info.counts;
         assert_eq!(c.in_box + c.in_cup + c.outliers, 40);
         assert!(

@@ -107,6 +107,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
             "episode": i, "seed": r.seed, "objects": r.total, "side": r.side, "in_box": r.in_box,
             "in_cup": r.in_cup, "outliers": r.outliers, "reward": r.reward, "steps": r.steps,
             "truncated": r.truncated, "end_dy": r.end[0], "end_dz": r.end[1],
+            "end_omega": r.end_omega,
         });
         if json {
             println!("{line}");
