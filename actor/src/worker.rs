@@ -135,6 +135,7 @@ pub struct ActorWorker {
     episode_seed: u64,
     steps: u64,
     random_starts: f32,
+    random_start_omega: Vec<f32>,
 }
 
 impl ActorWorker {
@@ -165,6 +166,7 @@ impl ActorWorker {
             episode_seed: 0,
             steps: 0,
             random_starts: config.explore.random_starts,
+            random_start_omega: config.explore.random_start_omega.clone(),
         })
     }
 
@@ -214,7 +216,12 @@ impl ActorWorker {
             let mut rng = StdRng::seed_from_u64(self.episode_seed ^ 0x5354_4152_5453);
             if rng.random::<f32>() < self.random_starts {
                 let start = self.env.random_start(&mut rng);
-                return Ok(self.env.reset_at(self.episode_seed, start)?);
+                // Drawn after the start, so the start is the same with or without it.
+                let omega = match self.random_start_omega[..] {
+                    [lo, hi] if self.env.visual() => Some(rng.random_range(lo..=hi)),
+                    _ => None,
+                };
+                return Ok(self.env.reset_at(self.episode_seed, start, omega)?);
             }
         }
         Ok(self.env.reset(self.episode_seed)?)
@@ -282,5 +289,35 @@ mod tests {
         }
         assert_eq!(episode_seed(1, 2, 3), episode_seed(1, 2, 3));
         assert_ne!(episode_seed(1, 2, 3), episode_seed(2, 2, 3));
+    }
+
+    /// ω at the start of episodes 0..4 of a run whose every episode is an exploring start.
+    fn start_omegas(obs: pour_common::ObsMode, range: Vec<f32>) -> Vec<f32> {
+        let mut config = RunConfig::default();
+        config.agent.obs = obs;
+        config.explore.random_starts = 1.0;
+        config.explore.random_start_omega = range;
+        let mut w = ActorWorker::new(0, &config).unwrap();
+        let at = w.env.observation_names().iter().position(|n| n == "omega");
+        let at = at.expect("every mode observes ω");
+        (0..4)
+            .map(|e| {
+                w.episode_seed = episode_seed(0, 0, e);
+                w.reset_env().unwrap()[at]
+            })
+            .collect()
+    }
+
+    #[test]
+    fn visual_exploring_starts_turn_at_a_drawn_omega_and_non_visual_ones_at_omega0() {
+        use pour_common::ObsMode;
+        let w0 = crate::env::EnvConfig::default().omega_initial;
+        let drawn = start_omegas(ObsMode::Structural, vec![-3.0, -1.0]);
+        assert!(drawn.iter().all(|w| (-3.0..=-1.0).contains(w)), "{drawn:?}");
+        assert!(drawn.windows(2).any(|p| p[0] != p[1]), "{drawn:?}");
+        let fixed = start_omegas(ObsMode::NonvisualKappa, vec![-3.0, -1.0]);
+        assert!(fixed.iter().all(|&w| w == w0), "{fixed:?}");
+        let off = start_omegas(ObsMode::Structural, Vec::new());
+        assert!(off.iter().all(|&w| w == w0), "{off:?}");
     }
 }

@@ -39,11 +39,12 @@ fn exploring_starts_put_the_cup_upright_anywhere_reachable_with_the_same_pile() 
     for _ in 0..6 {
         let start = env.random_start(&mut rng);
         assert!(env.reachable(start[0], start[1]), "{start:?}");
-        let obs = env.reset_at(5, start).unwrap();
+        let obs = env.reset_at(5, start, Some(-2.0)).unwrap();
         let cup = env.cup();
         assert!((cup[0] - start[0]).abs() < 1e-4 && (cup[1] - start[1]).abs() < 1e-4);
         // Upright (θ = 0), same κ (same pile), other Δy, Δz.
         assert!(obs[0].abs() < 1e-4, "θ {}", obs[0]);
+        assert_eq!(obs[1], nominal[1], "a non-visual cup keeps ω₀");
         assert_eq!(obs.last(), nominal.last(), "same pile");
         let counts = env.scene().unwrap().count();
         assert_eq!(counts.in_cup, counts.total(), "the pile settles in the cup");
@@ -52,9 +53,37 @@ fn exploring_starts_put_the_cup_upright_anywhere_reachable_with_the_same_pile() 
     }
     assert!(far >= 3, "starts spread over the plane");
     // A start outside the plane is clipped into it.
-    env.reset_at(5, [5.0, 5.0]).unwrap();
+    env.reset_at(5, [5.0, 5.0], None).unwrap();
     let [y, z] = env.cup();
     assert!(env.reachable(y, z));
+}
+
+#[test]
+fn a_visual_exploring_start_turns_at_the_omega_it_is_given() {
+    let config = EnvConfig {
+        obs: ObsMode::Structural,
+        ..EnvConfig::default()
+    };
+    let limit = config.speed_limit;
+    let mut env = PourEnv::new(config).unwrap();
+    let nominal = env.reset(5).unwrap();
+    let start = env.cup();
+    let obs = env.reset_at(5, start, Some(-2.0)).unwrap();
+    assert_eq!(obs[1], -2.0, "ω is the given one");
+    assert_ne!(nominal[1], obs[1]);
+    // The first step turns the cup at that ω (no Δω): θ after one step is ω·step time.
+    let s = env.step(Action::continuous(&[0.0, 0.0, 0.0])).unwrap();
+    let turned = s.observation[0];
+    env.reset(5).unwrap();
+    let slow = env.step(Action::continuous(&[0.0, 0.0, 0.0])).unwrap();
+    assert!(
+        turned.abs() > 4.0 * slow.observation[0].abs(),
+        "θ {turned} at ω −2 against {} at ω₀",
+        slow.observation[0]
+    );
+    // Beyond the speed limit it is clamped.
+    let obs = env.reset_at(5, start, Some(-10.0)).unwrap();
+    assert_eq!(obs[1], -limit);
 }
 
 #[test]

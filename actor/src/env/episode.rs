@@ -205,9 +205,24 @@ impl PourEnv {
     /// Like [`PourEnv::reset`], but the cup starts upright with its centre at `start` (y, z,
     /// world, m), clipped to the movement plane and the cup's clearance, instead of at the
     /// perturbed nominal start: training's exploring starts (`[explore] random_starts`). The
-    /// pile and the perturbation draws are the same as `reset(seed)`'s.
-    pub fn reset_at(&mut self, seed: u64, start: [f32; 2]) -> Result<Vec<f32>, EnvError> {
-        self.reset_inner(seed, None, Some(start))
+    /// pile and the perturbation draws are the same as `reset(seed)`'s. A visual mode's cup
+    /// turns at `omega` (rad/s, clamped to the speed limit) from the first step where it is
+    /// given (`[explore] random_start_omega`); a non-visual mode ignores it (ω stays ω₀).
+    pub fn reset_at(
+        &mut self,
+        seed: u64,
+        start: [f32; 2],
+        omega: Option<f32>,
+    ) -> Result<Vec<f32>, EnvError> {
+        let obs = self.reset_inner(seed, None, Some(start))?;
+        match omega {
+            Some(w) if self.visual() => {
+                let limit = self.config.speed_limit;
+                self.omega = w.clamp(-limit, limit);
+                Ok(self.observe())
+            }
+            _ => Ok(obs),
+        }
     }
 
     /// A point drawn uniformly from the reachable movement plane (y uniform over the plane,

@@ -55,6 +55,12 @@ pub struct ExploreConfig {
     /// **Deviation** where set: the critic then sees pours from the whole plane, while the
     /// greedy policy is still validated and evaluated from the nominal start. Ours: 0.5.
     pub random_starts: f32,
+    /// Visual agents (which steer ω): the range [lo, hi] of ω (rad/s, clockwise negative) an
+    /// exploring start turns at from its first step, drawn uniformly; empty (ours and the
+    /// thesis's): ω₀ as every other episode. **Deviation** where set: the critic then sees how
+    /// fast and slow turns pour from everywhere on the plane, not only the turns its policy
+    /// chose. Non-visual agents cannot change ω and always start at ω₀.
+    pub random_start_omega: Vec<f32>,
     /// Ape-X's per-actor exploration (Horgan et al. 2018): in a distributed run of N actors,
     /// actor i explores with its noise σ (TD3, DDPG) and its ε (Double-DQN) multiplied by
     /// `actor_base`^(`actor_alpha`·i/(N − 1)), so actor 0 explores as the config says and the
@@ -104,6 +110,7 @@ impl ExploreConfig {
             },
             warmup_steps: 0,
             random_starts: 0.0,
+            random_start_omega: Vec::new(),
             actor_alpha: 0.0,
             actor_base: 0.4,
             epsilon_start: 1.0,
@@ -191,6 +198,11 @@ impl ExploreConfig {
         if !(0.0..=1.0).contains(&self.random_starts) {
             return bad("random_starts must lie in [0, 1]");
         }
+        match self.random_start_omega[..] {
+            [] => {}
+            [lo, hi] if lo.is_finite() && hi.is_finite() && lo <= hi => {}
+            _ => return bad("random_start_omega must be [] or [lo, hi] with lo ≤ hi, rad/s"),
+        }
         if !(self.epsilon_decay >= 0.0 && self.epsilon_decay.is_finite()) {
             return bad("epsilon_decay must be finite and ≥ 0");
         }
@@ -252,5 +264,24 @@ mod tests {
             ..ExploreConfig::default()
         };
         assert!(bad.validate().is_err());
+    }
+
+    #[test]
+    fn an_omega_start_range_is_empty_or_an_ordered_pair() {
+        let with = |r: Vec<f32>| ExploreConfig {
+            random_start_omega: r,
+            ..ExploreConfig::default()
+        };
+        assert!(with(vec![]).validate().is_ok());
+        assert!(with(vec![-3.14, 0.0]).validate().is_ok());
+        assert!(with(vec![-1.0, -1.0]).validate().is_ok());
+        for bad in [
+            vec![0.0, -1.0],
+            vec![-1.0],
+            vec![-3.0, -2.0, -1.0],
+            vec![f32::NAN, 0.0],
+        ] {
+            assert!(with(bad.clone()).validate().is_err(), "{bad:?}");
+        }
     }
 }
