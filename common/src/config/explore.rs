@@ -59,7 +59,9 @@ pub struct ExploreConfig {
     /// exploring start turns at from its first step, drawn uniformly; empty (ours and the
     /// thesis's): ω₀ as every other episode. **Deviation** where set: the critic then sees how
     /// fast and slow turns pour from everywhere on the plane, not only the turns its policy
-    /// chose. Non-visual agents cannot change ω and always start at ω₀.
+    /// chose. Non-visual agents cannot change ω and always start at ω₀. Ours: [−3.14, 0], every
+    /// clockwise speed the arm allows (TD3 structural: median of 3 seeds 4.20 → 1.38 outliers,
+    /// docs/results.md); thesis: [].
     pub random_start_omega: Vec<f32>,
     /// Ape-X's per-actor exploration (Horgan et al. 2018): in a distributed run of N actors,
     /// actor i explores with its noise σ (TD3, DDPG) and its ε (Double-DQN) multiplied by
@@ -88,10 +90,11 @@ pub struct ExploreConfig {
 
 impl Default for ExploreConfig {
     /// Ours (`deploy/pour.toml`): the thesis's exploration with exploring starts for half the
-    /// training episodes.
+    /// training episodes, a visual agent's turning at any clockwise speed.
     fn default() -> Self {
         Self {
             random_starts: 0.5,
+            random_start_omega: vec![-3.14, 0.0],
             ..ExploreConfig::thesis()
         }
     }
@@ -273,6 +276,8 @@ mod tests {
             ..ExploreConfig::default()
         };
         assert!(with(vec![]).validate().is_ok());
+        assert_eq!(ExploreConfig::default().random_start_omega, [-3.14, 0.0]);
+        assert!(ExploreConfig::thesis().random_start_omega.is_empty());
         assert!(with(vec![-3.14, 0.0]).validate().is_ok());
         assert!(with(vec![-1.0, -1.0]).validate().is_ok());
         for bad in [
