@@ -25,7 +25,7 @@ pub use sensors::{Cam1Config, Cam2Config};
     clippy::approx_constant,
     reason = "UR rates the joints at 3.14 rad/s; it is not π"
 )]
-const UR5_JOINT_SPEED: f32 = 3.14;
+pub(crate) const UR5_JOINT_SPEED: f32 = 3.14;
 
 /// Every number of the environment; defaults are the thesis's unless a field says otherwise.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
