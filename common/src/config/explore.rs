@@ -57,8 +57,8 @@ pub struct ExploreConfig {
     /// greedy policy is still validated and evaluated from the nominal start. Ours: 0.5.
     pub random_starts: f32,
     /// Visual agents (which steer ω): the range [lo, hi] of ω (rad/s, clockwise negative) an
-    /// exploring start turns at from its first step, drawn uniformly; empty (ours and the
-    /// thesis's): ω₀ as every other episode. **Deviation** where set: the critic then sees how
+    /// exploring start turns at from its first step, drawn uniformly; empty (the thesis's): ω₀,
+    /// as every other episode. **Deviation** where set: the critic then sees how
     /// fast and slow turns pour from everywhere on the plane, not only the turns its policy
     /// chose. Non-visual agents cannot change ω and always start at ω₀. Ours: [−3.14, 0], every
     /// clockwise speed the arm allows (TD3 structural: median of 3 seeds 4.20 → 1.38 outliers,
