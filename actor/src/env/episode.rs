@@ -199,7 +199,7 @@ impl PourEnv {
     /// Starts an episode: draws the pile, perturbs joints 2 and 3, drops the objects into the
     /// cup and lets them settle. Everything random comes from `seed`.
     pub fn reset(&mut self, seed: u64) -> Result<Vec<f32>, EnvError> {
-        self.reset_inner(seed, None, None)
+        self.reset_inner(seed, None, None, None)
     }
 
     /// Like [`PourEnv::reset`], but the cup starts upright with its centre at `start` (y, z,
@@ -214,15 +214,11 @@ impl PourEnv {
         start: [f32; 2],
         omega: Option<f32>,
     ) -> Result<Vec<f32>, EnvError> {
-        let obs = self.reset_inner(seed, None, Some(start))?;
-        match omega {
-            Some(w) if self.visual() => {
-                let limit = self.config.speed_limit;
-                self.omega = w.clamp(-limit, limit);
-                Ok(self.observe())
-            }
-            _ => Ok(obs),
-        }
+        let limit = self.config.speed_limit;
+        let omega = omega
+            .filter(|_| self.visual())
+            .map(|w| w.clamp(-limit, limit));
+        self.reset_inner(seed, None, Some(start), omega)
     }
 
     /// A point drawn uniformly from the reachable movement plane (y uniform over the plane,
@@ -237,7 +233,7 @@ impl PourEnv {
     /// Like [`PourEnv::reset`] but with `amount` objects whatever the setting says (benchmarks,
     /// tests); the size and shape still come from the setting and `seed`.
     pub fn reset_with_amount(&mut self, seed: u64, amount: u32) -> Result<Vec<f32>, EnvError> {
-        self.reset_inner(seed, Some(amount), None)
+        self.reset_inner(seed, Some(amount), None, None)
     }
 
     /// The pile `reset(seed)` draws (the first draws of the episode's generator), without
@@ -252,6 +248,7 @@ impl PourEnv {
         seed: u64,
         amount: Option<u32>,
         start_at: Option<[f32; 2]>,
+        omega: Option<f32>,
     ) -> Result<Vec<f32>, EnvError> {
         let mut rng = StdRng::seed_from_u64(seed);
         let c = &self.config;
@@ -291,7 +288,7 @@ impl PourEnv {
         scene.fill(&pile, c.fill_frames, &mut rng);
         self.scene = Some(scene);
         self.pile = Some(pile);
-        self.omega = c.omega_initial;
+        self.omega = omega.unwrap_or(c.omega_initial);
         self.steps = 0;
         self.done = false;
         Ok(self.observe())
