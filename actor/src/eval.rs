@@ -63,10 +63,20 @@ pub fn evaluate_observed(
 /// Greedy validation during training: one environment and one policy kept between runs, each
 /// run loading the newest weights and playing the same episodes without exploration, from the
 /// nominal start (the episodes' seeds: [`validation_seeds`]).
+///
+/// Each run plays first the episodes that have lost the most objects in all earlier runs, then
+/// the largest piles. Every episode builds its scene afresh, so the order changes no episode's
+/// result, and the results are put back in the validation's order before they are summed (the
+/// same floating sums). It only makes a run that cannot beat the best
+/// ([`ValidationRunner::run`] with `beat`) find out sooner.
 pub struct ValidationRunner {
     env: PourEnv,
     chooser: Chooser,
     seeds: Vec<u64>,
+    /// Objects each episode's pile has.
+    amounts: Vec<u32>,
+    /// Objects each episode left out of the box, summed over the runs that played it.
+    lost: Vec<u64>,
 }
 
 impl ValidationRunner {
@@ -82,29 +92,107 @@ impl ValidationRunner {
         let policy = Policy::new(agent)?;
         check_modes(&env_config, &policy)?;
         let env = PourEnv::new(env_config)?;
+        let seeds = validation_seeds(&env, episodes, seed, piles);
         Ok(ValidationRunner {
-            seeds: validation_seeds(&env, episodes, seed, piles),
+            lost: vec![0; seeds.len()],
+            amounts: seeds.iter().map(|&s| env.pile_of(s).amount).collect(),
+            seeds,
             env,
             chooser: Chooser::greedy(policy),
         })
     }
 
-    /// Plays the validation episodes with `weights`: their summary and the mean number of
-    /// objects left in the cup (a cup that never pours has no outliers).
-    pub fn run(&mut self, weights: &pour_common::Weights) -> Result<(Summary, f64), WorkerError> {
+    /// Plays the validation episodes with `weights`, in order. With `beat` (the best
+    /// validation's objects per episode not in the box, [`ValidationRun::not_in_box`]), it
+    /// stops after the first episode from which the run can no longer reach `beat` or below
+    /// ([`ValidationRun::cannot_reach`]): such a run could not have become the best.
+    pub fn run(
+        &mut self,
+        weights: &pour_common::Weights,
+        beat: Option<f64>,
+    ) -> Result<ValidationRun, WorkerError> {
         self.chooser.policy.load_weights(weights)?;
-        let mut results = Vec::with_capacity(self.seeds.len());
-        for &seed in &self.seeds {
-            results.push(greedy_episode(
+        let mut order: Vec<usize> = (0..self.seeds.len()).collect();
+        order.sort_by_key(|&i| {
+            (
+                std::cmp::Reverse(self.lost[i]),
+                std::cmp::Reverse(self.amounts[i]),
+                i,
+            )
+        });
+        let mut played = vec![None; self.seeds.len()];
+        let mut run = ValidationRun {
+            results: Vec::with_capacity(self.seeds.len()),
+            planned: self.seeds.len(),
+        };
+        for i in order {
+            let r = greedy_episode(
                 &mut self.env,
                 &mut self.chooser,
                 0,
-                seed,
+                self.seeds[i],
                 &mut |_, _, _| {},
-            )?);
+            )?;
+            self.lost[i] += u64::from(r.outliers + r.in_cup);
+            played[i] = Some(r);
+            run.results.push(r);
+            if beat.is_some_and(|b| run.cannot_reach(b)) {
+                break;
+            }
         }
-        let in_cup = results.iter().map(|r| r.in_cup as f64).sum::<f64>();
-        Ok((Summary::of(&results), in_cup / results.len().max(1) as f64))
+        // The validation's order, whatever order they were played in.
+        run.results = played.into_iter().flatten().collect();
+        Ok(run)
+    }
+}
+
+/// The episodes one validation ran ([`ValidationRunner::run`]).
+#[derive(Debug, Clone)]
+pub struct ValidationRun {
+    /// Each episode run, in the validation's order (not the order they were played in).
+    pub results: Vec<EpisodeResult>,
+    /// The episodes a whole validation has (more than `results` when it was cut short).
+    pub planned: usize,
+}
+
+impl ValidationRun {
+    /// The thesis's summary of the episodes run.
+    pub fn summary(&self) -> Summary {
+        Summary::of(&self.results)
+    }
+
+    /// Mean objects left in the cup at the end of the episodes run (a cup that never pours
+    /// has no outliers).
+    pub fn mean_in_cup(&self) -> f64 {
+        self.in_cup_sum() / self.results.len().max(1) as f64
+    }
+
+    /// Objects per episode that did not end in the box, over the episodes run: mean outliers
+    /// plus mean left in the cup, computed as the learner ranks validations.
+    pub fn not_in_box(&self) -> f64 {
+        self.summary().mean_outliers + self.mean_in_cup()
+    }
+
+    /// Whether the whole validation's [`ValidationRun::not_in_box`] must exceed `beat`,
+    /// whatever the episodes not run yet hold. The objects outside the box so far, divided by
+    /// the *planned* episodes, are a lower bound of the whole run's mean: the remaining
+    /// episodes add objects, never remove them. The bound is computed with the same floating
+    /// operations as the whole run's mean (sums of whole numbers, exact; one division each;
+    /// one addition), each of them monotonic, so "bound > beat" implies "mean > beat" exactly:
+    /// a run cut here could not have tied either.
+    pub fn cannot_reach(&self, beat: f64) -> bool {
+        let n = self.planned.max(1) as f64;
+        let outliers = self.results.iter().map(|r| r.outliers as f64).sum::<f64>();
+        outliers / n + self.in_cup_sum() / n > beat
+    }
+
+    /// Whether the run stopped before its planned episodes.
+    pub fn cut_short(&self) -> bool {
+        self.results.len() < self.planned
+    }
+
+    fn in_cup_sum(&self) -> f64 {
+        self.results.iter().map(|r| r.in_cup as f64).sum::<f64>()
     }
 }
 
@@ -262,6 +350,60 @@ mod tests {
         env.reset(seeds[1]).unwrap();
         let scene = env.scene().unwrap();
         assert_eq!(scene.objects.len(), amounts[1] as usize);
+    }
+
+    /// Validations give the same results whatever order they play their episodes in (the
+    /// largest piles first, then the worst so far first). One told the best stops at the first episode after
+    /// which it cannot reach it; told a tie (the whole run's own score), it plays them all,
+    /// since the reward may still break the tie.
+    #[test]
+    fn a_validation_stops_once_it_cannot_reach_the_best() {
+        use pour_common::ObsMode;
+        let agent = pour_agent::AgentConfig {
+            obs: ObsMode::NonvisualKappa,
+            ..pour_agent::AgentConfig::default()
+        };
+        let env = EnvConfig {
+            obs: ObsMode::NonvisualKappa,
+            ..EnvConfig::default()
+        };
+        let mut runner =
+            ValidationRunner::new(&agent, env, 4, 2_000_000, ValidationPiles::Drawn).unwrap();
+        // Every weight 0.3: the actor's output saturates, a constant full-speed drift away
+        // from the nominal start, which spills.
+        let policy = Policy::new(&agent).unwrap();
+        let weights = pour_common::Weights {
+            version: 1,
+            algo: agent.algo,
+            obs: agent.obs,
+            data: vec![0.3; policy.flat().len()],
+        };
+        let whole = runner.run(&weights, None).unwrap();
+        assert_eq!((whole.results.len(), whole.planned), (4, 4));
+        assert!(!whole.cut_short());
+        let seeds: Vec<u64> = whole.results.iter().map(|r| r.seed).collect();
+        assert_eq!(seeds, runner.seeds);
+        let lost = |r: &EpisodeResult| r.outliers + r.in_cup;
+        // The first played once losses are known: the most lost, then the largest pile.
+        let worst = (0..4)
+            .max_by_key(|&i| (lost(&whole.results[i]), whole.results[i].total, 3 - i))
+            .unwrap();
+        assert!(
+            lost(&whole.results[worst]) > 0,
+            "the drifting policy leaves some object out of the box"
+        );
+        // Played worst first now, summed in the validation's order: the same run.
+        let again = runner.run(&weights, None).unwrap();
+        assert_eq!(again.results, whole.results);
+        assert_eq!(again.summary().mean_reward, whole.summary().mean_reward);
+        let tie = runner.run(&weights, Some(whole.not_in_box())).unwrap();
+        assert_eq!(tie.results, whole.results);
+        // Half of what the worst episode leaves out, per planned episode: out of reach after
+        // that episode, which is played first.
+        let beat = f64::from(lost(&whole.results[worst])) / 4.0 / 2.0;
+        let cut = runner.run(&weights, Some(beat)).unwrap();
+        assert_eq!(cut.results, [whole.results[worst]]);
+        assert!(cut.cut_short() && cut.cannot_reach(beat) && whole.not_in_box() > beat);
     }
 
     #[test]

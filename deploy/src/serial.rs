@@ -143,12 +143,14 @@ impl SerialValidator {
 }
 
 impl Validator for SerialValidator {
-    fn validate(&mut self, weights: &Weights) -> Result<Validation, BoxError> {
-        let (s, in_cup) = self.0.run(weights)?;
+    fn validate(&mut self, weights: &Weights, beat: Option<f64>) -> Result<Validation, BoxError> {
+        let run = self.0.run(weights, beat)?;
+        let s = run.summary();
         Ok(Validation {
             episodes: s.episodes as u32,
+            planned: run.planned as u32,
             mean_outliers: s.mean_outliers,
-            mean_in_cup: in_cup,
+            mean_in_cup: run.mean_in_cup(),
             mean_reward: s.mean_reward,
             acceptable: s.acceptable_successes as u32,
             policy_version: weights.version,

@@ -37,8 +37,10 @@ use crate::{Agent, LearnerError, Losses, algo, params};
 
 /// The header of `metrics.csv`.
 /// `val_outliers`, `val_in_cup` and `val_reward` are the greedy validation that ran just
-/// before the row's episode was counted (empty on other rows).
-pub const METRICS_HEADER: &str = "episode,env_steps,updates,policy_version,seed,objects,side,in_box,in_cup,outliers,reward,steps,truncated,critic_loss,actor_loss,q_mean,wall_s,val_outliers,val_in_cup,val_reward";
+/// before the row's episode was counted (empty on other rows), the means of its `val_episodes`
+/// episodes (fewer than `train.validation_episodes` when it was cut short: it could no longer
+/// beat the best).
+pub const METRICS_HEADER: &str = "episode,env_steps,updates,policy_version,seed,objects,side,in_box,in_cup,outliers,reward,steps,truncated,critic_loss,actor_loss,q_mean,wall_s,val_outliers,val_in_cup,val_reward,val_episodes";
 
 /// Policy versions reserved at a time (one small file write per block).
 pub const VERSION_BLOCK: u64 = 1000;
@@ -61,6 +63,9 @@ pub trait BatchSource {
 pub struct Validation {
     /// Episodes run.
     pub episodes: u32,
+    /// Episodes a whole validation has: more than `episodes` when it was cut short because it
+    /// could no longer beat the best (`train.validation_cutoff`).
+    pub planned: u32,
     /// Mean outliers per episode.
     pub mean_outliers: f64,
     /// Mean objects left in the cup at the end of an episode.
@@ -87,13 +92,20 @@ impl Validation {
         let m = self.not_in_box();
         best.is_none_or(|[o, r]| m < o || (m == o && self.mean_reward > r))
     }
+
+    /// Whether the validation stopped before its planned episodes.
+    pub fn cut_short(&self) -> bool {
+        self.episodes < self.planned
+    }
 }
 
 /// Runs greedy validations: serial training steps its own environment, distributed and
 /// offline runs an evaluator.
 pub trait Validator {
-    /// Validates the policy `weights` on the validation episodes.
-    fn validate(&mut self, weights: &Weights) -> Result<Validation, BoxError>;
+    /// Validates the policy `weights` on the validation episodes. With `beat` (the best
+    /// validation's [`Validation::not_in_box`]), it may stop once the validation can no longer
+    /// reach it: a validation cut short must be one that would not have beaten the best.
+    fn validate(&mut self, weights: &Weights, beat: Option<f64>) -> Result<Validation, BoxError>;
 }
 
 /// Errors of the learner loop.
@@ -255,6 +267,9 @@ impl Trainer {
         }
         let metrics_path = run_dir.join("metrics.csv");
         let new_metrics = !metrics_path.exists();
+        if !new_metrics {
+            upgrade_metrics(&metrics_path)?;
+        }
         let mut metrics = fs::OpenOptions::new()
             .create(true)
             .append(true)
@@ -337,12 +352,24 @@ impl Trainer {
     }
 
     /// Runs `validator` on the current policy and records it ([`Trainer::record_validation`]).
+    /// With `train.validation_cutoff`, the validator is told the best so far, to stop once it
+    /// cannot beat it.
     pub fn validate(&mut self, validator: &mut dyn Validator) -> Result<Validation, TrainerError> {
         let v = validator
-            .validate(&self.weights())
+            .validate(&self.weights(), self.validation_beat())
             .map_err(TrainerError::Validation)?;
         self.record_validation(v)?;
         Ok(v)
+    }
+
+    /// What a validation must reach to become the best, for a validator that stops once it
+    /// cannot (`train.validation_cutoff`): the best's objects per episode not in the box.
+    pub fn validation_beat(&self) -> Option<f64> {
+        self.config
+            .train
+            .validation_cutoff
+            .then_some(self.state.best_validation.map(|[o, _]| o))
+            .flatten()
     }
 
     /// Takes a validation of the current policy: `checkpoints/best` when it beats the best so
@@ -575,9 +602,9 @@ impl Trainer {
             elapsed,
             self.pending_validation
                 .take()
-                .map_or(",,".into(), |v| format!(
-                    "{:.4},{:.4},{:.4}",
-                    v.mean_outliers, v.mean_in_cup, v.mean_reward
+                .map_or(",,,".into(), |v| format!(
+                    "{:.4},{:.4},{:.4},{}",
+                    v.mean_outliers, v.mean_in_cup, v.mean_reward, v.episodes
                 ))
         )
         .map_err(|source| TrainerError::Io {
@@ -652,4 +679,40 @@ impl Trainer {
         })?;
         Ok(self.latest.clone())
     }
+}
+
+/// Brings the `metrics.csv` of a run written by an older version up to [`METRICS_HEADER`]
+/// before a resumed run appends to it: when its header is a prefix of today's (columns were
+/// added at the end), every row gets the new columns, empty. Any other header is an error
+/// rather than a file whose rows no longer match it.
+fn upgrade_metrics(path: &Path) -> Result<(), TrainerError> {
+    let io = |source| TrainerError::Io {
+        path: path.to_owned(),
+        source,
+    };
+    let text = fs::read_to_string(path).map_err(io)?;
+    let header = text.lines().next().unwrap_or("");
+    if header == METRICS_HEADER || text.is_empty() {
+        return Ok(());
+    }
+    let added = METRICS_HEADER
+        .strip_prefix(header)
+        .filter(|rest| !header.is_empty() && rest.starts_with(','))
+        .ok_or_else(|| {
+            io(std::io::Error::other(format!(
+                "its header is not one this version can extend: {header:?}"
+            )))
+        })?;
+    let pad = ",".repeat(added.matches(',').count());
+    let mut out = String::with_capacity(text.len() + text.lines().count() * pad.len());
+    out.push_str(METRICS_HEADER);
+    out.push('\n');
+    for row in text.lines().skip(1).filter(|r| !r.is_empty()) {
+        out.push_str(row);
+        out.push_str(&pad);
+        out.push('\n');
+    }
+    let tmp = path.with_extension("csv.tmp");
+    fs::write(&tmp, out).map_err(io)?;
+    fs::rename(&tmp, path).map_err(io)
 }

@@ -121,11 +121,19 @@ impl ProcessValidator {
         }
         if trainer.agent().updates() > 0 && self.is_due(trainer.state().episodes) {
             trainer.save_snapshot(&self.snapshot)?;
-            match Command::new(&self.exe)
+            let mut command = Command::new(&self.exe);
+            command
                 .arg("validate")
                 .arg("--checkpoint")
                 .arg(&self.snapshot)
-                .arg("--json")
+                .arg("--json");
+            // The best cannot change while this one runs (validations never overlap), so the
+            // evaluator may stop once it cannot beat it. `{}` writes the shortest text that
+            // reads back as the same f64.
+            if let Some(beat) = trainer.validation_beat() {
+                command.arg("--beat").arg(format!("{beat}"));
+            }
+            match command
                 .stdin(Stdio::null())
                 .stdout(Stdio::piped())
                 .stderr(Stdio::piped())
@@ -219,8 +227,11 @@ fn parse_summary(out: &str) -> Result<Validation, ValidatorError> {
         v[k].as_f64()
             .ok_or_else(|| ValidatorError::Failed(format!("the summary has no {k}: {line}")))
     };
+    let episodes = num("episodes")? as u32;
     Ok(Validation {
-        episodes: num("episodes")? as u32,
+        episodes,
+        // An evaluator that does not say ran them all.
+        planned: v["planned"].as_f64().map_or(episodes, |p| p as u32),
         mean_outliers: num("mean_outliers")?,
         mean_in_cup: num("mean_in_cup")?,
         mean_reward: num("mean_reward")?,

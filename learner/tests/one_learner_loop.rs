@@ -176,14 +176,23 @@ fn the_loop_learns_publishes_scores_and_stops_early() {
     assert!(Trainer::open(&other, dir.path()).is_err());
 }
 
-/// A validator that replays scripted results, one per call.
-struct Scripted(Vec<(f64, f64, f64)>);
+/// A validator that replays scripted results, one per call, and records the `beat` each call
+/// was given.
+struct Scripted(Vec<(f64, f64, f64)>, Vec<Option<f64>>);
+
+impl Scripted {
+    fn new(results: Vec<(f64, f64, f64)>) -> Scripted {
+        Scripted(results, Vec::new())
+    }
+}
 
 impl Validator for Scripted {
-    fn validate(&mut self, w: &Weights) -> Result<Validation, BoxError> {
+    fn validate(&mut self, w: &Weights, beat: Option<f64>) -> Result<Validation, BoxError> {
+        self.1.push(beat);
         let (mean_outliers, mean_in_cup, mean_reward) = self.0.remove(0);
         Ok(Validation {
             episodes: 10,
+            planned: 10,
             mean_outliers,
             mean_in_cup,
             mean_reward,
@@ -216,7 +225,7 @@ fn validation_decides_the_best_checkpoint_and_early_stopping() {
     // (outliers, left in cup, reward): 2 then a cup that never pours (0 outliers, 30 left:
     // worse), then 1 outlier (better), then a tie on objects outside the box with a lower
     // reward (not better).
-    let mut v = Scripted(vec![
+    let mut v = Scripted::new(vec![
         (2.0, 0.0, 100.0),
         (0.0, 30.0, -200.0),
         (1.0, 0.0, 300.0),
@@ -252,9 +261,52 @@ fn validation_decides_the_best_checkpoint_and_early_stopping() {
     // The validation columns are on the rows of the episodes they preceded.
     let text = std::fs::read_to_string(dir.path().join("metrics.csv")).unwrap();
     let lines: Vec<&str> = text.lines().collect();
-    assert!(lines[0].ends_with("val_outliers,val_in_cup,val_reward"));
-    assert!(lines[2].ends_with("2.0000,0.0000,100.0000"), "{}", lines[2]);
-    assert!(lines[1].ends_with(",,,"), "{}", lines[1]);
+    assert!(lines[0].ends_with("val_outliers,val_in_cup,val_reward,val_episodes"));
+    assert!(
+        lines[2].ends_with("2.0000,0.0000,100.0000,10"),
+        "{}",
+        lines[2]
+    );
+    assert!(lines[1].ends_with(",,,,"), "{}", lines[1]);
+    // Each validation was told the best so far (objects not in the box), to stop once it
+    // cannot beat it: none before the first.
+    assert_eq!(v.1, [None, Some(2.0), Some(2.0), Some(1.0), Some(1.0)]);
+}
+
+#[test]
+fn without_the_cutoff_validations_are_told_no_best() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut c = config();
+    c.train.validate_every = 2;
+    c.train.validation_cutoff = false;
+    let mut t = Trainer::open(&c, dir.path()).unwrap();
+    let mut sink = Collect::default();
+    t.publish_next(&mut sink).unwrap();
+    let mut src = source(&c, 3);
+    while t.learn(&mut src, &mut sink).unwrap() {}
+    let mut v = Scripted::new(vec![(2.0, 0.0, 100.0), (1.0, 0.0, 100.0)]);
+    t.validate(&mut v).unwrap();
+    t.validate(&mut v).unwrap();
+    assert_eq!(t.state().best_validation, Some([1.0, 100.0]));
+    assert_eq!(v.1, [None, None]);
+}
+
+#[test]
+fn a_resumed_run_extends_an_older_metrics_file_to_the_new_columns() {
+    let dir = tempfile::tempdir().unwrap();
+    let c = config();
+    let header = pour_learner::trainer::METRICS_HEADER;
+    let old = header.strip_suffix(",val_episodes").unwrap();
+    let row = format!("1{}", ",".repeat(old.matches(',').count()));
+    std::fs::write(dir.path().join("metrics.csv"), format!("{old}\n{row}\n")).unwrap();
+    drop(Trainer::open(&c, dir.path()).unwrap());
+    let text = std::fs::read_to_string(dir.path().join("metrics.csv")).unwrap();
+    assert_eq!(text, format!("{header}\n{row},\n"));
+    // A header this version cannot extend is an error, and the file is left as it was.
+    std::fs::write(dir.path().join("metrics.csv"), "episode,other\n1,2\n").unwrap();
+    assert!(Trainer::open(&c, dir.path()).is_err());
+    let text = std::fs::read_to_string(dir.path().join("metrics.csv")).unwrap();
+    assert_eq!(text, "episode,other\n1,2\n");
 }
 
 #[test]
@@ -265,7 +317,7 @@ fn early_stopping_waits_for_the_validations_a_lagging_evaluator_owes() {
     let (c, mut t, mut sink) = validating_trainer(dir.path());
     let mut src = source(&c, 3);
     while t.learn(&mut src, &mut sink).unwrap() {}
-    let mut v = Scripted(vec![(1.0, 0.0, 300.0), (2.0, 0.0, 0.0), (3.0, 0.0, 0.0)]);
+    let mut v = Scripted::new(vec![(1.0, 0.0, 300.0), (2.0, 0.0, 0.0), (3.0, 0.0, 0.0)]);
     t.validate(&mut v).unwrap();
     // Twelve episodes, no validation result yet: patience in episodes is spent, the run goes on.
     for e in 0..12 {

@@ -5,7 +5,7 @@
 //! training runs the same code in its own process.
 use std::path::PathBuf;
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use clap::Args;
 use pour_actor::eval::ValidationRunner;
 use pour_common::{RunConfig, Weights};
@@ -19,6 +19,11 @@ pub struct ValidateArgs {
     /// Print one JSON object on the last line.
     #[arg(long)]
     json: bool,
+    /// Stop once the validation cannot reach this many objects per episode outside the box
+    /// (outliers plus those left in the cup; the run's best so far): the summary then covers
+    /// the episodes run, fewer than `planned`.
+    #[arg(long)]
+    beat: Option<f64>,
 }
 
 /// Runs the validation and prints its summary.
@@ -44,12 +49,19 @@ pub fn run(a: ValidateArgs) -> Result<()> {
         obs: policy.config().obs,
         data: policy.flat(),
     };
-    let (s, in_cup) = runner.run(&weights)?;
+    if let Some(b) = a.beat
+        && !(b.is_finite() && b >= 0.0)
+    {
+        bail!("--beat must be a finite number ≥ 0, not {b}");
+    }
+    let run = runner.run(&weights, a.beat)?;
+    let (s, in_cup) = (run.summary(), run.mean_in_cup());
     if a.json {
         println!(
             "{}",
             serde_json::json!({
                 "episodes": s.episodes,
+                "planned": run.planned,
                 "mean_outliers": s.mean_outliers,
                 "mean_in_cup": in_cup,
                 "mean_reward": s.mean_reward,
@@ -59,10 +71,11 @@ pub fn run(a: ValidateArgs) -> Result<()> {
         );
     } else {
         println!(
-            "validation of {} (v{}): {} episodes, {:.2} outliers, {:.2} left in the cup, reward {:.1}, {} acceptable",
+            "validation of {} (v{}): {} of {} episodes, {:.2} outliers, {:.2} left in the cup, reward {:.1}, {} acceptable",
             dir.display(),
             policy.version(),
             s.episodes,
+            run.planned,
             s.mean_outliers,
             in_cup,
             s.mean_reward,

@@ -58,6 +58,14 @@ pub struct TrainConfig {
     pub validation_seed: u64,
     /// Which piles the validation episodes pour (see [`ValidationPiles`]; ours: `largest`).
     pub validation_piles: ValidationPiles,
+    /// End a validation as soon as it can no longer become the best (ours: on). Its objects
+    /// outside the box so far, counted over all `validation_episodes`, already exceed the
+    /// best's: the episodes left can only add to them. `checkpoints/best`, early stopping and
+    /// training are the same either way (the validator draws from no stream of training's);
+    /// such a validation's row in `metrics.csv` gives the means of the episodes it ran, with
+    /// `val_episodes` fewer than `validation_episodes`, and the curves mark it. Off: every
+    /// validation runs all its episodes. Validation is half the wall time of a cylinder run.
+    pub validation_cutoff: bool,
     /// Transitions in the replay before the first update ("enough samples", Algorithm 3.1,
     /// line 11); ours: one batch, 64.
     pub learning_starts: usize,
@@ -94,6 +102,7 @@ impl Default for TrainConfig {
             validation_episodes: 20,
             validation_seed: 2_000_000,
             validation_piles: ValidationPiles::Largest,
+            validation_cutoff: true,
             learning_starts: 64,
             updates_per_step: 1,
             weights_every: 1,

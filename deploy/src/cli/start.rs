@@ -233,8 +233,19 @@ pub fn serial(a: &StartArgs) -> Result<bool> {
                 p.mean_outliers_recent,
                 p.mean_reward_recent,
                 p.validation.map_or(String::new(), |v| format!(
-                    " | validation (v{}): outliers {:.2}, left in cup {:.2}, reward {:.1}",
-                    v.policy_version, v.mean_outliers, v.mean_in_cup, v.mean_reward
+                    " | validation (v{}): outliers {:.2}, left in cup {:.2}, reward {:.1}{}",
+                    v.policy_version,
+                    v.mean_outliers,
+                    v.mean_in_cup,
+                    v.mean_reward,
+                    if v.cut_short() {
+                        format!(
+                            " (cut after {}/{}: cannot beat the best)",
+                            v.episodes, v.planned
+                        )
+                    } else {
+                        String::new()
+                    }
                 )),
                 p.steps_per_s,
                 p.updates_per_s,

@@ -19,8 +19,19 @@ pub struct Series {
     pub points: Vec<(f64, f64)>,
     /// Colour.
     pub color: [u8; 3],
-    /// Drawn as markers (validations) rather than a thin line.
-    pub markers: bool,
+    /// How the points are drawn.
+    pub style: Style,
+}
+
+/// How a series is drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Style {
+    /// A thin line through the points.
+    Line,
+    /// A filled square at each point (validations).
+    Squares,
+    /// A hollow square at each point (validations cut short: a mean of the episodes run).
+    HollowSquares,
 }
 
 /// One chart: its series and horizontal reference lines.
@@ -82,6 +93,25 @@ impl Canvas {
                 (y0 + t * (y1 - y0)).round() as i64,
                 c,
             );
+        }
+    }
+
+    /// A 5-pixel square centred on (x, y), filled or only its outline (7 pixels wide, so it
+    /// reads as hollow).
+    fn square(&mut self, x: i64, y: i64, c: [u8; 3], hollow: bool) {
+        if hollow {
+            for d in -3..=3 {
+                for (xx, yy) in [
+                    (x + d, y - 3),
+                    (x + d, y + 3),
+                    (x - 3, y + d),
+                    (x + 3, y + d),
+                ] {
+                    self.set(xx, yy, c);
+                }
+            }
+        } else {
+            self.rect(x - 2, y - 2, 5, 5, c);
         }
     }
 
@@ -259,24 +289,25 @@ fn draw_chart(c: &mut Canvas, chart: &Chart, top: i64, width: i64, height: i64) 
             .filter(|(x, y)| x.is_finite() && y.is_finite())
             .map(|&(x, y)| (sx(x), sy(y)))
             .collect();
-        if s.markers {
-            for &(x, y) in &pts {
-                c.rect(x as i64 - 2, y as i64 - 2, 5, 5, s.color);
+        match s.style {
+            Style::Line => {
+                for w in pts.windows(2) {
+                    c.line(w[0], w[1], s.color, false);
+                }
+                c.line(
+                    (right as f64 + 10.0, legend_y as f64 + 6.0),
+                    (right as f64 + 26.0, legend_y as f64 + 6.0),
+                    s.color,
+                    false,
+                );
             }
-        } else {
-            for w in pts.windows(2) {
-                c.line(w[0], w[1], s.color, false);
+            Style::Squares | Style::HollowSquares => {
+                let hollow = s.style == Style::HollowSquares;
+                for &(x, y) in &pts {
+                    c.square(x as i64, y as i64, s.color, hollow);
+                }
+                c.square(right + 18, legend_y + 6, s.color, hollow);
             }
-        }
-        if s.markers {
-            c.rect(right + 16, legend_y + 4, 5, 5, s.color);
-        } else {
-            c.line(
-                (right as f64 + 10.0, legend_y as f64 + 6.0),
-                (right as f64 + 26.0, legend_y as f64 + 6.0),
-                s.color,
-                false,
-            );
         }
         c.text(right + 30, legend_y, &s.label, black);
         legend_y += 14;
@@ -288,12 +319,16 @@ fn draw_chart(c: &mut Canvas, chart: &Chart, top: i64, width: i64, height: i64) 
 pub struct RunCurves {
     /// (episode, outliers, reward) of each training episode.
     pub training: Vec<(f64, f64, f64)>,
-    /// (episode, outliers, reward) of each validation.
+    /// (episode, outliers, reward) of each validation that ran all its episodes.
     pub validation: Vec<(f64, f64, f64)>,
+    /// The same of each validation cut short (`val_episodes` below the file's most): the
+    /// means of the episodes it ran, which could no longer beat the best.
+    pub validation_cut: Vec<(f64, f64, f64)>,
 }
 
 /// Reads `metrics.csv` (the columns of `pour_learner::trainer::METRICS_HEADER`; files without
-/// the validation columns give no validation points).
+/// the validation columns give no validation points, and without `val_episodes` none cut
+/// short).
 pub fn read_metrics(path: &Path) -> Result<RunCurves> {
     let text = fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     let mut lines = text.lines();
@@ -306,8 +341,9 @@ pub fn read_metrics(path: &Path) -> Result<RunCurves> {
             path.display()
         );
     };
-    let (vo, vr) = (col("val_outliers"), col("val_reward"));
+    let (vo, vr, vn) = (col("val_outliers"), col("val_reward"), col("val_episodes"));
     let mut curves = RunCurves::default();
+    let mut validations = Vec::new();
     for line in lines {
         let f: Vec<&str> = line.split(',').collect();
         let num = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok());
@@ -316,7 +352,16 @@ pub fn read_metrics(path: &Path) -> Result<RunCurves> {
         };
         curves.training.push((e, o, r));
         if let (Some(vo), Some(vr)) = (vo.and_then(num), vr.and_then(num)) {
-            curves.validation.push((e, vo, vr));
+            validations.push(((e, vo, vr), vn.and_then(num)));
+        }
+    }
+    // A whole validation has the most episodes: the first one of a run is never cut short.
+    let whole = validations.iter().filter_map(|v| v.1).fold(0.0, f64::max);
+    for (point, episodes) in validations {
+        if episodes.is_some_and(|n| n < whole) {
+            curves.validation_cut.push(point);
+        } else {
+            curves.validation.push(point);
         }
     }
     Ok(curves)
@@ -373,14 +418,22 @@ pub fn learning_curves(
                 label: format!("{label} training"),
                 points: moving_average(&pick(&curves.training), 20),
                 color,
-                markers: false,
+                style: Style::Line,
             });
             if !curves.validation.is_empty() {
                 chart.series.push(Series {
                     label: format!("{label} validation"),
                     points: pick(&curves.validation),
                     color,
-                    markers: true,
+                    style: Style::Squares,
+                });
+            }
+            if !curves.validation_cut.is_empty() {
+                chart.series.push(Series {
+                    label: format!("{label} validation cut short (cannot beat the best)"),
+                    points: pick(&curves.validation_cut),
+                    color,
+                    style: Style::HollowSquares,
                 });
             }
         }
@@ -423,18 +476,22 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("pour-plot-{}", std::process::id()));
         fs::create_dir_all(&dir).unwrap();
         let csv = dir.join("metrics.csv");
-        let mut text = String::from("episode,outliers,reward,val_outliers,val_reward\n");
+        let mut text =
+            String::from("episode,outliers,reward,val_outliers,val_reward,val_episodes\n");
         for e in 1..=60 {
-            let v = if e % 20 == 0 {
-                format!("{},{}", 1.0, 300.0)
-            } else {
-                ",".into()
+            // The validation at episode 40 stopped after 3 of its 20 episodes.
+            let v = match e {
+                40 => "4.5,-100,3".to_string(),
+                _ if e % 20 == 0 => format!("{},{},20", 1.0, 300.0),
+                _ => ",,".into(),
             };
             text += &format!("{e},{},{},{v}\n", 60 - e, 10 * e);
         }
         fs::write(&csv, text).unwrap();
         let curves = read_metrics(&csv).unwrap();
-        assert_eq!((curves.training.len(), curves.validation.len()), (60, 3));
+        assert_eq!(curves.training.len(), 60);
+        assert_eq!(curves.validation, [(20.0, 1.0, 300.0), (60.0, 1.0, 300.0)]);
+        assert_eq!(curves.validation_cut, [(40.0, 4.5, -100.0)]);
         let png = dir.join("curves.png");
         learning_curves(
             &png,
@@ -451,6 +508,20 @@ mod tests {
         // The first seed's colour is on the canvas (its curves were drawn).
         let blue = PALETTE[0];
         assert!(buf.chunks(3).any(|p| p == blue));
+        // The cut-short validation is a hollow square: somewhere a blue pixel has white at
+        // 3 pixels to either side, which neither a filled square nor a line leaves.
+        let w = info.width as usize;
+        let at = |x: usize, y: usize| &buf[(y * w + x) * 3..(y * w + x) * 3 + 3];
+        let hollow = (3..info.height as usize - 3).any(|y| {
+            (3..w - 3).any(|x| {
+                at(x, y) == blue
+                    && at(x, y + 3) == blue
+                    && at(x, y - 3) == blue
+                    && at(x + 3, y) == [255, 255, 255]
+                    && at(x - 3, y) == [255, 255, 255]
+            })
+        });
+        assert!(hollow, "no hollow square drawn");
         fs::remove_dir_all(&dir).unwrap();
     }
 }

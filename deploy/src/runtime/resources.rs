@@ -11,7 +11,7 @@ use anyhow::{Context, Result};
 use pour_common::iox::RunPrefix;
 
 use super::procs::Proc;
-use crate::plot::{self, Chart, Series};
+use crate::plot::{self, Chart, Series, Style};
 
 /// How often a run samples its memory.
 pub const SAMPLE_EVERY: Duration = Duration::from_secs(10);
@@ -151,7 +151,7 @@ pub fn report(run_dir: &Path, warmup_s: f64) -> Result<Vec<Growth>> {
             label: name.clone(),
             points: points.clone(),
             color: plot::PALETTE[(i - 1) % plot::PALETTE.len()],
-            markers: false,
+            style: Style::Line,
         });
         let Some(&(_, at_warmup)) = points.iter().rev().find(|(t, _)| *t <= warmup_s) else {
             continue;
