@@ -8,6 +8,7 @@ use pour_agent::Policy;
 use pour_common::config::ValidationPiles;
 
 use crate::baseline::{EpisodeResult, Summary};
+use crate::env::reward::Rewards;
 use crate::env::{EnvConfig, PourEnv};
 use crate::jobs::parallel_map;
 use crate::worker::{Chooser, WorkerError};
@@ -75,6 +76,9 @@ pub struct ValidationRunner {
     seeds: Vec<u64>,
     /// Objects each episode's pile has.
     amounts: Vec<u32>,
+    /// The most each episode can earn, where the rewards have a simple bound
+    /// ([`crate::env::reward::Rewards::episode_bound`]).
+    reward_bounds: Option<Vec<f64>>,
     /// Objects each episode left out of the box, summed over the runs that played it.
     lost: Vec<u64>,
 }
@@ -93,23 +97,29 @@ impl ValidationRunner {
         check_modes(&env_config, &policy)?;
         let env = PourEnv::new(env_config)?;
         let seeds = validation_seeds(&env, episodes, seed, piles);
+        let amounts: Vec<u32> = seeds.iter().map(|&s| env.pile_of(s).amount).collect();
+        let c = env.config();
+        let reward_bounds = amounts
+            .iter()
+            .map(|&a| c.rewards.episode_bound(a, c.obs.visual()))
+            .collect();
         Ok(ValidationRunner {
             lost: vec![0; seeds.len()],
-            amounts: seeds.iter().map(|&s| env.pile_of(s).amount).collect(),
+            amounts,
+            reward_bounds,
             seeds,
             env,
             chooser: Chooser::greedy(policy),
         })
     }
 
-    /// Plays the validation episodes with `weights`, in order. With `beat` (the best
-    /// validation's objects per episode not in the box, [`ValidationRun::not_in_box`]), it
-    /// stops after the first episode from which the run can no longer reach `beat` or below
-    /// ([`ValidationRun::cannot_reach`]): such a run could not have become the best.
+    /// Plays the validation episodes with `weights`. With `beat`, the best validation's
+    /// (objects per episode not in the box, mean reward), it stops after the first episode
+    /// from which the run can no longer beat it ([`ValidationRunner::cannot_beat`]).
     pub fn run(
         &mut self,
         weights: &pour_common::Weights,
-        beat: Option<f64>,
+        beat: Option<[f64; 2]>,
     ) -> Result<ValidationRun, WorkerError> {
         self.chooser.policy.load_weights(weights)?;
         let mut order: Vec<usize> = (0..self.seeds.len()).collect();
@@ -136,13 +146,47 @@ impl ValidationRunner {
             self.lost[i] += u64::from(r.outliers + r.in_cup);
             played[i] = Some(r);
             run.results.push(r);
-            if beat.is_some_and(|b| run.cannot_reach(b)) {
+            if beat.is_some_and(|b| self.cannot_beat(&run, &played, b)) {
                 break;
             }
         }
         // The validation's order, whatever order they were played in.
         run.results = played.into_iter().flatten().collect();
         Ok(run)
+    }
+
+    /// Whether `run` (its episodes so far; `played` by the validation's order) can no longer
+    /// beat `[not_in_box, reward]`: fewer objects outside the box, or as many and a higher
+    /// reward (the learner's rule, `Validation::beats`).
+    /// - Its objects outside the box already exceed the best's ([`ValidationRun::cannot_reach`]).
+    /// - Or they already reach the best's, so it can at most tie, and its mean reward cannot
+    ///   exceed the best's even if every episode left earns the most it can
+    ///   (`reward_bounds`; their margin covers the `f32` step rewards, `REWARD_SLACK` the
+    ///   `f64` mean).
+    pub fn cannot_beat(
+        &self,
+        run: &ValidationRun,
+        played: &[Option<EpisodeResult>],
+        [not_in_box, reward]: [f64; 2],
+    ) -> bool {
+        /// Covers the rounding of a mean of a few dozen rewards of a few hundred in `f64`.
+        const REWARD_SLACK: f64 = 1e-6;
+        if run.cannot_reach(not_in_box) {
+            return true;
+        }
+        let Some(bounds) = &self.reward_bounds else {
+            return false;
+        };
+        if run.lower_bound() < not_in_box {
+            return false;
+        }
+        let most = played
+            .iter()
+            .zip(bounds)
+            .map(|(p, &b)| p.map_or(b, |e| f64::from(e.reward)))
+            .sum::<f64>()
+            / run.planned.max(1) as f64;
+        most + REWARD_SLACK <= reward
     }
 }
 
@@ -181,9 +225,15 @@ impl ValidationRun {
     /// one addition), each of them monotonic, so "bound > beat" implies "mean > beat" exactly:
     /// a run cut here could not have tied either.
     pub fn cannot_reach(&self, beat: f64) -> bool {
+        self.lower_bound() > beat
+    }
+
+    /// The objects outside the box so far per planned episode: what the whole run's
+    /// [`ValidationRun::not_in_box`] is at least ([`ValidationRun::cannot_reach`]).
+    pub fn lower_bound(&self) -> f64 {
         let n = self.planned.max(1) as f64;
         let outliers = self.results.iter().map(|r| r.outliers as f64).sum::<f64>();
-        outliers / n + self.in_cup_sum() / n > beat
+        outliers / n + self.in_cup_sum() / n
     }
 
     /// Whether the run stopped before its planned episodes.
@@ -396,14 +446,55 @@ mod tests {
         let again = runner.run(&weights, None).unwrap();
         assert_eq!(again.results, whole.results);
         assert_eq!(again.summary().mean_reward, whole.summary().mean_reward);
-        let tie = runner.run(&weights, Some(whole.not_in_box())).unwrap();
+        let own = [whole.not_in_box(), whole.summary().mean_reward];
+        let tie = runner.run(&weights, Some(own)).unwrap();
         assert_eq!(tie.results, whole.results);
         // Half of what the worst episode leaves out, per planned episode: out of reach after
-        // that episode, which is played first.
+        // that episode, which is played first (whatever the best's reward).
         let beat = f64::from(lost(&whole.results[worst])) / 4.0 / 2.0;
-        let cut = runner.run(&weights, Some(beat)).unwrap();
+        let cut = runner
+            .run(&weights, Some([beat, f64::NEG_INFINITY]))
+            .unwrap();
         assert_eq!(cut.results, [whole.results[worst]]);
         assert!(cut.cut_short() && cut.cannot_reach(beat) && whole.not_in_box() > beat);
+    }
+
+    /// A validation that leaves every object in the box ties a best of 0 objects outside: it
+    /// plays every episode when it may still earn the best's reward, and stops after one when
+    /// it cannot even if every episode left earns the most an episode can.
+    #[test]
+    fn a_validation_that_can_only_tie_stops_once_its_reward_cannot_win() {
+        let model =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/td3-nonvisual-kappa");
+        let policy = pour_agent::checkpoint::load_policy(&model).unwrap();
+        let agent = policy.config().clone();
+        let env = EnvConfig {
+            obs: agent.obs,
+            ..EnvConfig::default()
+        };
+        let mut runner =
+            ValidationRunner::new(&agent, env, 4, 2_000_000, ValidationPiles::Drawn).unwrap();
+        let weights = pour_common::Weights {
+            version: 1,
+            algo: agent.algo,
+            obs: agent.obs,
+            data: policy.flat(),
+        };
+        let whole = runner.run(&weights, None).unwrap();
+        assert_eq!(
+            whole.not_in_box(),
+            0.0,
+            "the shipped policy pours these piles"
+        );
+        let reward = whole.summary().mean_reward;
+        let tie = runner.run(&weights, Some([0.0, reward])).unwrap();
+        assert_eq!(tie.results, whole.results);
+        let lower = runner.run(&weights, Some([0.0, reward - 1.0])).unwrap();
+        assert_eq!(lower.results, whole.results);
+        // No episode earns 1,000 more than these did.
+        let out_of_reach = runner.run(&weights, Some([0.0, reward + 1000.0])).unwrap();
+        assert_eq!(out_of_reach.results.len(), 1);
+        assert!(whole.results.contains(&out_of_reach.results[0]));
     }
 
     #[test]

@@ -143,7 +143,11 @@ impl SerialValidator {
 }
 
 impl Validator for SerialValidator {
-    fn validate(&mut self, weights: &Weights, beat: Option<f64>) -> Result<Validation, BoxError> {
+    fn validate(
+        &mut self,
+        weights: &Weights,
+        beat: Option<[f64; 2]>,
+    ) -> Result<Validation, BoxError> {
         let run = self.0.run(weights, beat)?;
         let s = run.summary();
         Ok(Validation {

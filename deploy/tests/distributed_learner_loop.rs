@@ -78,7 +78,7 @@ fn a_distributed_learner_validates_snapshots_and_keeps_the_best() {
     assert!(state["policy_version"].as_u64().unwrap() > 0, "{state}");
     let validated = metric_rows(&run_dir)
         .iter()
-        .filter(|r| !r.ends_with(",,,"))
+        .filter(|r| !r.ends_with(",,,,"))
         .count();
     assert!(validated >= 1, "a metrics row carries a validation");
     assert!(

@@ -102,10 +102,15 @@ impl Validation {
 /// Runs greedy validations: serial training steps its own environment, distributed and
 /// offline runs an evaluator.
 pub trait Validator {
-    /// Validates the policy `weights` on the validation episodes. With `beat` (the best
-    /// validation's [`Validation::not_in_box`]), it may stop once the validation can no longer
-    /// reach it: a validation cut short must be one that would not have beaten the best.
-    fn validate(&mut self, weights: &Weights, beat: Option<f64>) -> Result<Validation, BoxError>;
+    /// Validates the policy `weights` on the validation episodes. With `beat`, the best
+    /// validation's ([`Validation::not_in_box`], mean reward), it may stop once the validation
+    /// can no longer beat it ([`Validation::beats`]): a validation cut short must be one that
+    /// would not have beaten the best.
+    fn validate(
+        &mut self,
+        weights: &Weights,
+        beat: Option<[f64; 2]>,
+    ) -> Result<Validation, BoxError>;
 }
 
 /// Errors of the learner loop.
@@ -362,13 +367,14 @@ impl Trainer {
         Ok(v)
     }
 
-    /// What a validation must reach to become the best, for a validator that stops once it
-    /// cannot (`train.validation_cutoff`): the best's objects per episode not in the box.
-    pub fn validation_beat(&self) -> Option<f64> {
+    /// What a validation must beat to become the best, for a validator that stops once it
+    /// cannot (`train.validation_cutoff`): the best's objects per episode not in the box and
+    /// its mean reward.
+    pub fn validation_beat(&self) -> Option<[f64; 2]> {
         self.config
             .train
             .validation_cutoff
-            .then_some(self.state.best_validation.map(|[o, _]| o))
+            .then_some(self.state.best_validation)
             .flatten()
     }
 

@@ -130,8 +130,10 @@ impl ProcessValidator {
             // The best cannot change while this one runs (validations never overlap), so the
             // evaluator may stop once it cannot beat it. `{}` writes the shortest text that
             // reads back as the same f64.
-            if let Some(beat) = trainer.validation_beat() {
-                command.arg("--beat").arg(format!("{beat}"));
+            if let Some([not_in_box, reward]) = trainer.validation_beat() {
+                command
+                    .arg(format!("--beat={not_in_box}"))
+                    .arg(format!("--beat-reward={reward}"));
             }
             match command
                 .stdin(Stdio::null())

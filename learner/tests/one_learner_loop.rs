@@ -178,7 +178,7 @@ fn the_loop_learns_publishes_scores_and_stops_early() {
 
 /// A validator that replays scripted results, one per call, and records the `beat` each call
 /// was given.
-struct Scripted(Vec<(f64, f64, f64)>, Vec<Option<f64>>);
+struct Scripted(Vec<(f64, f64, f64)>, Vec<Option<[f64; 2]>>);
 
 impl Scripted {
     fn new(results: Vec<(f64, f64, f64)>) -> Scripted {
@@ -187,7 +187,7 @@ impl Scripted {
 }
 
 impl Validator for Scripted {
-    fn validate(&mut self, w: &Weights, beat: Option<f64>) -> Result<Validation, BoxError> {
+    fn validate(&mut self, w: &Weights, beat: Option<[f64; 2]>) -> Result<Validation, BoxError> {
         self.1.push(beat);
         let (mean_outliers, mean_in_cup, mean_reward) = self.0.remove(0);
         Ok(Validation {
@@ -268,9 +268,9 @@ fn validation_decides_the_best_checkpoint_and_early_stopping() {
         lines[2]
     );
     assert!(lines[1].ends_with(",,,,"), "{}", lines[1]);
-    // Each validation was told the best so far (objects not in the box), to stop once it
-    // cannot beat it: none before the first.
-    assert_eq!(v.1, [None, Some(2.0), Some(2.0), Some(1.0), Some(1.0)]);
+    // Each validation was told the best so far (objects not in the box, reward), to stop once
+    // it cannot beat it: none before the first.
+    assert_eq!(v.1, [None, two, two, one, one]);
 }
 
 #[test]

@@ -19,11 +19,15 @@ pub struct ValidateArgs {
     /// Print one JSON object on the last line.
     #[arg(long)]
     json: bool,
-    /// Stop once the validation cannot reach this many objects per episode outside the box
-    /// (outliers plus those left in the cup; the run's best so far): the summary then covers
+    /// Stop once the validation cannot beat a best validation with this many objects per
+    /// episode outside the box (outliers plus those left in the cup): the summary then covers
     /// the episodes run, fewer than `planned`.
     #[arg(long)]
     beat: Option<f64>,
+    /// That best's mean reward, which breaks a tie on objects outside the box (without it, a
+    /// validation that can still tie plays on).
+    #[arg(long, requires = "beat")]
+    beat_reward: Option<f64>,
 }
 
 /// Runs the validation and prints its summary.
@@ -54,7 +58,15 @@ pub fn run(a: ValidateArgs) -> Result<()> {
     {
         bail!("--beat must be a finite number ≥ 0, not {b}");
     }
-    let run = runner.run(&weights, a.beat)?;
+    if let Some(r) = a.beat_reward
+        && !r.is_finite()
+    {
+        bail!("--beat-reward must be a finite number, not {r}");
+    }
+    let beat = a
+        .beat
+        .map(|b| [b, a.beat_reward.unwrap_or(f64::NEG_INFINITY)]);
+    let run = runner.run(&weights, beat)?;
     let (s, in_cup) = (run.summary(), run.mean_in_cup());
     if a.json {
         println!(

@@ -35,6 +35,12 @@ pub trait Rewards {
     fn movement(&self, m: &Movement, visual: bool) -> f32;
     /// The settlement reward, paid once when the episode ends.
     fn settlement(&self, s: &Settlement) -> f32;
+    /// The most an episode of `total` objects can earn, with a margin over the `f32`
+    /// arithmetic of the step rewards and their sum, when there is a simple bound: a
+    /// non-visual episode (`visual` false) with no negative penalty weight, whose movement
+    /// rewards are then never positive, so that the best is every object in the box and
+    /// the bonus. `None` otherwise.
+    fn episode_bound(&self, total: u32, visual: bool) -> Option<f64>;
 }
 
 impl Rewards for RewardConfig {
@@ -56,6 +62,21 @@ impl Rewards for RewardConfig {
             r -= self.timeout;
         }
         r
+    }
+
+    fn episode_bound(&self, total: u32, visual: bool) -> Option<f64> {
+        let penalties = [
+            self.out_of_bounds,
+            self.displacement,
+            self.outlier,
+            self.timeout,
+        ];
+        if visual || penalties.iter().any(|w| !(*w >= 0.0)) || !self.inside.is_finite() {
+            return None;
+        }
+        let most =
+            f64::from(self.inside.max(0.0)) * f64::from(total) + f64::from(self.bonus.max(0.0));
+        most.is_finite().then_some(most * (1.0 + 1e-6) + 1e-3)
     }
 }
 
@@ -87,6 +108,37 @@ mod tests {
             ..Movement::default()
         };
         assert!(close(c.movement(&both, false), -4.0));
+    }
+
+    #[test]
+    fn an_episode_earns_at_most_every_object_in_the_box_and_the_bonus() {
+        let c = RewardConfig::default();
+        let best = c.settlement(&Settlement {
+            inside: 40,
+            outliers: 0,
+            total: 40,
+            timed_out: false,
+        });
+        assert_eq!(best, 500.0);
+        let bound = c.episode_bound(40, false).unwrap();
+        assert!(bound >= f64::from(best) && bound < 500.01, "{bound}");
+        // A movement never earns: every non-visual step reward is ≤ 0.
+        let worst_step = Movement {
+            beta: 0,
+            displacement: 0.0,
+            delta_omega: 0.0,
+            omega: -3.0,
+        };
+        assert_eq!(c.movement(&worst_step, false), 0.0);
+        // Visual steps earn for turning (−0.01·ω), and a negative penalty weight earns too:
+        // no simple bound.
+        assert!(c.movement(&worst_step, true) > 0.0);
+        assert_eq!(c.episode_bound(40, true), None);
+        let paid = RewardConfig {
+            out_of_bounds: -1.0,
+            ..RewardConfig::default()
+        };
+        assert_eq!(paid.episode_bound(40, false), None);
     }
 
     #[test]
