@@ -58,9 +58,11 @@ pub struct TrainConfig {
     pub validation_seed: u64,
     /// Which piles the validation episodes pour (see [`ValidationPiles`]; ours: `largest`).
     pub validation_piles: ValidationPiles,
-    /// End a validation as soon as it can no longer become the best (ours: on). Its objects
+    /// End a validation as soon as it can no longer become the best (ours: on): its objects
     /// outside the box so far, counted over all `validation_episodes`, already exceed the
-    /// best's: the episodes left can only add to them. `checkpoints/best`, early stopping and
+    /// best's (the episodes left can only add to them), or it can at most tie them and its
+    /// reward could not win even if every episode left earned the most an episode can
+    /// (non-visual runs, whose rewards have that bound). `checkpoints/best`, early stopping and
     /// training are the same either way (the validator draws from no stream of training's);
     /// such a validation's row in `metrics.csv` gives the means of the episodes it ran, with
     /// `val_episodes` fewer than `validation_episodes`, and the curves mark it. Off: every
