@@ -439,7 +439,10 @@ impl Trainer {
         self.state.validations += 1;
         self.pending_validation = Some(v);
         self.last_validation = Some(v);
-        let best = v.beats(self.state.best_validation);
+        // A validation cut short stopped because it could not beat the best. Its means cover
+        // only the episodes it played (the largest piles first, whose rewards are the highest),
+        // so they must not be compared: they can show a tie on objects with a higher reward.
+        let best = !v.cut_short() && v.beats(self.state.best_validation);
         if best {
             self.state.best_validation = Some([v.not_in_box(), v.mean_reward]);
             self.state.episodes_since_best = 0;

@@ -177,21 +177,22 @@ fn the_loop_learns_publishes_scores_and_stops_early() {
 }
 
 /// A validator that replays scripted results, one per call, and records the `beat` each call
-/// was given.
-struct Scripted(Vec<(f64, f64, f64)>, Vec<Option<[f64; 2]>>);
+/// was given; `cut` lists the calls (from 0) that stop after 3 of their 10 episodes.
+struct Scripted(Vec<(f64, f64, f64)>, Vec<Option<[f64; 2]>>, Vec<usize>);
 
 impl Scripted {
     fn new(results: Vec<(f64, f64, f64)>) -> Scripted {
-        Scripted(results, Vec::new())
+        Scripted(results, Vec::new(), Vec::new())
     }
 }
 
 impl Validator for Scripted {
     fn validate(&mut self, w: &Weights, beat: Option<[f64; 2]>) -> Result<Validation, BoxError> {
+        let cut = self.2.contains(&self.1.len());
         self.1.push(beat);
         let (mean_outliers, mean_in_cup, mean_reward) = self.0.remove(0);
         Ok(Validation {
-            episodes: 10,
+            episodes: if cut { 3 } else { 10 },
             planned: 10,
             mean_outliers,
             mean_in_cup,
@@ -271,6 +272,28 @@ fn validation_decides_the_best_checkpoint_and_early_stopping() {
     // Each validation was told the best so far (objects not in the box, reward), to stop once
     // it cannot beat it: none before the first.
     assert_eq!(v.1, [None, two, two, one, one]);
+}
+
+#[test]
+fn a_validation_cut_short_is_never_the_best() {
+    // Its means cover the episodes it played: here a tie on objects with a higher reward,
+    // which a whole validation would have won.
+    let dir = tempfile::tempdir().unwrap();
+    let (c, mut t, mut sink) = validating_trainer(dir.path());
+    let mut src = source(&c, 3);
+    while t.learn(&mut src, &mut sink).unwrap() {}
+    let mut v = Scripted::new(vec![
+        (0.0, 0.0, 300.0),
+        (0.0, 0.0, 450.0),
+        (0.0, 0.0, 400.0),
+    ]);
+    v.2 = vec![1];
+    for _ in 0..3 {
+        t.validate(&mut v).unwrap();
+    }
+    assert_eq!(t.state().best_validation, Some([0.0, 400.0]));
+    assert_eq!(t.state().validations_since_best, 0);
+    assert_eq!(v.1, [None, Some([0.0, 300.0]), Some([0.0, 300.0])]);
 }
 
 #[test]
