@@ -71,7 +71,7 @@ impl Rewards for RewardConfig {
             self.outlier,
             self.timeout,
         ];
-        if visual || penalties.iter().any(|w| !(*w >= 0.0)) || !self.inside.is_finite() {
+        if visual || penalties.iter().any(|w| w.is_nan() || *w < 0.0) || !self.inside.is_finite() {
             return None;
         }
         let most =

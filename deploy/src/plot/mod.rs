@@ -430,7 +430,7 @@ pub fn learning_curves(
             }
             if !curves.validation_cut.is_empty() {
                 chart.series.push(Series {
-                    label: format!("{label} validation cut short (cannot beat the best)"),
+                    label: format!("{label} validation, cut short"),
                     points: pick(&curves.validation_cut),
                     color,
                     style: Style::HollowSquares,
