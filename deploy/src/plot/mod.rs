@@ -420,21 +420,23 @@ pub fn learning_curves(
                 color,
                 style: Style::Line,
             });
-            if !curves.validation.is_empty() {
-                chart.series.push(Series {
-                    label: format!("{label} validation"),
-                    points: pick(&curves.validation),
-                    color,
-                    style: Style::Squares,
-                });
-            }
-            if !curves.validation_cut.is_empty() {
-                chart.series.push(Series {
-                    label: format!("{label} validation, cut short"),
-                    points: pick(&curves.validation_cut),
-                    color,
-                    style: Style::HollowSquares,
-                });
+            let validations = [
+                (&curves.validation, "validation", Style::Squares),
+                (
+                    &curves.validation_cut,
+                    "validation, cut short",
+                    Style::HollowSquares,
+                ),
+            ];
+            for (points, name, style) in validations {
+                if !points.is_empty() {
+                    chart.series.push(Series {
+                        label: format!("{label} {name}"),
+                        points: pick(points),
+                        color,
+                        style,
+                    });
+                }
             }
         }
     }
