@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The test command (`make test`, and so CI): set-up, format check, build, clippy, tests.
+# The test command (`make test`, and so CI): set-up, format check, build, clippy, docs, tests.
 # Prints how long each stage took.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -21,4 +21,7 @@ stage setup deploy/setup.sh
 stage fmt cargo fmt --all -- --check
 stage build cargo test --workspace --no-run --locked
 stage clippy cargo clippy --workspace --all-targets --locked -- -D warnings
+# The library crates warn on missing docs (`#![warn(missing_docs)]`); clippy above makes that an
+# error, and rustdoc must build every crate's docs without a warning (broken links included).
+stage doc env RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked
 stage tests cargo test --workspace --locked

@@ -3,111 +3,37 @@
 //! non-visual policy, which can only choose where to pour.
 use std::num::NonZeroUsize;
 
+use pour_common::Episode;
+
 use crate::env::actions::MAX_DISPLACEMENT;
 use crate::env::{Action, EnvError, PourEnv};
 use crate::jobs::parallel_map;
-
-/// The outcome of one episode.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct EpisodeResult {
-    /// The seed the episode was reset with.
-    pub seed: u64,
-    /// Objects of the episode.
-    pub total: u32,
-    /// Objects in the box at the end.
-    pub in_box: u32,
-    /// Objects left in the cup at the end.
-    pub in_cup: u32,
-    /// Objects elsewhere at the end.
-    pub outliers: u32,
-    /// Sum of the rewards.
-    pub reward: f32,
-    /// Steps taken.
-    pub steps: u32,
-    /// Whether it ended by timeout.
-    pub truncated: bool,
-    /// Cube side of the pile, m.
-    pub side: f32,
-    /// Where the cup centre ended, relative to the box's top centre (y toward the box side, z
-    /// up), m: for a policy that holds still while pouring, where it poured.
-    pub end: [f32; 2],
-    /// The cup's angular velocity ω at the end, rad/s: how fast it poured (ω₀ throughout for
-    /// the non-visual models, which do not steer it).
-    pub end_omega: f32,
-}
-
-impl EpisodeResult {
-    /// As the learner loop's report of episode `episode` of actor `actor`, ended with weights
-    /// `policy_version`.
-    pub fn report(
-        &self,
-        actor: u32,
-        episode: u64,
-        policy_version: u64,
-    ) -> pour_common::EpisodeReport {
-        pour_common::EpisodeReport {
-            actor,
-            episode,
-            seed: self.seed,
-            objects: self.total,
-            side: self.side,
-            in_box: self.in_box,
-            in_cup: self.in_cup,
-            outliers: self.outliers,
-            reward: self.reward,
-            steps: self.steps,
-            truncated: self.truncated,
-            policy_version,
-        }
-    }
-
-    /// The result of an episode whose last step was `last`, with `reward` summed over it.
-    pub fn from_last_step(seed: u64, reward: f32, last: &crate::env::Step) -> EpisodeResult {
-        let c = last.info.counts;
-        EpisodeResult {
-            seed,
-            total: c.total(),
-            in_box: c.in_box,
-            in_cup: c.in_cup,
-            outliers: c.outliers,
-            reward,
-            steps: last.info.steps,
-            truncated: last.truncated,
-            side: last.info.pile.map_or(0.0, |p| p.side),
-            end: [
-                last.observation.get(2).copied().unwrap_or(f32::NAN),
-                last.observation.get(3).copied().unwrap_or(f32::NAN),
-            ],
-            end_omega: last.observation.get(1).copied().unwrap_or(f32::NAN),
-        }
-    }
-}
 
 /// Runs one episode with `policy` (observation, cup centre (y, z) → action).
 pub fn run_episode(
     env: &mut PourEnv,
     seed: u64,
     mut policy: impl FnMut(&[f32], [f32; 2]) -> Action,
-) -> Result<EpisodeResult, EnvError> {
+) -> Result<Episode, EnvError> {
     let mut obs = env.reset(seed)?;
     let mut reward = 0.0;
     loop {
         let step = env.step(policy(&obs, env.cup()))?;
         reward += step.reward;
         if step.terminated || step.truncated {
-            return Ok(EpisodeResult::from_last_step(seed, reward, &step));
+            return Ok(step.episode(seed, reward, env.config().setting));
         }
         obs = step.observation;
     }
 }
 
 /// `stay`: never moves; pours where the episode starts.
-pub fn stay(env: &mut PourEnv, seed: u64) -> Result<EpisodeResult, EnvError> {
+pub fn stay(env: &mut PourEnv, seed: u64) -> Result<Episode, EnvError> {
     run_episode(env, seed, scripted(None))
 }
 
 /// Pours from the fixed ready position (y, z) (world, m); see [`scripted`].
-pub fn pour_at(env: &mut PourEnv, seed: u64, y: f32, z: f32) -> Result<EpisodeResult, EnvError> {
+pub fn pour_at(env: &mut PourEnv, seed: u64, y: f32, z: f32) -> Result<Episode, EnvError> {
     run_episode(env, seed, scripted(Some([y, z])))
 }
 
@@ -127,8 +53,8 @@ pub fn run_pours<E: From<EnvError> + Send>(
     pours: &[Pour],
     jobs: NonZeroUsize,
     make_env: impl Fn() -> Result<PourEnv, E> + Sync,
-    progress: impl FnMut(usize, &EpisodeResult),
-) -> Result<Vec<EpisodeResult>, E> {
+    progress: impl FnMut(usize, &Episode),
+) -> Result<Vec<Episode>, E> {
     parallel_map(
         pours.len(),
         jobs,
@@ -184,8 +110,8 @@ pub struct Summary {
 }
 
 impl Summary {
-    /// Summarises episode results.
-    pub fn of(results: &[EpisodeResult]) -> Summary {
+    /// Summarises finished episodes.
+    pub fn of(results: &[Episode]) -> Summary {
         let n = results.len();
         if n == 0 {
             return Summary::default();
@@ -193,7 +119,7 @@ impl Summary {
         let outliers: Vec<f64> = results.iter().map(|r| r.outliers as f64).collect();
         let mean = outliers.iter().sum::<f64>() / n as f64;
         let var = outliers.iter().map(|o| (o - mean).powi(2)).sum::<f64>() / n as f64;
-        let objects: u64 = results.iter().map(|r| r.total as u64).sum();
+        let objects: u64 = results.iter().map(|r| r.objects as u64).sum();
         Summary {
             episodes: n,
             mean_outliers: mean,
@@ -202,14 +128,14 @@ impl Summary {
             total_successes: results.iter().filter(|r| r.outliers == 0).count(),
             acceptable_successes: results
                 .iter()
-                .filter(|r| (r.outliers as f64) < 0.05 * r.total as f64)
+                .filter(|r| (r.outliers as f64) < 0.05 * r.objects as f64)
                 .count(),
             mean_reward: results.iter().map(|r| r.reward as f64).sum::<f64>() / n as f64,
             in_box_fraction: results.iter().map(|r| r.in_box as f64).sum::<f64>()
                 / objects.max(1) as f64,
             kept_in_cup: results
                 .iter()
-                .filter(|r| (r.in_cup as f64) >= 0.05 * r.total as f64)
+                .filter(|r| (r.in_cup as f64) >= 0.05 * r.objects as f64)
                 .count(),
         }
     }

@@ -23,7 +23,8 @@ use rapier3d::prelude::*;
 
 use crate::env::actions::{MAX_DELTA_OMEGA, MAX_DISPLACEMENT};
 use crate::env::scene::{Scene, SceneConfig, SceneGeometry};
-use crate::env::{Action, EnvConfig, EnvError, PourEnv};
+use crate::env::{Action, EnvError, PourEnv};
+use pour_common::config::EnvConfig;
 
 /// A scripted way of moving the cup.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

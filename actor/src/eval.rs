@@ -7,9 +7,12 @@ use std::num::NonZeroUsize;
 use pour_agent::Policy;
 use pour_common::config::ValidationPiles;
 
-use crate::baseline::{EpisodeResult, Summary};
+use pour_common::Episode;
+
+use crate::baseline::Summary;
 use crate::env::reward::Rewards;
-use crate::env::{EnvConfig, PourEnv};
+use crate::env::PourEnv;
+use pour_common::config::EnvConfig;
 use crate::jobs::parallel_map;
 use crate::worker::{Chooser, WorkerError};
 
@@ -22,8 +25,8 @@ pub fn evaluate(
     episodes: u32,
     seed: u64,
     jobs: NonZeroUsize,
-    progress: impl FnMut(usize, &EpisodeResult),
-) -> Result<Vec<EpisodeResult>, WorkerError> {
+    progress: impl FnMut(usize, &Episode),
+) -> Result<Vec<Episode>, WorkerError> {
     let init = || {
         tch::set_num_threads(1);
         let policy = make_policy()?;
@@ -46,9 +49,9 @@ pub fn evaluate_observed(
     env_config: EnvConfig,
     episodes: u32,
     seed: u64,
-    mut progress: impl FnMut(usize, &EpisodeResult),
+    mut progress: impl FnMut(usize, &Episode),
     mut observe: impl FnMut(usize, u32, &PourEnv),
-) -> Result<Vec<EpisodeResult>, WorkerError> {
+) -> Result<Vec<Episode>, WorkerError> {
     check_modes(&env_config, &policy)?;
     let mut env = PourEnv::new(env_config)?;
     let mut chooser = Chooser::greedy(policy);
@@ -166,7 +169,7 @@ impl ValidationRunner {
     pub fn cannot_beat(
         &self,
         run: &ValidationRun,
-        played: &[Option<EpisodeResult>],
+        played: &[Option<Episode>],
         [not_in_box, reward]: [f64; 2],
     ) -> bool {
         /// Covers the rounding of a mean of a few dozen rewards of a few hundred in `f64`.
@@ -194,7 +197,7 @@ impl ValidationRunner {
 #[derive(Debug, Clone)]
 pub struct ValidationRun {
     /// Each episode run, in the validation's order (not the order they were played in).
-    pub results: Vec<EpisodeResult>,
+    pub results: Vec<Episode>,
     /// The episodes a whole validation has (more than `results` when it was cut short).
     pub planned: usize,
 }
@@ -299,7 +302,7 @@ fn greedy_episode(
     i: usize,
     seed: u64,
     observe: &mut impl FnMut(usize, u32, &PourEnv),
-) -> Result<EpisodeResult, WorkerError> {
+) -> Result<Episode, WorkerError> {
     let episode_seed = seed.wrapping_add(i as u64);
     let mut obs = env.reset(episode_seed)?;
     observe(i, 0, env);
@@ -310,7 +313,7 @@ fn greedy_episode(
         observe(i, step.info.steps, env);
         reward += step.reward;
         if step.terminated || step.truncated {
-            return Ok(EpisodeResult::from_last_step(episode_seed, reward, &step));
+            return Ok(step.episode(episode_seed, reward, env.config().setting));
         }
         obs = step.observation;
     }
@@ -433,10 +436,10 @@ mod tests {
         assert!(!whole.cut_short());
         let seeds: Vec<u64> = whole.results.iter().map(|r| r.seed).collect();
         assert_eq!(seeds, runner.seeds);
-        let lost = |r: &EpisodeResult| r.outliers + r.in_cup;
+        let lost = |r: &Episode| r.outliers + r.in_cup;
         // The first played once losses are known: the most lost, then the largest pile.
         let worst = (0..4)
-            .max_by_key(|&i| (lost(&whole.results[i]), whole.results[i].total, 3 - i))
+            .max_by_key(|&i| (lost(&whole.results[i]), whole.results[i].objects, 3 - i))
             .unwrap();
         assert!(
             lost(&whole.results[worst]) > 0,
@@ -522,10 +525,9 @@ mod tests {
 
     #[test]
     fn successes_without_pouring_are_counted_apart() {
-        use crate::baseline::EpisodeResult;
-        let episode = |in_box, in_cup, outliers| EpisodeResult {
+        let episode = |in_box, in_cup, outliers| Episode {
             seed: 0,
-            total: in_box + in_cup + outliers,
+            objects: in_box + in_cup + outliers,
             in_box,
             in_cup,
             outliers,
@@ -535,6 +537,7 @@ mod tests {
             side: 0.02,
             end: [0.0, 0.0],
             end_omega: -0.4,
+            ..Episode::default()
         };
         // A pour, a cup that kept its pile, and one that kept 1 of 40 (under 5 %).
         let s = Summary::of(&[episode(40, 0, 0), episode(0, 40, 0), episode(38, 1, 1)]);

@@ -5,6 +5,7 @@
 //!
 //! [`containment`] measures whether the cup holds its objects (the yardstick of physics
 //! changes). [`selfcheck`] proves the physics is wired (used by a test and by `actor selfcheck`).
+#![warn(missing_docs)]
 pub mod baseline;
 pub mod containment;
 pub mod env;

@@ -20,7 +20,7 @@ use pour_common::iox::{
     self, IoxError, ProcessState, Receiver, Role, RunPrefix, Sender, StatsPublisher, StatsRecord,
     qos,
 };
-use pour_common::wire::TransitionRecord;
+use pour_common::wire::{EpisodeRecord, TransitionRecord};
 use pour_common::{SinkError, Transition, TransitionSink};
 
 use crate::worker::{ActorWorker, WorkerError};
@@ -334,8 +334,7 @@ pub fn serve(
         if !stopping {
             worker.sync(&mut weights)?;
             if let Some(r) = worker.step(&mut sink)? {
-                let report = r.report(id, worker.episodes() - 1, worker.policy_version());
-                episodes.send(run::EpisodeRecord::new(&report, config.env.setting))?;
+                episodes.send(EpisodeRecord::new(&r))?;
                 recent.push_back(r.outliers);
                 if recent.len() > 20 {
                     recent.pop_front();

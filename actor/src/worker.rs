@@ -5,11 +5,10 @@
 //! iceoryx2. The worker does not know which.
 use pour_agent::{AgentConfig, Decision, Policy};
 use pour_common::config::ExploreConfig;
-use pour_common::{RunConfig, Transition, TransitionSink, WeightSource};
+use pour_common::{Episode, RunConfig, Transition, TransitionSink, WeightSource};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 
-use crate::baseline::EpisodeResult;
 use crate::env::{Action, EnvError, PourEnv, actions};
 use crate::explore::Exploration;
 
@@ -228,11 +227,9 @@ impl ActorWorker {
     }
 
     /// One step (resetting first when no episode runs); the transition goes to `sink`. Returns
-    /// the episode's result when this step ended it.
-    pub fn step(
-        &mut self,
-        sink: &mut dyn TransitionSink,
-    ) -> Result<Option<EpisodeResult>, WorkerError> {
+    /// the finished episode (this actor's, numbered, with the acting policy's version) when this
+    /// step ended it.
+    pub fn step(&mut self, sink: &mut dyn TransitionSink) -> Result<Option<Episode>, WorkerError> {
         let obs = match self.obs.take() {
             Some(o) => o,
             None => {
@@ -266,12 +263,15 @@ impl ActorWorker {
             self.obs = Some(step.observation);
             return Ok(None);
         }
+        let episode = step
+            .episode(
+                self.episode_seed,
+                self.episode_reward,
+                self.env.config().setting,
+            )
+            .by(self.id, self.episode, self.chooser.policy.version());
         self.episode += 1;
-        Ok(Some(EpisodeResult::from_last_step(
-            self.episode_seed,
-            self.episode_reward,
-            &step,
-        )))
+        Ok(Some(episode))
     }
 }
 
@@ -311,7 +311,7 @@ mod tests {
     #[test]
     fn visual_exploring_starts_turn_at_a_drawn_omega_and_non_visual_ones_at_omega0() {
         use pour_common::ObsMode;
-        let w0 = crate::env::EnvConfig::default().omega_initial;
+        let w0 = pour_common::config::EnvConfig::default().omega_initial;
         let drawn = start_omegas(ObsMode::Structural, vec![-3.0, -1.0]);
         assert!(drawn.iter().all(|w| (-3.0..=-1.0).contains(w)), "{drawn:?}");
         assert!(drawn.windows(2).any(|p| p[0] != p[1]), "{drawn:?}");

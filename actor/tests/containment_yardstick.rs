@@ -2,7 +2,8 @@
 //! over-the-rim rule classifies hand-placed exits, and observing a step does not change it.
 use pour_actor::containment::{self, Policy, over_the_rim};
 use pour_actor::env::scene::{SceneConfig, SceneGeometry};
-use pour_actor::env::{Action, EnvConfig, PourEnv};
+use pour_actor::env::{Action, PourEnv};
+use pour_common::config::EnvConfig;
 use pour_common::ObsMode;
 use rapier3d::prelude::Vector;
 

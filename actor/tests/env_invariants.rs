@@ -8,7 +8,8 @@
 //!   (rapier would move the kinematic cup through them).
 use pour_actor::baseline;
 use pour_actor::env::settings::{Setting, Shape, TRAINING_SIDES};
-use pour_actor::env::{Action, EnvConfig, PourEnv};
+use pour_actor::env::{Action, PourEnv};
+use pour_common::config::EnvConfig;
 use pour_common::ObsMode;
 
 fn run(env: &mut PourEnv, seed: u64, actions: &[[f32; 2]]) -> Vec<(Vec<f32>, f32, u32, u32)> {
@@ -325,7 +326,7 @@ fn a_cup_turned_fast_past_the_done_angle_pours_its_pile_before_it_is_counted() {
         };
         assert!(last.terminated && steps < 20, "seed {seed}: {steps} steps");
         // The result reports the speed the steps reached: ω₀ − 0.1 per step.
-        let r = baseline::EpisodeResult::from_last_step(seed, 0.0, &last);
+        let r = last.episode(seed, 0.0, Setting::Training);
         let expected = EnvConfig::default().omega_initial - 0.1 * steps as f32;
         assert!(
             (r.end_omega - expected).abs() < 1e-4,

@@ -1,7 +1,8 @@
 //! An episode recorded as Foxglove scenes: the MCAP file holds `foxglove.SceneUpdate` messages
 //! (JSON Schema) with the box, the cup, every object of the pile and the arm, one per step,
 //! and `foxglove.FrameTransform` messages for the cup.
-use pour_actor::env::{Action, EnvConfig, PourEnv};
+use pour_actor::env::{Action, PourEnv};
+use pour_common::config::EnvConfig;
 use pour_actor::foxglove::SceneRecorder;
 
 #[test]

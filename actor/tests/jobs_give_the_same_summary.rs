@@ -4,7 +4,7 @@ use std::num::NonZeroUsize;
 use std::process::Command;
 
 use pour_actor::baseline::Summary;
-use pour_actor::env::EnvConfig;
+use pour_common::config::EnvConfig;
 use pour_actor::eval::evaluate;
 use pour_actor::worker::WorkerError;
 use pour_agent::{AgentConfig, Policy};

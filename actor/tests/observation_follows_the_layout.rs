@@ -4,7 +4,8 @@
 //! and Cam2's sections of the scene, the pile's scaled κ — before the first reset, after a reset
 //! and after every step of a pour. The value names follow the same fields.
 use pour_actor::env::sensors::{cam1, cam2};
-use pour_actor::env::{Action, EnvConfig, Pile, PourEnv};
+use pour_actor::env::{Action, Pile, PourEnv};
+use pour_common::config::EnvConfig;
 use pour_common::{ObsField, ObsMode};
 
 /// Checks `obs` field by field against what `env` holds, with ω and the pile given (the env

@@ -2,6 +2,7 @@
 //! actors run ([`policy`]), the flat weights the learner publishes ([`params`]), the checkpoint
 //! format ([`checkpoint`]) and the agent config (defined with the run config in
 //! `pour_common::config`, re-exported here). Actors depend on this crate, never on the learner.
+#![warn(missing_docs)]
 pub mod checkpoint;
 pub mod nets;
 pub mod params;

@@ -5,9 +5,21 @@
 //! behind the same traits.
 use crate::{Algo, ObsMode};
 
-/// One environment step as the replay stores it (thesis Algorithm 3.1, line 10).
-#[derive(Debug, Clone, PartialEq, Default)]
+/// One environment step as the replay stores it (thesis Algorithm 3.1, line 10): what the
+/// actor hands over, the replay buffers and the transition log keeps. Its serde form is the
+/// log's JSON message on `/pour/transitions` (the fields in this order); its `#[repr(C)]` shape
+/// on shared memory is [`crate::wire::TransitionRecord`], with the conversion beside it.
+#[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Transition {
+    /// Which actor produced it.
+    pub actor: u32,
+    /// The actor's episode counter.
+    pub episode: u64,
+    /// Step within the episode, from 0.
+    pub step: u32,
+    /// Version of the policy weights that chose the action (0: before any weights arrived).
+    pub policy_version: u64,
     /// Observation before the step (layout: [`ObsMode::layout`]).
     pub obs: Vec<f32>,
     /// The action taken: physical units for continuous algorithms (m, m, rad/s), the discrete
@@ -21,14 +33,6 @@ pub struct Transition {
     pub terminated: bool,
     /// The episode was cut off by the step limit: the bootstrap is kept.
     pub truncated: bool,
-    /// Which actor produced it.
-    pub actor: u32,
-    /// The actor's episode counter.
-    pub episode: u64,
-    /// Step within the episode, from 0.
-    pub step: u32,
-    /// Version of the policy weights that chose the action (0: before any weights arrived).
-    pub policy_version: u64,
 }
 
 /// A batch of transitions in flat row-major arrays, ready for tensors.
@@ -153,36 +157,6 @@ pub struct Weights {
     pub obs: ObsMode,
     /// The parameters.
     pub data: Vec<f32>,
-}
-
-/// One finished training episode, as every runner hands it to the learner loop (its row of
-/// `metrics.csv`, its early-stopping score) and to the transition log.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct EpisodeReport {
-    /// The actor that ran it.
-    pub actor: u32,
-    /// The actor's episode counter (from 0).
-    pub episode: u64,
-    /// The seed it was reset with.
-    pub seed: u64,
-    /// Objects dropped into the cup.
-    pub objects: u32,
-    /// Cube side of the pile, m.
-    pub side: f32,
-    /// Objects in the box at the end.
-    pub in_box: u32,
-    /// Objects left in the cup at the end.
-    pub in_cup: u32,
-    /// Objects elsewhere (the thesis's outliers).
-    pub outliers: u32,
-    /// Sum of the rewards.
-    pub reward: f32,
-    /// Steps taken.
-    pub steps: u32,
-    /// Whether it ended by timeout.
-    pub truncated: bool,
-    /// Policy version acting at its end.
-    pub policy_version: u64,
 }
 
 /// Where a learner publishes its weights (serial: a channel; distributed: an iceoryx2

@@ -5,6 +5,8 @@
 //! refuses to connect ports whose payload types differ.
 use iceoryx2::prelude::ZeroCopySend;
 
+use crate::config::Setting;
+
 /// A self-checking record used to prove a transport end to end (the wiring test and
 /// `supervisor selfcheck`): it carries its sequence number, its sender and a payload derived from
 /// both, so the receiver can tell a lost, reordered or corrupted record from a good one.
@@ -68,7 +70,7 @@ pub const MAX_ACTION: usize = crate::layout::max_action_dim();
 /// observation mode; `obs_dim` and `action_dim` say how much of each array is used. The rest is
 /// zero.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("pour::TransitionRecord.v1")]
+#[type_name("pour::TransitionRecord.v2")]
 #[repr(C)]
 pub struct TransitionRecord {
     /// The actor's id.
@@ -89,15 +91,21 @@ pub struct TransitionRecord {
     pub flags: u32,
     /// Reward of the step.
     pub reward: f32,
-    /// Explicit padding.
-    pub _pad: u32,
     /// The action (physical units, or the discrete index).
-    pub action: [f32; 4],
+    pub action: [f32; MAX_ACTION],
     /// Observation before the step.
     pub obs: [f32; MAX_OBS],
     /// Observation after the step.
     pub next_obs: [f32; MAX_OBS],
 }
+
+// The record has no padding at all (every byte is a field's), so its bytes are all
+// initialised and its size is the sum of its fields': 44 bytes of fixed fields, the action,
+// two observations.
+const _: () = assert!(
+    size_of::<TransitionRecord>() == 44 + 4 * MAX_ACTION + 8 * MAX_OBS,
+    "TransitionRecord gained padding: reorder its fields"
+);
 
 /// A wire record that does not decode.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -115,6 +123,14 @@ pub enum WireError {
     /// Unknown flag bits.
     #[error("record has unknown flag bits {0:#x}")]
     Flags(u32),
+    /// A field that holds one of a few values holds another.
+    #[error("record has {field} = {value}, which names nothing")]
+    Value {
+        /// Which field.
+        field: &'static str,
+        /// Its value.
+        value: u32,
+    },
 }
 
 impl TransitionRecord {
@@ -137,8 +153,7 @@ impl TransitionRecord {
             action_dim: 0,
             flags: 0,
             reward: 0.0,
-            _pad: 0,
-            action: [0.0; 4],
+            action: [0.0; MAX_ACTION],
             obs: [0.0; MAX_OBS],
             next_obs: [0.0; MAX_OBS],
         }
@@ -174,8 +189,7 @@ impl TransitionRecord {
         self.action_dim = t.action.len() as u16;
         self.flags = u32::from(t.terminated) | (u32::from(t.truncated) << 1);
         self.reward = t.reward;
-        self._pad = 0;
-        self.action = [0.0; 4];
+        self.action = [0.0; MAX_ACTION];
         self.action[..t.action.len()].copy_from_slice(&t.action);
         self.obs[..d].copy_from_slice(&t.obs);
         self.obs[d..].fill(0.0);
@@ -217,6 +231,131 @@ impl TransitionRecord {
             step: self.step,
             policy_version: self.policy_version,
         })
+    }
+}
+
+/// A finished episode on the wire (actor → replay, for the log's `/pour/episodes` topic): the
+/// `#[repr(C)]` shape of [`crate::Episode`], converted by [`EpisodeRecord::new`] and
+/// [`EpisodeRecord::episode`].
+#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("pour::EpisodeRecord.v3")]
+#[repr(C)]
+pub struct EpisodeRecord {
+    /// The actor.
+    pub actor: u32,
+    /// Objects of the episode.
+    pub objects: u32,
+    /// The actor's episode counter.
+    pub episode: u64,
+    /// Reset seed.
+    pub seed: u64,
+    /// Policy version at its end.
+    pub policy_version: u64,
+    /// Objects in the box.
+    pub in_box: u32,
+    /// Objects left in the cup.
+    pub in_cup: u32,
+    /// Outliers.
+    pub outliers: u32,
+    /// Steps.
+    pub steps: u32,
+    /// Object size, m.
+    pub side: f32,
+    /// Sum of rewards.
+    pub reward: f32,
+    /// 0 training, 1 testing.
+    pub setting: u32,
+    /// 1 when it ended by timeout.
+    pub truncated: u32,
+    /// Where the cup centre ended (y, z), m.
+    pub end: [f32; 2],
+    /// ω at the end, rad/s.
+    pub end_omega: f32,
+    /// Explicit padding.
+    pub _pad: u32,
+}
+
+// No implicit padding (the bridge sends the record as its bytes).
+const _: () = assert!(size_of::<EpisodeRecord>() == 4 * 2 + 8 * 3 + 4 * 8 + 4 * 4);
+
+impl EpisodeRecord {
+    /// The record of `e`.
+    pub fn new(e: &crate::Episode) -> EpisodeRecord {
+        EpisodeRecord {
+            actor: e.actor,
+            objects: e.objects,
+            episode: e.episode,
+            seed: e.seed,
+            policy_version: e.policy_version,
+            in_box: e.in_box,
+            in_cup: e.in_cup,
+            outliers: e.outliers,
+            steps: e.steps,
+            side: e.side,
+            reward: e.reward,
+            setting: u32::from(e.setting == Setting::Testing),
+            truncated: u32::from(e.truncated),
+            end: e.end,
+            end_omega: e.end_omega,
+            _pad: 0,
+        }
+    }
+
+    /// The episode it carries; refuses unknown values of its flag fields (wire data is never
+    /// trusted).
+    pub fn episode(&self) -> Result<crate::Episode, WireError> {
+        let setting = match self.setting {
+            0 => Setting::Training,
+            1 => Setting::Testing,
+            v => {
+                return Err(WireError::Value {
+                    field: "setting",
+                    value: v,
+                });
+            }
+        };
+        if self.truncated > 1 {
+            return Err(WireError::Value {
+                field: "truncated",
+                value: self.truncated,
+            });
+        }
+        Ok(crate::Episode {
+            actor: self.actor,
+            episode: self.episode,
+            seed: self.seed,
+            setting,
+            objects: self.objects,
+            side: self.side,
+            in_box: self.in_box,
+            in_cup: self.in_cup,
+            outliers: self.outliers,
+            reward: self.reward,
+            steps: self.steps,
+            truncated: self.truncated != 0,
+            policy_version: self.policy_version,
+            end: self.end,
+            end_omega: self.end_omega,
+        })
+    }
+}
+
+/// A count of refused wire records, reported as it grows (at the 1st, 2nd, 4th, 8th … refusal:
+/// never silently, never a flood).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Refusals {
+    /// Records refused so far.
+    pub count: u64,
+}
+
+impl Refusals {
+    /// Counts one refusal of `what` by `who` for `err`, and reports it on stderr when the count
+    /// reaches a power of two.
+    pub fn note(&mut self, who: &str, what: &str, err: &dyn std::fmt::Display) {
+        self.count += 1;
+        if self.count.is_power_of_two() {
+            eprintln!("{who}: refused {what} ({err}); {} so far", self.count);
+        }
     }
 }
 
@@ -294,6 +433,44 @@ mod tests {
             ..t
         };
         assert!(TransitionRecord::encode(&big, 0).is_err());
+    }
+
+    #[test]
+    fn episodes_round_trip_through_the_record_and_bad_flags_are_refused() {
+        let e = crate::Episode {
+            actor: 2,
+            episode: 17,
+            seed: 99,
+            setting: Setting::Testing,
+            objects: 43,
+            side: 0.02,
+            in_box: 40,
+            in_cup: 1,
+            outliers: 2,
+            reward: -12.5,
+            steps: 31,
+            truncated: true,
+            policy_version: 8,
+            end: [0.05, -0.2],
+            end_omega: -0.4,
+        };
+        let r = EpisodeRecord::new(&e);
+        assert_eq!(r.episode().unwrap(), e);
+        assert_eq!(EpisodeRecord::new(&r.episode().unwrap()), r);
+        let train = crate::Episode {
+            setting: Setting::Training,
+            truncated: false,
+            ..e
+        };
+        assert_eq!(EpisodeRecord::new(&train).episode().unwrap(), train);
+        for (setting, truncated) in [(2, 0), (0, 7)] {
+            let bad = EpisodeRecord {
+                setting,
+                truncated,
+                ..r
+            };
+            assert!(matches!(bad.episode(), Err(WireError::Value { .. })));
+        }
     }
 
     #[test]

@@ -204,11 +204,12 @@ fn run_job(exe_dir: &Path, job: &Job, opts: &Options) -> Result<Outcome> {
         );
     }
     let train = last_json_line(&stdout)?;
-    let best = dir.join("checkpoints/best");
+    let run = pour_common::RunDir::new(&dir);
+    let best = run.best_checkpoint();
     let ckpt = if best.exists() {
         best
     } else {
-        dir.join("checkpoints/latest")
+        run.latest_checkpoint()
     };
     let t1 = Instant::now();
     // The evaluation's episodes run on this agent's share of the cores (`actor eval --jobs`,
@@ -396,7 +397,11 @@ pub fn table(outcomes: &[Outcome]) -> String {
             o.train["episodes"],
             o.train["env_steps"],
             o.train["updates"],
-            o.train["stop_reason"].as_str().unwrap_or("?"),
+            // `stop_reason`: results written before the one run summary.
+            o.train["ending"]
+                .as_str()
+                .or(o.train["stop_reason"].as_str())
+                .unwrap_or("?"),
             o.train_s,
             o.eval_s,
             f(&o.eval, "mean_outliers"),
@@ -419,7 +424,7 @@ pub fn curves(outcomes: &[Outcome], out: &Path) -> Result<Vec<PathBuf>> {
     for g in groups {
         let mut runs = Vec::new();
         for o in outcomes.iter().filter(|o| o.job.group == g) {
-            let metrics = out.join(o.job.dir_name()).join("metrics.csv");
+            let metrics = pour_common::RunDir::new(out.join(o.job.dir_name())).metrics();
             runs.push((
                 format!("seed {}", o.job.seed),
                 crate::plot::read_metrics(&metrics)?,

@@ -9,17 +9,15 @@
 //! row per episode), `checkpoints/latest`, `checkpoints/best` (best early-stopping score) and
 //! the MCAP transition log `log/*.mcap` (same format as the replay service's). A run directory
 //! that already holds `checkpoints/latest` resumes from it.
-use std::fs;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use crossbeam::channel;
-use pour_actor::baseline::EpisodeResult;
 use pour_actor::worker::ActorWorker;
-use pour_common::Weights;
+use pour_common::{BestValidation, Ending, Episode, RunDir, RunMode, RunSummary, Weights};
 use pour_common::transition::channel::{ChannelPublisher, ChannelSink, ChannelWeights};
 use pour_learner::Losses;
 use pour_learner::source::BufferSource;
@@ -29,7 +27,7 @@ use pour_replay::logger::TransitionLog;
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 
-use crate::runconfig::RunConfig;
+use pour_common::RunConfig;
 
 /// When a run ends by itself besides the config's episode cap.
 #[derive(Debug, Clone, Default)]
@@ -42,70 +40,11 @@ pub struct Limits {
     pub stop: Option<Arc<AtomicBool>>,
 }
 
-pub use pour_learner::trainer::StopReason;
-
-/// What a serial run did.
-#[derive(Debug, Clone)]
-pub struct Summary {
-    /// Episodes in all.
-    pub episodes: u64,
-    /// Environment steps in all.
-    pub env_steps: u64,
-    /// Updates in all.
-    pub updates: u64,
-    /// Transitions the actor handed over in this session.
-    pub transitions_published: u64,
-    /// Transitions the replay accepted in this session.
-    pub transitions_received: u64,
-    /// Transitions refused (bad layout or NaN), counted, never silently lost.
-    pub transitions_dropped: u64,
-    /// Messages (transitions, episodes) the MCAP log could not keep up with (counted).
-    pub transitions_not_logged: u64,
-    /// Last policy version published.
-    pub policy_version: u64,
-    /// Mean outliers of the last `score_window` episodes.
-    pub mean_outliers_recent: f64,
-    /// Mean reward of the last `score_window` episodes.
-    pub mean_reward_recent: f64,
-    /// Why it stopped.
-    pub stop_reason: StopReason,
-    /// Wall time of this session, s.
-    pub wall_s: f64,
-    /// The final checkpoint.
-    pub checkpoint: PathBuf,
-    /// Episodes the run resumed from (0 for a fresh run).
-    pub resumed_from: u64,
-}
-
-impl Summary {
-    /// The DESIGN.md keys, plus ours.
-    pub fn to_json(&self) -> serde_json::Value {
-        serde_json::json!({
-            "episodes": self.episodes,
-            "env_steps": self.env_steps,
-            "updates": self.updates,
-            "transitions_published": self.transitions_published,
-            "transitions_received": self.transitions_received,
-            "transitions_dropped": self.transitions_dropped,
-            "log_dropped": self.transitions_not_logged,
-            "policy_version": self.policy_version,
-            "actor_restarts": 0,
-            "mean_outliers_recent": self.mean_outliers_recent,
-            "mean_reward_recent": self.mean_reward_recent,
-            "stop_reason": self.stop_reason.name(),
-            "wall_s": self.wall_s,
-            "checkpoint": self.checkpoint.display().to_string(),
-            "resumed_from_episode": self.resumed_from,
-            "mode": "serial",
-        })
-    }
-}
-
 /// One line of progress, for the caller to show.
 #[derive(Debug, Clone)]
 pub struct Progress<'a> {
     /// The episode just finished.
-    pub result: &'a EpisodeResult,
+    pub result: &'a Episode,
     /// Episodes in all.
     pub episodes: u64,
     /// Cap on episodes.
@@ -162,19 +101,27 @@ impl Validator for SerialValidator {
     }
 }
 
-/// Runs serial training in `run_dir` until a limit, early stopping or `train.max_episodes`.
+/// Runs serial training in `run_dir` until a limit, early stopping or `train.max_episodes`,
+/// owning the directory for the run's life ([`RunDir::lock`]; `config` is resolved and
+/// validated by its caller: [`RunConfig::load`], [`RunConfig::parse`]);
+/// returns the run's summary, with the serial run's own `log_dropped` (messages the MCAP log
+/// could not keep up with, counted) and `mean_reward_recent` among its extra keys.
 pub fn train(
     config: &RunConfig,
     run_dir: &Path,
     limits: &Limits,
     mut progress: impl FnMut(&Progress),
-) -> Result<Summary> {
-    config.validate()?;
+) -> Result<RunSummary> {
+    let dir = RunDir::new(run_dir);
+    let lock = dir.lock("supervisor start --serial")?;
+    if let Some(old) = lock.took_over() {
+        eprintln!("warning: took over the stale lock of {old}, which is gone");
+    }
     tch::set_num_threads(config.train.torch_threads);
     let t = &config.train;
     let mut trainer = Trainer::open(config, run_dir)
         .with_context(|| format!("opening the run {}", run_dir.display()))?;
-    fs::write(run_dir.join("config.toml"), config.to_toml()).context("writing config.toml")?;
+    dir.write_config(config)?;
     let resumed_from = trainer.resumed_from();
 
     let obs_dim = config.agent.obs.layout().dim();
@@ -202,19 +149,19 @@ pub fn train(
     let (mut published, mut received, mut dropped) = (0u64, 0u64, 0u64);
     let mut session_steps = 0u64;
 
-    let stop_reason = loop {
+    let ending = loop {
         if trainer.state().episodes >= max_episodes {
-            break StopReason::Episodes;
+            break Ending::Episodes;
         }
         if limits.duration.is_some_and(|d| start.elapsed() >= d) {
-            break StopReason::Duration;
+            break Ending::Duration;
         }
         if limits
             .stop
             .as_ref()
             .is_some_and(|s| s.load(Ordering::Relaxed))
         {
-            break StopReason::Interrupted;
+            break Ending::Signal;
         }
         let ended = worker.step(&mut sink)?;
         published += 1;
@@ -247,12 +194,11 @@ pub fn train(
         }
         let Some(result) = ended else { continue };
 
-        let report = result.report(0, worker.episodes() - 1, worker.policy_version());
-        log.episode(&report, config.env.setting);
+        log.episode(&result);
         if trainer.validation_due() {
             trainer.validate(&mut validator)?;
         }
-        let early = trainer.end_episode(&report)?;
+        let early = trainer.end_episode(&result)?;
         let window = trainer.window();
         let elapsed = start.elapsed().as_secs_f64().max(1e-9);
         progress(&Progress {
@@ -272,23 +218,28 @@ pub fn train(
         }
     };
     let checkpoint = trainer.finish()?;
-    let logged = log.finish()?;
+    let not_logged = log.finish()?;
     let window = trainer.window();
     let state = trainer.state();
-    Ok(Summary {
-        episodes: state.episodes,
-        env_steps: state.env_steps,
-        updates: state.updates,
-        transitions_published: published,
-        transitions_received: received,
-        transitions_dropped: dropped,
-        transitions_not_logged: logged,
-        policy_version: state.policy_version,
-        mean_outliers_recent: window.mean_outliers,
-        mean_reward_recent: window.mean_reward,
-        stop_reason,
-        wall_s: start.elapsed().as_secs_f64(),
-        checkpoint,
-        resumed_from,
-    })
+    let mut summary = RunSummary::new(RunMode::Serial, ending);
+    summary.wall_s = start.elapsed().as_secs_f64();
+    summary.episodes = state.episodes;
+    summary.env_steps = state.env_steps;
+    summary.updates = Some(state.updates);
+    summary.policy_version = state.policy_version;
+    summary.transitions_published = Some(published);
+    summary.transitions_received = Some(received);
+    summary.transitions_dropped = Some(dropped);
+    summary.transitions_lost = Some(published as i64 - received as i64 - dropped as i64);
+    summary.mean_outliers_recent = window.mean_outliers;
+    summary.best_validation = state
+        .best_validation
+        .map(|[not_in_box, reward]| BestValidation { not_in_box, reward });
+    summary.checkpoint = Some(checkpoint);
+    summary.resumed_from_episode = Some(resumed_from);
+    summary.extra.extend([
+        ("log_dropped".to_owned(), not_logged.into()),
+        ("mean_reward_recent".to_owned(), window.mean_reward.into()),
+    ]);
+    Ok(summary)
 }

@@ -51,6 +51,12 @@ fn two_actors_publish_exactly_what_the_replay_receives() {
     let run_dir = dir.path().join("run");
     let out = start_ok(&run_dir, &config, &["--actors", "2", "--episodes", "4"]);
     let s = summary(&out);
+    // The one run summary: every mode's keys, the same words (serial_training.rs holds the
+    // serial run to the same list).
+    for key in pour_common::RunSummary::KEYS {
+        assert!(s.get(key).is_some(), "{key} missing: {s}");
+    }
+    assert_eq!(s["mode"], "distributed");
     assert!(s["episodes"].as_u64().unwrap() >= 4, "{s}");
     let (published, received, dropped, lost) = reconciled(&s);
     assert!(published > 0);

@@ -5,8 +5,9 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Duration;
 
-use pour_deploy::runconfig::RunConfig;
-use pour_deploy::serial::{self, Limits, StopReason};
+use pour_common::RunConfig;
+use pour_common::Ending;
+use pour_deploy::serial::{self, Limits};
 
 fn bin(name: &str) -> PathBuf {
     let supervisor = PathBuf::from(env!("CARGO_BIN_EXE_supervisor"));
@@ -65,6 +66,13 @@ fn serial_start_writes_a_checkpoint_that_eval_reads() {
         Duration::from_secs(600),
     );
     let s = last_json(&out);
+    // The one run summary: every mode's keys, the same words (distributed_run.rs holds the
+    // distributed run to the same list).
+    for key in pour_common::RunSummary::KEYS {
+        assert!(s.get(key).is_some(), "{key} missing: {s}");
+    }
+    assert_eq!((&s["mode"], &s["ending"]), (&"serial".into(), &"episodes".into()));
+    assert_eq!(s["transitions_lost"], 0, "{s}");
     assert_eq!(s["episodes"], 3);
     let steps = s["env_steps"].as_u64().unwrap();
     assert!(steps >= 3, "{s}");
@@ -223,8 +231,8 @@ fn a_run_resumes_from_its_checkpoint() {
     )
     .unwrap();
     assert_eq!(
-        (first.episodes, first.stop_reason),
-        (2, StopReason::Episodes)
+        (first.episodes, first.ending),
+        (2, Ending::Episodes)
     );
     let second = serial::train(
         &c,
@@ -236,7 +244,7 @@ fn a_run_resumes_from_its_checkpoint() {
         |_| {},
     )
     .unwrap();
-    assert_eq!(second.resumed_from, 2);
+    assert_eq!(second.resumed_from_episode, Some(2));
     assert_eq!(second.episodes, 3);
     assert!(second.env_steps > first.env_steps);
     assert!(second.updates > first.updates);

@@ -8,6 +8,7 @@
 //!
 //! `make fuzz` runs the `fuzz` binary (10⁶ executions unless `FUZZ_ITERATIONS` says otherwise);
 //! the suite runs a short pass (`tests/short_run.rs`).
+#![warn(missing_docs)]
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};

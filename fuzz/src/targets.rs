@@ -3,11 +3,12 @@ use std::path::{Path, PathBuf};
 
 use pour_common::config::ReplayConfig;
 use pour_common::iox::StatsRecord;
-use pour_common::iox::run::{self, BatchHeader, EpisodeRecord};
+use pour_common::iox::run::{self, BatchHeader};
+use pour_common::wire::EpisodeRecord;
 use pour_common::wire::TransitionRecord;
 use pour_common::{Algo, Batch, ObsMode, RunConfig, Transition, Weights};
 use pour_replay::buffer::ReplayBuffer;
-use pour_replay::log::{self, EpisodeMsg, LogMeta, LogWriter};
+use pour_replay::log::{self, LogMeta, LogWriter};
 
 use crate::Target;
 
@@ -85,19 +86,20 @@ impl LogTarget {
         for i in 0..40 {
             w.transition(&transition(i, m.obs_dim, m.action_dim))?;
             if i % 7 == 6 {
-                w.episode(&EpisodeMsg {
+                w.episode(&pour_common::Episode {
                     actor: i % 3,
                     episode: (i / 7) as u64,
                     seed: 9,
-                    setting: "training".into(),
+                    setting: pour_common::config::Setting::Training,
                     objects: 30,
                     side: 0.02,
                     in_box: 28,
                     in_cup: 1,
                     outliers: 1,
-                    return_: 120.0,
+                    reward: 120.0,
                     steps: 7,
                     policy_version: i as u64,
+                    ..Default::default()
                 })?;
             }
         }
@@ -344,6 +346,9 @@ impl EpisodeTarget {
             reward: 310.0,
             setting: 0,
             truncated: 0,
+            end: [0.05, -0.2],
+            end_omega: -0.4,
+            _pad: 0,
         };
         EpisodeTarget {
             seeds: vec![pod_bytes(&r)],
@@ -360,8 +365,10 @@ impl Target for EpisodeTarget {
     }
     fn run(&mut self, data: &[u8]) {
         let r = pod_from(EpisodeRecord::default(), data);
-        let msg = pour_replay::logger::episode_msg(&r.report(), r.setting());
-        let _ = serde_json::to_vec(&msg);
+        // Refused (a flag field names nothing) or logged as JSON: never a panic.
+        if let Ok(e) = r.episode() {
+            let _ = serde_json::to_vec(&e);
+        }
     }
 }
 

@@ -5,6 +5,7 @@
 //! config are `pour_agent`'s.
 //!
 //! [`selfcheck`] proves that libtorch is wired: tch builds, links and trains.
+#![warn(missing_docs)]
 pub mod adam;
 pub mod algo;
 pub mod bench;

@@ -9,7 +9,7 @@ use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use pour_common::RunConfig;
+use pour_common::{BestValidation, Ending, RunConfig, RunDir, RunMode, RunSummary};
 use pour_common::transition::NoActors;
 use rand::SeedableRng;
 use rand::rngs::StdRng;
@@ -27,30 +27,12 @@ pub enum OfflineError {
     /// Learning.
     #[error(transparent)]
     Trainer(#[from] TrainerError),
-    /// The run directory or its config could not be written.
-    #[error("writing {path}")]
-    Io {
-        /// The file.
-        path: PathBuf,
-        /// The cause.
-        #[source]
-        source: std::io::Error,
-    },
-}
-
-/// What an offline run did.
-#[derive(Debug, Clone)]
-pub struct OfflineSummary {
-    /// Transitions loaded.
-    pub transitions: u64,
-    /// Updates in all (with a resumed checkpoint's).
-    pub updates: u64,
-    /// The checkpoint written.
-    pub checkpoint: PathBuf,
-    /// Mean critic loss over the last 1000 updates.
-    pub critic_loss_recent: f64,
-    /// Wall time, s.
-    pub wall_s: f64,
+    /// The run directory is another live run's, or its lock could not be taken.
+    #[error(transparent)]
+    Lock(#[from] pour_common::rundir::LockError),
+    /// The run's config could not be written.
+    #[error(transparent)]
+    RunDir(#[from] pour_common::rundir::RunDirError),
 }
 
 /// Trains `updates` updates on the files' transitions in `run_dir`. `config` is the run config
@@ -61,14 +43,18 @@ pub fn train(
     updates: u64,
     run_dir: &Path,
     mut progress: impl FnMut(u64, f64),
-) -> Result<OfflineSummary, OfflineError> {
+) -> Result<RunSummary, OfflineError> {
     let start = Instant::now();
+    let dir = RunDir::new(run_dir);
+    let lock = dir.lock("learner --from-dump")?;
+    if let Some(old) = lock.took_over() {
+        eprintln!("warning: took over the stale lock of {old}, which is gone");
+    }
     let (mut buffer, run) = load_dumps(files, config.as_ref())?;
     tch::set_num_threads(run.train.torch_threads);
     let mut trainer = Trainer::open(&run, run_dir)?;
     trainer.validate_by_time();
-    let path = run_dir.join("config.toml");
-    std::fs::write(&path, run.to_toml()).map_err(|source| OfflineError::Io { path, source })?;
+    dir.write_config(&run)?;
     // Sampling draws from the agent's seed, as the learner's own noise does.
     let mut rng = StdRng::seed_from_u64(run.agent.seed);
     let transitions = buffer.len() as u64;
@@ -102,11 +88,24 @@ pub fn train(
         v.finish();
     }
     let checkpoint = trainer.finish()?;
-    Ok(OfflineSummary {
-        transitions,
-        updates: trainer.agent().updates(),
-        checkpoint,
-        critic_loss_recent: recent.iter().sum::<f64>() / recent.len().max(1) as f64,
-        wall_s: start.elapsed().as_secs_f64(),
-    })
+    let state = trainer.state();
+    let mut s = RunSummary::new(RunMode::Offline, Ending::Updates);
+    s.wall_s = start.elapsed().as_secs_f64();
+    s.episodes = state.episodes;
+    s.env_steps = state.env_steps;
+    s.updates = Some(trainer.agent().updates());
+    s.policy_version = state.policy_version;
+    s.best_validation = state
+        .best_validation
+        .map(|[not_in_box, reward]| BestValidation { not_in_box, reward });
+    s.checkpoint = Some(checkpoint);
+    s.resumed_from_episode = Some(trainer.resumed_from());
+    s.extra.extend([
+        ("transitions".to_owned(), transitions.into()),
+        (
+            "critic_loss_recent".to_owned(),
+            (recent.iter().sum::<f64>() / recent.len().max(1) as f64).into(),
+        ),
+    ]);
+    Ok(s)
 }

@@ -16,7 +16,8 @@ use pour_common::iox::weights::WeightsPublisher;
 use pour_common::iox::{self, IoxError, ProcessState, Role, RunPrefix, SendError, StatsRecord};
 use pour_common::{Batch, RunConfig, WeightSink, Weights};
 
-use crate::trainer::{BatchSource, BoxError, StopReason, Trainer, TrainerError};
+use crate::trainer::{BatchSource, BoxError, Trainer, TrainerError};
+use pour_common::Ending;
 use crate::validator::ProcessValidator;
 
 /// The learner's exit status after early stopping (the run is over, not crashed).
@@ -208,6 +209,8 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
     let mut window = (Instant::now(), trainer.agent().updates());
     let mut rate = 0.0;
     let mut early_stopped = false;
+    // Episode records that do not decode (wire data is never trusted): counted and reported.
+    let mut episodes_refused = pour_common::wire::Refusals::default();
     loop {
         let stopping = early_stopped || node.wait(Duration::ZERO).is_err();
         replay.follow_replay().map_err(TrainerError::Source)?;
@@ -222,10 +225,13 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix) -> Result<Counters, ServiceErro
         if !early_stopped {
             // Also on the way out: the actors stop first, so their last episodes are queued.
             let mut finished = Vec::new();
-            episodes.drain(|e| finished.push(e.report()))?;
+            episodes.drain(|r| match r.episode() {
+                Ok(e) => finished.push(e),
+                Err(err) => episodes_refused.note("learner", "an episode record", &err),
+            })?;
             for e in &finished {
                 trainer.add_env_steps(e.steps as u64);
-                if trainer.end_episode(e)? == Some(StopReason::EarlyStopping) {
+                if trainer.end_episode(e)? == Some(Ending::EarlyStopping) {
                     // The run is over: episodes finished after this one are not scored.
                     early_stopped = true;
                     break;

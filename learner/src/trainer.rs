@@ -29,7 +29,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use pour_common::{Batch, EpisodeReport, RunConfig, WeightSink, Weights};
+use pour_common::{Batch, Ending, Episode, RunConfig, WeightSink, Weights};
 use tch::Device;
 
 use crate::checkpoint::{self, TrainState};
@@ -151,34 +151,6 @@ pub enum TrainerError {
     },
 }
 
-/// Why a run ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum StopReason {
-    /// `--episodes` or `train.max_episodes` reached.
-    Episodes,
-    /// `--duration` elapsed.
-    Duration,
-    /// No improvement for `train.patience` episodes.
-    EarlyStopping,
-    /// Interrupted.
-    Interrupted,
-    /// The requested number of updates is done (offline training).
-    Updates,
-}
-
-impl StopReason {
-    /// Its name in summaries.
-    pub fn name(self) -> &'static str {
-        match self {
-            StopReason::Episodes => "episodes",
-            StopReason::Duration => "duration",
-            StopReason::EarlyStopping => "early_stopping",
-            StopReason::Interrupted => "interrupted",
-            StopReason::Updates => "updates",
-        }
-    }
-}
-
 /// What the loop knows after an episode, for progress lines.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Window {
@@ -229,16 +201,18 @@ pub enum ValidationClock {
 impl Trainer {
     /// The loop of `run_dir` for `config`: resumes from `checkpoints/latest` when it exists (its
     /// agent must be the config's), otherwise builds a fresh agent; opens `metrics.csv` for
-    /// appending (writing its header when new). The caller sets libtorch's thread count.
+    /// appending (writing its header when new). The caller owns `run_dir` (its runner holds
+    /// its [`pour_common::RunLock`]), has validated `config` where it resolved it, and sets
+    /// libtorch's thread count.
     pub fn open(config: &RunConfig, run_dir: &Path) -> Result<Trainer, TrainerError> {
-        config.validate().map_err(LearnerError::from)?;
         let io = |path: &Path| {
             let path = path.to_owned();
             move |source| TrainerError::Io { path, source }
         };
-        let checkpoints = run_dir.join("checkpoints");
+        let dir = pour_common::RunDir::new(run_dir);
+        let checkpoints = dir.checkpoints();
         fs::create_dir_all(&checkpoints).map_err(io(&checkpoints))?;
-        let latest = checkpoints.join("latest");
+        let latest = dir.latest_checkpoint();
         let (agent, mut state) = if let Some(found) = pour_agent::checkpoint::resolve(&latest) {
             let (agent, state, optimisers) = checkpoint::load_agent(&found, Device::Cpu)?;
             if agent.config() != &config.agent {
@@ -263,14 +237,14 @@ impl Trainer {
         };
         // Versions continue after every one reserved before (a crashed learner may have
         // published past its last checkpoint).
-        let versions_path = checkpoints.join("versions");
+        let versions_path = dir.versions();
         if let Some(reserved) = fs::read_to_string(&versions_path)
             .ok()
             .and_then(|t| t.trim().parse::<u64>().ok())
         {
             state.policy_version = state.policy_version.max(reserved);
         }
-        let metrics_path = run_dir.join("metrics.csv");
+        let metrics_path = dir.metrics();
         let new_metrics = !metrics_path.exists();
         if !new_metrics {
             upgrade_metrics(&metrics_path)?;
@@ -293,7 +267,7 @@ impl Trainer {
             state,
             config: config.clone(),
             config_text: config.to_toml(),
-            best: checkpoints.join("best"),
+            best: dir.best_checkpoint(),
             latest,
             metrics,
             metrics_path,
@@ -569,7 +543,7 @@ impl Trainer {
     /// `checkpoints/best` when it improves), `checkpoints/latest` every
     /// `train.checkpoint_every` episodes. Returns `Some(EarlyStopping)` once the score has not
     /// improved for `train.patience` episodes.
-    pub fn end_episode(&mut self, e: &EpisodeReport) -> Result<Option<StopReason>, TrainerError> {
+    pub fn end_episode(&mut self, e: &Episode) -> Result<Option<Ending>, TrainerError> {
         self.state.episodes += 1;
         self.state.updates = self.agent.updates();
         let window = self.config.train.score_window;
@@ -643,7 +617,7 @@ impl Trainer {
         {
             self.save_latest()?;
         }
-        Ok(self.patience_spent().then_some(StopReason::EarlyStopping))
+        Ok(self.patience_spent().then_some(Ending::EarlyStopping))
     }
 
     /// Whether early stopping's patience is spent: `train.patience` episodes without a better

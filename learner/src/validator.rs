@@ -88,7 +88,7 @@ impl ProcessValidator {
             .unwrap_or_else(|| PathBuf::from("actor"));
         Some(ProcessValidator {
             exe,
-            snapshot: run_dir.join("checkpoints").join("validating"),
+            snapshot: pour_common::RunDir::new(run_dir).validating_checkpoint(),
             due,
             running: None,
             failures: 0,

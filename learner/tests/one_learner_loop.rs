@@ -5,9 +5,10 @@
 //! from `checkpoints/latest` with its counters.
 use std::path::Path;
 
-use pour_common::{Batch, EpisodeReport, RunConfig, Transition, WeightSink, Weights};
+use pour_common::{Batch, Episode, RunConfig, Transition, WeightSink, Weights};
 use pour_learner::checkpoint;
-use pour_learner::trainer::{BatchSource, BoxError, StopReason, Trainer, Validation, Validator};
+use pour_common::Ending;
+use pour_learner::trainer::{BatchSource, BoxError, Trainer, Validation, Validator};
 
 /// A source that serves the same small batch `left` times and records priority updates.
 struct Fixed {
@@ -80,8 +81,8 @@ fn source(c: &RunConfig, left: usize) -> Fixed {
     }
 }
 
-fn episode(reward: f32) -> EpisodeReport {
-    EpisodeReport {
+fn episode(reward: f32) -> Episode {
+    Episode {
         objects: 30,
         outliers: 3,
         reward,
@@ -134,7 +135,7 @@ fn the_loop_learns_publishes_scores_and_stops_early() {
     }
     assert_eq!(
         stops,
-        [None, None, None, None, Some(StopReason::EarlyStopping)]
+        [None, None, None, None, Some(Ending::EarlyStopping)]
     );
     assert_eq!(t.state().best_score, Some(-2.5));
     let best = checkpoint::load_state(&dir.path().join("checkpoints/best")).unwrap();
@@ -254,7 +255,7 @@ fn validation_decides_the_best_checkpoint_and_early_stopping() {
     // The best came at the 3rd validation (before episode 6); five episodes later, at
     // episode 10, early stopping ends the run.
     assert_eq!(stops.len(), 10);
-    assert_eq!(stops[9], Some(StopReason::EarlyStopping));
+    assert_eq!(stops[9], Some(Ending::EarlyStopping));
     assert!(stops[..9].iter().all(Option::is_none));
     let best = checkpoint::load_state(&dir.path().join("checkpoints/best")).unwrap();
     assert_eq!(best.episodes, 5, "saved before episode 6 was counted");
@@ -359,6 +360,6 @@ fn early_stopping_waits_for_the_validations_a_lagging_evaluator_owes() {
     assert_eq!(t.state().validations_since_best, 2);
     assert_eq!(
         t.end_episode(&episode(0.0)).unwrap(),
-        Some(StopReason::EarlyStopping)
+        Some(Ending::EarlyStopping)
     );
 }

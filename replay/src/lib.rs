@@ -4,6 +4,7 @@
 //! [`buffer`] holds the replay buffer (a preallocated ring, sampled uniformly or by proportional
 //! prioritized replay over a [`sumtree`]); [`selfcheck`] is the proof that MCAP files are written
 //! and read back whole.
+#![warn(missing_docs)]
 pub mod bench;
 pub mod buffer;
 pub mod limiter;

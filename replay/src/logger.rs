@@ -11,14 +11,14 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use crossbeam::channel::{RecvTimeoutError, Sender, TrySendError, bounded};
-use pour_common::Transition;
+use pour_common::{Episode, Transition};
 pub use pour_common::config::LogConfig;
 
-use crate::log::{EpisodeMsg, LogError, LogMeta, LogWriter};
+use crate::log::{LogError, LogMeta, LogWriter};
 
 enum Item {
     Transition(Transition),
-    Episode(EpisodeMsg),
+    Episode(Episode),
 }
 
 /// What the writer thread did.
@@ -153,7 +153,7 @@ impl Logger {
     }
 
     /// Queues an episode summary.
-    pub fn episode(&mut self, e: EpisodeMsg) {
+    pub fn episode(&mut self, e: Episode) {
         self.send(Item::Episode(e));
     }
 
@@ -168,27 +168,6 @@ impl Logger {
             }),
             None => Ok(LoggerReport::default()),
         }
-    }
-}
-
-/// An episode's summary as the log's `/pour/episodes` topic holds it.
-pub fn episode_msg(
-    e: &pour_common::EpisodeReport,
-    setting: pour_common::config::Setting,
-) -> EpisodeMsg {
-    EpisodeMsg {
-        actor: e.actor,
-        episode: e.episode,
-        seed: e.seed,
-        setting: setting.name().into(),
-        objects: e.objects,
-        side: e.side,
-        in_box: e.in_box,
-        in_cup: e.in_cup,
-        outliers: e.outliers,
-        return_: e.reward,
-        steps: e.steps,
-        policy_version: e.policy_version,
     }
 }
 
@@ -221,7 +200,7 @@ impl TransitionLog {
             .duration_since(std::time::UNIX_EPOCH)
             .map_or(0, |d| d.as_secs());
         let logger = Logger::start(
-            &run_dir.join("log"),
+            &pour_common::RunDir::new(run_dir).transition_log(),
             &format!("serial-{started}"),
             meta,
             &config.log,
@@ -239,13 +218,9 @@ impl TransitionLog {
     }
 
     /// Queues a finished episode.
-    pub fn episode(
-        &mut self,
-        e: &pour_common::EpisodeReport,
-        setting: pour_common::config::Setting,
-    ) {
+    pub fn episode(&mut self, e: &Episode) {
         if let Some(l) = self.logger.as_mut() {
-            l.episode(episode_msg(e, setting));
+            l.episode(*e);
         }
     }
 

@@ -13,13 +13,17 @@ pub enum McapCheckError {
     /// The file could not be created, written or read.
     #[error("{path}: {source}")]
     Io {
+        /// The file.
         path: String,
+        /// The cause.
         source: std::io::Error,
     },
     /// The mcap crate refused the file or a record.
     #[error("{path}: MCAP error: {source}")]
     Mcap {
+        /// The file.
         path: String,
+        /// What the mcap crate said.
         source: mcap::McapError,
     },
 }

@@ -20,7 +20,7 @@ use pour_common::iox::run::{self, Ack, BatchHeader};
 use pour_common::iox::{
     self, IoxError, ProcessState, ReceiveError, Role, RunPrefix, SenderId, StatsRecord,
 };
-use pour_common::{Batch, RunConfig};
+use pour_common::{Batch, RunConfig, RunDir};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 
@@ -102,21 +102,20 @@ pub struct ActorCounts {
     pub duplicates: u64,
 }
 
-/// The file the replay keeps its per-actor counts in (rewritten with its stats, about twice a
-/// second, and at exit): `{"<actor id>": ActorCounts, …}`.
-pub const PER_ACTOR_FILE: &str = "replay-actors.json";
-
-/// Writes the per-actor counts into the run directory (through a temporary file).
+/// Writes the per-actor counts into the run directory's [`RunDir::replay_actors`] (through a
+/// temporary file; rewritten with the stats, about twice a second, and at exit):
+/// `{"<actor id>": ActorCounts, …}`.
 fn write_per_actor(run_dir: &Path, per_actor: &BTreeMap<u32, ActorCounts>) -> std::io::Result<()> {
     let text = serde_json::to_string(per_actor).map_err(std::io::Error::other)?;
-    let tmp = run_dir.join(format!("{PER_ACTOR_FILE}.tmp"));
+    let path = RunDir::new(run_dir).replay_actors();
+    let tmp = path.with_extension("json.tmp");
     std::fs::write(&tmp, text)?;
-    std::fs::rename(tmp, run_dir.join(PER_ACTOR_FILE))
+    std::fs::rename(tmp, path)
 }
 
 /// Reads the per-actor counts a replay wrote into `run_dir` (empty when there are none yet).
 pub fn read_per_actor(run_dir: &Path) -> BTreeMap<u32, ActorCounts> {
-    std::fs::read_to_string(run_dir.join(PER_ACTOR_FILE))
+    std::fs::read_to_string(RunDir::new(run_dir).replay_actors())
         .ok()
         .and_then(|t| serde_json::from_str(&t).ok())
         .unwrap_or_default()
@@ -171,7 +170,7 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, recover: bool) -> Result<Counte
     let batch_size = side.agent.batch_size;
     let mut buffer = ReplayBuffer::new(&side.replay, obs_dim, action_dim)?;
     let mut counters = Counters::default();
-    let config_text = std::fs::read_to_string(run_dir.join("config.toml")).unwrap_or_default();
+    let config_text = std::fs::read_to_string(RunDir::new(run_dir).config()).unwrap_or_default();
     let meta = |kind: &str| LogMeta {
         kind: kind.into(),
         obs_mode: side.agent.obs.name().to_owned(),
@@ -182,7 +181,7 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, recover: bool) -> Result<Counte
     };
     // Recovery first reads what its predecessors logged (before a new log file exists).
     let own_logs = if recover {
-        own_log_files(&run_dir.join("log"), prefix)
+        own_log_files(&RunDir::new(run_dir).transition_log(), prefix)
     } else {
         Vec::new()
     };
@@ -231,7 +230,7 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, recover: bool) -> Result<Counte
     counters.received = counters.recovered;
     let mut logger = if side.log.enabled {
         Some(Logger::start(
-            &run_dir.join("log"),
+            &RunDir::new(run_dir).transition_log(),
             &format!("replay-{}-{incarnation}", prefix.as_str()),
             meta("log"),
             &side.log,
@@ -261,6 +260,8 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, recover: bool) -> Result<Counte
     let mut last_heartbeat = Instant::now() - HEARTBEAT;
     let mut next_actor = 0u32;
     let mut ack_failures = 0u64;
+    // Episode records that do not decode (wire data is never trusted): counted and reported.
+    let mut episodes_refused = pour_common::wire::Refusals::default();
     let mut pending_requests = 0u64;
     let mut batch = Batch::default();
     let mut payload = Vec::new();
@@ -401,10 +402,13 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, recover: bool) -> Result<Counte
             }
         }
         // Episode summaries go to the log.
-        episodes.drain(|e| {
-            if let Some(l) = logger.as_mut() {
-                l.episode(crate::logger::episode_msg(&e.report(), e.setting()));
+        episodes.drain(|e| match e.episode() {
+            Ok(e) => {
+                if let Some(l) = logger.as_mut() {
+                    l.episode(e);
+                }
             }
+            Err(err) => episodes_refused.note("replay", "an episode record", &err),
         })?;
         // Requests and batches.
         pending_requests += requests.drain(|_| {})?;
@@ -453,9 +457,9 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, recover: bool) -> Result<Counte
         if done || last_stats.elapsed() >= Duration::from_millis(500) {
             last_stats = Instant::now();
             // A dump on request (`supervisor dump`): the request file names the dump to write.
-            let request = run_dir.join("dump-request");
+            let request = RunDir::new(run_dir).dump_request();
             if let Ok(name) = std::fs::read_to_string(&request) {
-                let path = run_dir.join("dumps").join(name.trim());
+                let path = RunDir::new(run_dir).dump(name.trim());
                 let n = log::dump(&buffer, &path, &meta("dump"))?;
                 std::fs::remove_file(&request).ok();
                 eprintln!("replay: dumped {n} transitions to {}", path.display());
@@ -474,7 +478,7 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, recover: bool) -> Result<Counte
                 ..StatsRecord::new(Role::Replay, 0, state)
             })?;
             if let Err(e) = write_per_actor(run_dir, &counters.per_actor) {
-                eprintln!("replay: could not write {PER_ACTOR_FILE}: {e}");
+                eprintln!("replay: could not write its per-actor counts: {e}");
             }
         }
         if done {
@@ -483,7 +487,7 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, recover: bool) -> Result<Counte
                 counters.logged = l.finish()?.transitions;
             }
             if side.log.dump_on_exit {
-                let path = run_dir.join("dumps").join(format!("replay-{started}.mcap"));
+                let path = RunDir::new(run_dir).dump(&format!("replay-{started}.mcap"));
                 log::dump(&buffer, &path, &meta("dump"))?;
                 counters.dump = Some(path);
             }

@@ -71,7 +71,7 @@ pub fn run(a: BaselineArgs) -> Result<()> {
                     "episode {:>3}: {:>2} of {:>2} outside ({} in box), {} steps",
                     i + 1,
                     r.outliers,
-                    r.total,
+                    r.objects,
                     r.in_box,
                     r.steps
                 );

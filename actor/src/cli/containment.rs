@@ -5,7 +5,7 @@ use std::time::Instant;
 use anyhow::Result;
 use clap::Args;
 use pour_actor::containment::{self, Policy, Report};
-use pour_actor::env::EnvConfig;
+use pour_common::config::EnvConfig;
 use pour_common::ObsMode;
 
 /// What `containment` is given.

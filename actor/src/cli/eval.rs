@@ -4,9 +4,11 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use pour_actor::baseline::{EpisodeResult, Summary};
-use pour_actor::env::{EnvConfig, PourEnv, Setting};
+use pour_actor::baseline::Summary;
+use pour_actor::env::{PourEnv, Setting};
+use pour_common::config::EnvConfig;
 use pour_actor::worker::WorkerError;
+use pour_common::Episode;
 
 use super::{Jobs, summary_json};
 
@@ -64,6 +66,18 @@ pub fn run(a: EvalArgs) -> Result<()> {
     if record.is_some() && jobs.jobs.is_some_and(|j| j.get() > 1) {
         bail!("--record runs on one thread: give --jobs 1 or leave --jobs out");
     }
+    // A live run's directory is its owner's: a recording written into it would mix with the
+    // run's own files.
+    if let Some((run, owner)) = record
+        .as_deref()
+        .and_then(pour_common::RunDir::live_run_holding)
+    {
+        bail!(
+            "--record {} is inside {}, a live run owned by {owner}: record elsewhere, or after the run",
+            record.as_deref().map_or(String::new(), |p| p.display().to_string()),
+            run.root().display()
+        );
+    }
     let mut recorder = match &record {
         Some(p) => Some(SceneRecorder::create(p)?),
         None => None,
@@ -102,9 +116,9 @@ pub fn run(a: EvalArgs) -> Result<()> {
             record_error = Some(e);
         }
     };
-    let mut progress = |i: usize, r: &EpisodeResult| {
+    let mut progress = |i: usize, r: &Episode| {
         let line = serde_json::json!({
-            "episode": i, "seed": r.seed, "objects": r.total, "side": r.side, "in_box": r.in_box,
+            "episode": i, "seed": r.seed, "objects": r.objects, "side": r.side, "in_box": r.in_box,
             "in_cup": r.in_cup, "outliers": r.outliers, "reward": r.reward, "steps": r.steps,
             "truncated": r.truncated, "end_dy": r.end[0], "end_dz": r.end[1],
             "end_omega": r.end_omega,
@@ -117,7 +131,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
                 "eval {:>3}/{episodes}: last episode {} of {} outside, {:.1} episodes/s",
                 i + 1,
                 r.outliers,
-                r.total,
+                r.objects,
                 (i + 1) as f64 / start.elapsed().as_secs_f64()
             );
         }

@@ -5,7 +5,8 @@ use std::num::NonZeroUsize;
 use anyhow::{Result, bail};
 use clap::Args;
 use pour_actor::baseline::Summary;
-use pour_actor::env::{EnvConfig, PourEnv, Setting};
+use pour_actor::env::{PourEnv, Setting};
+use pour_common::config::EnvConfig;
 
 pub mod baseline;
 pub mod bench;

@@ -20,7 +20,7 @@ use rapier3d::prelude::*;
 
 use super::actions::Action;
 use super::arm::{self, ArmConfig, PlanePose};
-use super::config::EnvConfig;
+use pour_common::config::EnvConfig;
 use super::observation::{self, ObsSource};
 use super::reach::Reach;
 use super::reward::{Movement, Rewards, Settlement};

@@ -5,12 +5,12 @@
 //! kinematics), [`settings`] (object sets and shapes, κ), [`actions`] (continuous bounds and the
 //! discrete tables), [`reward`] (the thesis's reward terms), [`reach`] (where the cup may go
 //! without touching the scene), [`sensors`] (Cam1, Cam2), and the MDP that ties them together:
-//! [`config`] (every number of the environment), [`observation`] (written in the layout of
+//! its config (every number of the environment: `[env]` of the one run config,
+//! [`pour_common::config::EnvConfig`]), [`observation`] (written in the layout of
 //! `pour_common::layout`), [`step`] (a step's phases and physics substeps) and [`episode`]
 //! ([`PourEnv`]: reset and step).
 pub mod actions;
 pub mod arm;
-pub mod config;
 pub mod episode;
 pub mod motion;
 pub mod observation;
@@ -23,7 +23,6 @@ pub mod settings;
 pub mod step;
 
 pub use actions::Action;
-pub use config::EnvConfig;
 pub use episode::{EnvError, PourEnv};
 pub use settings::{Pile, Setting, Shape};
 pub use step::{Phase, Step, StepInfo};

@@ -117,7 +117,14 @@ pub enum ReachError {
     #[error(
         "the cup tilted by {theta:.2} rad overlaps the scene at every height up to z = {z_top:.3} m (wrist axis y = {y:.3} m)"
     )]
-    NoClearance { y: f32, z_top: f32, theta: f32 },
+    NoClearance {
+        /// The wrist axis's y, m.
+        y: f32,
+        /// The highest height tried, m.
+        z_top: f32,
+        /// The tilt, rad.
+        theta: f32,
+    },
 }
 
 impl Reach {

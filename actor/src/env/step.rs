@@ -7,11 +7,13 @@
 //! Every function that steps the world takes an observer, called
 //! with the scene after each physics step (substeps included), which only reads it
 //! ([`super::PourEnv::step_observed`]).
+use pour_common::Episode;
+use pour_common::config::Setting;
 use rapier3d::prelude::*;
 
 use super::actions::Action;
 use super::arm::{ArmConfig, PlanePose};
-use super::config::EnvConfig;
+use pour_common::config::EnvConfig;
 use super::motion::JointMove;
 use super::reach::Reach;
 use super::scene::{Counts, Scene};
@@ -68,6 +70,33 @@ pub struct Step {
     pub truncated: bool,
     /// Counts, β, phase.
     pub info: StepInfo,
+}
+
+impl Step {
+    /// The episode that ended with this step, reset with `seed` in `setting`, `reward` summed
+    /// over its steps. The actor, its episode counter and the policy version are the caller's
+    /// ([`Episode::by`]).
+    pub fn episode(&self, seed: u64, reward: f32, setting: Setting) -> Episode {
+        let c = self.info.counts;
+        Episode {
+            seed,
+            setting,
+            objects: c.total(),
+            in_box: c.in_box,
+            in_cup: c.in_cup,
+            outliers: c.outliers,
+            reward,
+            steps: self.info.steps,
+            truncated: self.truncated,
+            side: self.info.pile.map_or(0.0, |p| p.side),
+            end: [
+                self.observation.get(2).copied().unwrap_or(f32::NAN),
+                self.observation.get(3).copied().unwrap_or(f32::NAN),
+            ],
+            end_omega: self.observation.get(1).copied().unwrap_or(f32::NAN),
+            ..Episode::default()
+        }
+    }
 }
 
 /// Where the arm takes the cup centre this step (phase 1, [`aim`]).

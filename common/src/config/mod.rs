@@ -113,9 +113,10 @@ impl RunConfig {
         Ok(c)
     }
 
-    /// The run directory's resolved config (`<run_dir>/config.toml`).
+    /// The run directory's resolved config ([`crate::RunDir::config`]; its one writer is
+    /// [`crate::RunDir::write_config`]).
     pub fn load_run(run_dir: &Path) -> Result<RunConfig, ConfigError> {
-        RunConfig::load(&run_dir.join("config.toml"))
+        RunConfig::load(&crate::RunDir::new(run_dir).config())
     }
 
     /// The thesis's numbers as they stand (`deploy/thesis.toml`): its tables' learning numbers

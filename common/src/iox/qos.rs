@@ -6,7 +6,10 @@
 //! them to iceoryx2.
 use std::time::Duration;
 
-use super::run::{LEARNER_WAKE, REPLAY_WAKE};
+/// The event the replay sleeps on: everything it serves wakes it through this one service.
+pub const REPLAY_WAKE: &str = "pour/replay/wake";
+/// The event the learner sleeps on: the replay's batches wake it.
+pub const LEARNER_WAKE: &str = "pour/learner/wake";
 
 /// Most actors a run may have (publisher and subscriber slots of the services actors use).
 pub const MAX_ACTORS: usize = 64;

@@ -3,21 +3,17 @@
 //! transitions and episodes, replay → actors acks, learner ↔ replay batch requests, batches
 //! and priorities; weights and stats are in their own modules).
 //!
-//! Everything the replay serves wakes it through one event service ([`REPLAY_WAKE`]), and the
-//! learner's batches wake it through [`LEARNER_WAKE`], so no process busy-polls while idle.
+//! Everything the replay serves wakes it through one event service ([`qos::REPLAY_WAKE`]), and
+//! the learner's batches wake it through [`qos::LEARNER_WAKE`], so no process busy-polls while
+//! idle. The episode and transition records are [`crate::wire`]'s.
 use iceoryx2::prelude::*;
 
 use super::error::OpenError;
 use super::service::Service;
 use super::{Ipc, qos};
-use crate::config::Setting;
-use crate::wire::{MAX_ACTION, MAX_OBS, TransitionRecord, WireError};
-use crate::{Batch, EpisodeReport};
+use crate::Batch;
+use crate::wire::{EpisodeRecord, MAX_ACTION, MAX_OBS, TransitionRecord, WireError};
 
-/// The event the replay sleeps on.
-pub const REPLAY_WAKE: &str = "pour/replay/wake";
-/// The event the learner sleeps on.
-pub const LEARNER_WAKE: &str = "pour/learner/wake";
 /// Largest batch the batch service carries.
 pub const MAX_BATCH: usize = 256;
 
@@ -189,87 +185,6 @@ impl Ack {
 /// Acks, replay → actors (and heartbeats, replay → actors and learner).
 pub fn acks(node: &Node<Ipc>) -> Result<Service<Ack>, OpenError> {
     Service::open(node, "pour/replay/acks", &qos::ACKS, 0)
-}
-
-/// An episode an actor finished (actor → replay, for the log's `/pour/episodes` topic).
-#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("pour::EpisodeRecord.v2")]
-#[repr(C)]
-pub struct EpisodeRecord {
-    /// The actor.
-    pub actor: u32,
-    /// Objects of the episode.
-    pub objects: u32,
-    /// The actor's episode counter.
-    pub episode: u64,
-    /// Reset seed.
-    pub seed: u64,
-    /// Policy version at its end.
-    pub policy_version: u64,
-    /// Objects in the box.
-    pub in_box: u32,
-    /// Objects left in the cup.
-    pub in_cup: u32,
-    /// Outliers.
-    pub outliers: u32,
-    /// Steps.
-    pub steps: u32,
-    /// Object size, m.
-    pub side: f32,
-    /// Sum of rewards.
-    pub reward: f32,
-    /// 0 training, 1 testing.
-    pub setting: u32,
-    /// 1 when it ended by timeout.
-    pub truncated: u32,
-}
-
-impl EpisodeRecord {
-    /// The record of actor `actor`'s finished episode `e` in `setting`.
-    pub fn new(e: &EpisodeReport, setting: Setting) -> EpisodeRecord {
-        EpisodeRecord {
-            actor: e.actor,
-            objects: e.objects,
-            episode: e.episode,
-            seed: e.seed,
-            policy_version: e.policy_version,
-            in_box: e.in_box,
-            in_cup: e.in_cup,
-            outliers: e.outliers,
-            steps: e.steps,
-            side: e.side,
-            reward: e.reward,
-            setting: u32::from(setting == Setting::Testing),
-            truncated: u32::from(e.truncated),
-        }
-    }
-
-    /// The setting it ran in.
-    pub fn setting(&self) -> Setting {
-        if self.setting == 1 {
-            Setting::Testing
-        } else {
-            Setting::Training
-        }
-    }
-
-    /// As the learner loop's report.
-    pub fn report(&self) -> EpisodeReport {
-        EpisodeReport {
-            actor: self.actor,
-            episode: self.episode,
-            seed: self.seed,
-            objects: self.objects,
-            side: self.side,
-            in_box: self.in_box,
-            in_cup: self.in_cup,
-            outliers: self.outliers,
-            reward: self.reward,
-            steps: self.steps,
-            truncated: self.truncated != 0,
-            policy_version: self.policy_version,
-        }
-    }
 }
 
 /// Episode summaries, actors → replay.

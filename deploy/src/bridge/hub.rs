@@ -122,7 +122,7 @@ struct Counts {
 /// listening at `endpoint`, until SIGTERM; then it asks every joined host to stop and waits
 /// until they have (or [`STOP_HOSTS`] passed).
 pub fn serve(run_dir: &Path, prefix: &RunPrefix, endpoint: &str, local_actors: u32) -> Result<()> {
-    let config_text = std::fs::read_to_string(run_dir.join("config.toml"))
+    let config_text = std::fs::read_to_string(pour_common::RunDir::new(run_dir).config())
         .context("reading the run's config.toml")?;
     let incarnation = now_ns();
     let node = iox::node(prefix, "bridge-hub")?;
@@ -255,7 +255,7 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, endpoint: &str, local_actors: u
                             serde_json::from_slice(&json);
                         match parsed {
                             Ok(totals) => {
-                                let path = run_dir.join(super::host_totals_file(host));
+                                let path = pour_common::RunDir::new(run_dir).host_actor_totals(host);
                                 let text = serde_json::to_string(&totals)?;
                                 if let Err(e) = super::write_atomic(&path, &text) {
                                     eprintln!(

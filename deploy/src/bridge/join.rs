@@ -167,7 +167,7 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, endpoint: &str, host: u32) -> R
             last_alive = Instant::now();
             Frame::Alive.write(&mut msg);
             // The supervisor's totals of the actors: the last are written after they stopped.
-            if let Ok(totals) = std::fs::read(run_dir.join(super::ACTORS_FILE)) {
+            if let Ok(totals) = std::fs::read(pour_common::RunDir::new(run_dir).actor_totals()) {
                 Frame::Totals(totals).write(&mut msg);
             }
         }
@@ -223,9 +223,9 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, endpoint: &str, host: u32) -> R
                         hub_incarnation = h;
                     }
                     Frame::Stop => {
-                        if !run_dir.join("stop").exists() {
+                        if !pour_common::RunDir::new(run_dir).stop_request().exists() {
                             eprintln!("bridge: the main host asks this host to stop");
-                            std::fs::write(run_dir.join("stop"), "")?;
+                            std::fs::write(pour_common::RunDir::new(run_dir).stop_request(), "")?;
                         }
                     }
                     other => {

@@ -28,6 +28,7 @@ pub mod wire;
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
+use pour_common::RunDir;
 use serde::{Deserialize, Serialize};
 
 /// The zenoh keys of a run's bridge.
@@ -148,9 +149,6 @@ pub struct Hosts {
     pub hosts: Vec<HostEntry>,
 }
 
-/// The file the joined hosts are kept in.
-pub const HOSTS_FILE: &str = "hosts.json";
-
 /// What a joined host's supervisor knows of one of its actors, over all its incarnations:
 /// the authority for that actor's counts. (The actors' own stats records also cross, but a
 /// record sent while the link is down is gone; these totals are sent again every second and
@@ -179,15 +177,6 @@ pub struct ActorTotals {
     pub stopped: bool,
 }
 
-/// A joined host's actor totals by actor id, as its supervisor writes them into its run
-/// directory (every second, and once more after its actors have stopped).
-pub const ACTORS_FILE: &str = "actors.json";
-
-/// The file the main host keeps joined host `host`'s [`ActorTotals`] in.
-pub fn host_totals_file(host: u32) -> String {
-    format!("host-{host}-actors.json")
-}
-
 /// Reads a map of actor totals (empty when the file is missing or unreadable).
 pub fn read_totals(path: &Path) -> std::collections::BTreeMap<u32, ActorTotals> {
     std::fs::read_to_string(path)
@@ -206,9 +195,10 @@ pub fn write_atomic(path: &Path, text: &str) -> std::io::Result<()> {
 impl Hosts {
     /// The hosts of the run in `run_dir` (none when the file does not exist).
     pub fn load(run_dir: &Path) -> Result<Hosts> {
-        match std::fs::read_to_string(run_dir.join(HOSTS_FILE)) {
+        let path = RunDir::new(run_dir).hosts();
+        match std::fs::read_to_string(&path) {
             Ok(text) => serde_json::from_str(&text)
-                .with_context(|| format!("reading {}", run_dir.join(HOSTS_FILE).display())),
+                .with_context(|| format!("reading {}", path.display())),
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Hosts::default()),
             Err(e) => Err(e).context("reading hosts.json"),
         }
@@ -216,9 +206,10 @@ impl Hosts {
 
     /// Writes them (through a temporary file).
     pub fn save(&self, run_dir: &Path) -> Result<()> {
-        let tmp = run_dir.join(format!("{HOSTS_FILE}.tmp"));
-        std::fs::write(&tmp, serde_json::to_string_pretty(self)?)?;
-        std::fs::rename(tmp, run_dir.join(HOSTS_FILE))?;
+        write_atomic(
+            &RunDir::new(run_dir).hosts(),
+            &serde_json::to_string_pretty(self)?,
+        )?;
         Ok(())
     }
 

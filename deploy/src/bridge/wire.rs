@@ -3,8 +3,8 @@
 //! small header and their values. Every read checks lengths and tags and refuses what does not
 //! fit ([`WireError`]); nothing here panics on what the network brings.
 use pour_common::iox::StatsRecord;
-use pour_common::iox::run::{Ack, EpisodeRecord};
-use pour_common::wire::{MAX_OBS, TransitionRecord};
+use pour_common::iox::run::Ack;
+use pour_common::wire::{EpisodeRecord, MAX_ACTION, MAX_OBS, TransitionRecord};
 use pour_common::{Algo, ObsMode, Weights};
 
 /// A bridge message that does not decode.
@@ -47,8 +47,8 @@ pub enum WireError {
 pub unsafe trait Pod: Copy + 'static {}
 
 // SAFETY: each is #[repr(C)] of u32/u64/u128/f32/f64 fields with explicit padding; the test
-// below checks that their sizes are the sums of their fields. (A `TransitionRecord` has
-// trailing padding, so it is written field by field: [`write_transition`].)
+// below checks that their sizes are the sums of their fields. (A `TransitionRecord` is written
+// field by field, [`write_transition`], to send only the used part of its observations.)
 unsafe impl Pod for EpisodeRecord {}
 unsafe impl Pod for StatsRecord {}
 unsafe impl Pod for Ack {}
@@ -208,9 +208,7 @@ impl Frame {
 
 /// Bytes of a transition frame before its observations: the stream, the record's fixed fields
 /// and its action.
-const TRANSITION_HEAD: usize = 16 + 48 + 4 * ACTION_LEN;
-/// The length of [`TransitionRecord::action`] (checked in the tests).
-const ACTION_LEN: usize = 4;
+const TRANSITION_HEAD: usize = 16 + 44 + 4 * MAX_ACTION;
 
 /// Writes `r`'s fields, its action and the used part of its observations (`obs_dim` values
 /// each), little-endian.
@@ -224,7 +222,6 @@ fn write_transition(r: &TransitionRecord, out: &mut Vec<u8>) {
     out.extend_from_slice(&r.action_dim.to_le_bytes());
     out.extend_from_slice(&r.flags.to_le_bytes());
     out.extend_from_slice(&r.reward.to_le_bytes());
-    out.extend_from_slice(&r._pad.to_le_bytes());
     let d = (r.obs_dim as usize).min(MAX_OBS);
     for v in r.action.iter().chain(&r.obs[..d]).chain(&r.next_obs[..d]) {
         out.extend_from_slice(&v.to_le_bytes());
@@ -252,12 +249,11 @@ fn read_transition(b: &[u8]) -> Option<(u128, Box<TransitionRecord>)> {
     r.action_dim = u16::from_le_bytes(take(2).try_into().ok()?);
     r.flags = u32::from_le_bytes(take(4).try_into().ok()?);
     r.reward = f32::from_le_bytes(take(4).try_into().ok()?);
-    r._pad = u32::from_le_bytes(take(4).try_into().ok()?);
     let d = r.obs_dim as usize;
     if d > MAX_OBS || b.len() != TRANSITION_HEAD + 8 * d {
         return None;
     }
-    let mut values = b[TRANSITION_HEAD - 4 * ACTION_LEN..]
+    let mut values = b[TRANSITION_HEAD - 4 * MAX_ACTION..]
         .chunks_exact(4)
         .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]));
     for v in r.action.iter_mut() {
@@ -324,11 +320,8 @@ mod tests {
     #[test]
     fn pod_types_have_no_implicit_padding() {
         // Each size is the sum of the type's fields: no byte is padding the compiler added.
-        assert_eq!(TransitionRecord::zeroed().action.len(), ACTION_LEN);
-        assert_eq!(
-            size_of::<EpisodeRecord>(),
-            4 * 2 + 8 * 3 + 4 * 4 + 4 * 2 + 4 * 2
-        );
+        assert_eq!(TransitionRecord::zeroed().action.len(), MAX_ACTION);
+        assert_eq!(size_of::<EpisodeRecord>(), 4 * 2 + 8 * 3 + 4 * 8 + 4 * 4);
         assert_eq!(size_of::<Ack>(), 16 + 4 * 4 + 8 * 4);
         let stats_fields = 4 * 4 + 8 * 26;
         assert_eq!(size_of::<StatsRecord>(), stats_fields);

@@ -29,7 +29,7 @@ pub fn run(a: BenchScalingArgs) -> Result<bool> {
 
 /// `supervisor bench-scaling`.
 fn bench_scaling(actors: &[u32], duration: f64, out: &Path, json: bool) -> Result<bool> {
-    use pour_deploy::runconfig::RunConfig;
+    use pour_common::RunConfig;
     use pour_deploy::runtime::{StartOptions, start};
     if !(duration.is_finite() && duration > 0.0) {
         bail!("--duration must be positive seconds");

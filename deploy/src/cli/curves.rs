@@ -37,7 +37,7 @@ pub fn run(a: CurvesArgs) -> Result<bool> {
             }
             _ => name,
         };
-        runs.push((name, plot::read_metrics(&dir.join("metrics.csv"))?));
+        runs.push((name, plot::read_metrics(&pour_common::RunDir::new(dir).metrics())?));
     }
     let ceiling = match a.ceiling.as_deref() {
         Some([o, r]) => Some((*o, *r)),

@@ -92,19 +92,11 @@ pub fn run(a: &JoinArgs) -> ExitCode {
     match outcome() {
         Ok((o, host)) => {
             let f = &o.figures;
-            let v = serde_json::json!({
-                "mode": "joined",
-                "host": host,
-                "ending": o.ending.name(),
-                "wall_s": o.wall_s,
-                "episodes": f.episodes,
-                "env_steps": f.env_steps,
-                "transitions_published": f.transitions_published,
-                "actor_policy_min": f.actor_policy_min,
-                "actor_restarts": f.actor_restarts,
-                "bridge_restarts": f.bridge_restarts,
-                "clean_exits": o.clean_exits,
-            });
+            // A joined host writes no checkpoint and counts no received transitions (the
+            // main host's summary does): those keys are null.
+            let mut summary = o.summary(pour_common::RunMode::Joined, std::path::Path::new(""));
+            summary.extra.insert("host".into(), host.into());
+            let v = summary.to_json();
             if a.json {
                 println!("{v}");
             } else {

@@ -54,7 +54,7 @@ pub fn run(a: ResourcesArgs) -> Result<bool> {
                 g.percent()
             );
         }
-        println!("plot: {}", a.run_dir.join("resources.png").display());
+        println!("plot: {}", pour_common::RunDir::new(&a.run_dir).resources_plot().display());
     }
     Ok(flat)
 }

@@ -49,8 +49,8 @@ pub struct StartArgs {
 }
 
 /// The config `start` uses: the file (or the defaults) with the command line's overrides.
-fn resolve_config(a: &StartArgs) -> Result<pour_deploy::runconfig::RunConfig> {
-    use pour_deploy::runconfig::RunConfig;
+fn resolve_config(a: &StartArgs) -> Result<pour_common::RunConfig> {
+    use pour_common::RunConfig;
     let mut config = match &a.config {
         Some(path) => RunConfig::load(path)?,
         None => RunConfig::default(),
@@ -70,7 +70,7 @@ fn resolve_config(a: &StartArgs) -> Result<pour_deploy::runconfig::RunConfig> {
     Ok(config)
 }
 
-fn default_run_dir(a: &StartArgs, c: &pour_deploy::runconfig::RunConfig) -> PathBuf {
+fn default_run_dir(a: &StartArgs, c: &pour_common::RunConfig) -> PathBuf {
     a.run_dir.clone().unwrap_or_else(|| {
         let secs = std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
@@ -96,11 +96,12 @@ fn episodes_arg(e: Option<u64>) -> Result<Option<u64>> {
 /// Draws the run's learning curves from its `metrics.csv` into `<run_dir>/curves.png` (a
 /// warning, not an error, when it cannot).
 fn write_curves(run_dir: &std::path::Path, title: &str) {
-    let metrics = run_dir.join("metrics.csv");
+    let run = pour_common::RunDir::new(run_dir);
+    let metrics = run.metrics();
     if !metrics.exists() {
         return;
     }
-    let png = run_dir.join("curves.png");
+    let png = run.curves();
     let drawn = pour_deploy::plot::read_metrics(&metrics)
         .and_then(|c| pour_deploy::plot::learning_curves(&png, title, &[("run".into(), c)], None));
     match drawn {
@@ -153,13 +154,9 @@ pub fn distributed(a: &StartArgs) -> ExitCode {
     write_curves(&run_dir, &label);
     match outcome {
         Ok(o) => {
-            let mut v = o.figures.to_json();
-            v["ending"] = o.ending.name().into();
-            v["wall_s"] = o.wall_s.into();
-            v["clean_exits"] = serde_json::json!(o.clean_exits);
-            v["mode"] = "distributed".into();
             if a.json {
-                println!("{v}");
+                let summary = o.summary(pour_common::RunMode::Distributed, &run_dir);
+                println!("{}", summary.to_json());
             } else {
                 let f = &o.figures;
                 println!(
@@ -227,7 +224,7 @@ pub fn serial(a: &StartArgs) -> Result<bool> {
                 p.episodes,
                 p.max_episodes,
                 p.result.outliers,
-                p.result.total,
+                p.result.objects,
                 p.result.reward,
                 window.min(p.episodes as usize),
                 p.mean_outliers_recent,
@@ -263,16 +260,19 @@ pub fn serial(a: &StartArgs) -> Result<bool> {
         println!("{}", summary.to_json());
     } else {
         println!(
-            "{} episodes, {} env steps, {} updates in {:.0} s (stopped: {}); last {} episodes: {:.2} outliers, reward {:.1}; checkpoint {}",
+            "{} episodes, {} env steps, {} updates in {:.0} s (ended: {}); last {} episodes: {:.2} outliers, reward {:.1}; checkpoint {}",
             summary.episodes,
             summary.env_steps,
-            summary.updates,
+            summary.updates.unwrap_or(0),
             summary.wall_s,
-            summary.stop_reason.name(),
+            summary.ending.name(),
             window.min(summary.episodes as usize),
             summary.mean_outliers_recent,
-            summary.mean_reward_recent,
-            summary.checkpoint.display()
+            summary.extra["mean_reward_recent"].as_f64().unwrap_or(f64::NAN),
+            summary
+                .checkpoint
+                .as_ref()
+                .map_or(String::new(), |c| c.display().to_string())
         );
     }
     Ok(true)

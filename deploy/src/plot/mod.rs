@@ -477,7 +477,7 @@ mod tests {
     fn metrics_become_a_png_with_the_curves_drawn() {
         let dir = std::env::temp_dir().join(format!("pour-plot-{}", std::process::id()));
         fs::create_dir_all(&dir).unwrap();
-        let csv = dir.join("metrics.csv");
+        let csv = pour_common::RunDir::new(&dir).metrics();
         let mut text =
             String::from("episode,outliers,reward,val_outliers,val_reward,val_episodes\n");
         for e in 1..=60 {
@@ -494,7 +494,7 @@ mod tests {
         assert_eq!(curves.training.len(), 60);
         assert_eq!(curves.validation, [(20.0, 1.0, 300.0), (60.0, 1.0, 300.0)]);
         assert_eq!(curves.validation_cut, [(40.0, 4.5, -100.0)]);
-        let png = dir.join("curves.png");
+        let png = pour_common::RunDir::new(&dir).curves();
         learning_curves(
             &png,
             "test",

@@ -5,18 +5,20 @@
 //! `supervisor stop` or a limit: actors first (each waits until the replay has taken all it
 //! sent), then the learner (it checkpoints), then the replay.
 //!
-//! The run directory gets `config.toml`, `prefix`, `supervisor.pid`, `status.json` (rewritten
-//! every second: what `supervisor status` shows), `resources.csv` (every process's resident
-//! memory and the run's shared memory, every 10 s) and `logs/<process>.log`.
+//! The supervisor owns its run directory for the run's life ([`RunDir::lock`]: a second
+//! `start` or `join` into it is refused with the owner's pid) and writes `config.toml`,
+//! `prefix`, `supervisor.pid`, `status.json` (rewritten every second: what `supervisor status`
+//! shows), `resources.csv` (every process's resident memory and the run's shared memory, every
+//! 10 s) and `logs/<process>.log` ([`RunDir`] names them all).
 use std::collections::BTreeMap;
 use std::fs;
 use std::path::PathBuf;
 use std::time::Duration;
 
 use anyhow::{Context, Result, bail};
-use pour_common::iox;
+use pour_common::{BestValidation, Ending, RunDir, RunMode, RunSummary, iox};
 
-use crate::runconfig::RunConfig;
+use pour_common::RunConfig;
 
 mod cleanup;
 mod procs;
@@ -105,47 +107,6 @@ pub const CRASH_WINDOW: Duration = Duration::from_secs(120);
 /// How long a process may take to become ready.
 pub const READY_TIMEOUT: Duration = Duration::from_secs(120);
 
-/// Why a run ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Ending {
-    /// `--episodes` reached.
-    Episodes,
-    /// `--duration` elapsed.
-    Duration,
-    /// Ctrl-C or SIGTERM.
-    Signal,
-    /// `supervisor stop`.
-    StopRequest,
-    /// A process kept crashing.
-    GaveUp,
-    /// The learner stopped early: no better validation (or windowed reward, without
-    /// validation) for `train.patience` episodes.
-    EarlyStopping,
-}
-
-impl Ending {
-    /// Its name in summaries.
-    pub fn name(self) -> &'static str {
-        match self {
-            Ending::Episodes => "episodes",
-            Ending::Duration => "duration",
-            Ending::Signal => "signal",
-            Ending::StopRequest => "stop_request",
-            Ending::EarlyStopping => "early_stopping",
-            Ending::GaveUp => "gave_up_after_crashes",
-        }
-    }
-
-    /// The supervisor's exit code for it.
-    pub fn exit_code(self) -> u8 {
-        match self {
-            Ending::GaveUp => 2,
-            Ending::Signal => 130,
-            _ => 0,
-        }
-    }
-}
-
 /// What a run ended with.
 #[derive(Debug, Clone)]
 pub struct Outcome {
@@ -158,6 +119,43 @@ pub struct Outcome {
     /// Per process: whether it stopped in order (its last record [`iox::ProcessState::Stopped`])
     /// and exited cleanly.
     pub clean_exits: BTreeMap<String, bool>,
+}
+
+impl Outcome {
+    /// The run's summary ([`RunSummary`]): the shared keys from the figures, the best validation
+    /// and final checkpoint of `run_dir` (a joined host has neither), and every other figure,
+    /// `clean_exits` among them, as the mode's own keys.
+    pub fn summary(&self, mode: RunMode, run_dir: &std::path::Path) -> RunSummary {
+        let f = &self.figures;
+        let mut s = RunSummary::new(mode, self.ending);
+        s.wall_s = self.wall_s;
+        s.episodes = f.episodes;
+        s.env_steps = f.env_steps;
+        s.policy_version = f.policy_version;
+        s.transitions_published = Some(f.transitions_published);
+        s.actor_restarts = f.actor_restarts;
+        s.mean_outliers_recent = f.mean_outliers_recent;
+        if mode != RunMode::Joined {
+            // A joined host's counts of what the replay received are the main host's.
+            s.updates = Some(f.updates);
+            s.transitions_received = Some(f.transitions_received);
+            s.transitions_dropped = Some(f.transitions_dropped);
+            s.transitions_lost = f.transitions_lost;
+            let latest = pour_common::RunDir::new(run_dir).latest_checkpoint();
+            if let Ok(state) = pour_learner::checkpoint::load_state(&latest) {
+                s.best_validation = state
+                    .best_validation
+                    .map(|[not_in_box, reward]| BestValidation { not_in_box, reward });
+                s.checkpoint = Some(latest);
+            }
+        }
+        if let serde_json::Value::Object(m) = f.to_json() {
+            s.extra = m;
+        }
+        s.extra
+            .insert("clean_exits".into(), serde_json::json!(self.clean_exits));
+        s
+    }
 }
 
 /// Starts and supervises a run until it ends; see the module docs.
@@ -191,21 +189,32 @@ pub fn start(opts: &StartOptions) -> Result<Outcome> {
         libc::umask(0o077);
     }
     let dir = &opts.run_dir;
-    fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let run = RunDir::new(dir);
+    // The run's one owner, for its whole life: taken before anything in it is written.
+    let command = match opts.hosts {
+        HostMode::Joined(_) => "supervisor join",
+        _ => "supervisor start",
+    };
+    let lock = run.lock(command)?;
+    if let Some(old) = lock.took_over() {
+        eprintln!("warning: took over the stale lock of {old}, which is gone");
+    }
     {
         use std::os::unix::fs::PermissionsExt;
         fs::set_permissions(dir, fs::Permissions::from_mode(0o700))
             .with_context(|| format!("making {} the user's alone", dir.display()))?;
     }
-    let _ = fs::remove_file(dir.join("stop"));
-    fs::write(dir.join("config.toml"), opts.config.to_toml())?;
+    let _ = fs::remove_file(run.stop_request());
+    run.write_config(&opts.config)?;
     let prefix = new_prefix()?;
-    fs::write(dir.join("prefix"), prefix.as_str())?;
-    fs::write(dir.join("supervisor.pid"), std::process::id().to_string())?;
+    fs::write(run.prefix(), prefix.as_str())?;
+    fs::write(run.supervisor_pid(), std::process::id().to_string())?;
 
     let mut supervisor = Supervisor::new(opts, prefix)?;
     supervisor.spawn_all()?;
     let ending = supervisor.monitor()?;
     let clean_exits = supervisor.shutdown()?;
-    supervisor.finish(ending, clean_exits)
+    let outcome = supervisor.finish(ending, clean_exits);
+    drop(lock);
+    outcome
 }

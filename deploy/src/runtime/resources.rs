@@ -51,7 +51,7 @@ pub(super) struct Sampler {
 impl Sampler {
     /// A sampler for `procs` into `<run_dir>/resources.csv` (a new file with its header).
     pub(super) fn new(run_dir: &Path, procs: &[Proc]) -> Result<Sampler> {
-        let path = run_dir.join("resources.csv");
+        let path = pour_common::RunDir::new(run_dir).resources();
         let names: Vec<String> = procs.iter().map(Proc::name).collect();
         let mut header = String::from("elapsed_s,shm_mib,supervisor_mib");
         for n in &names {
@@ -120,7 +120,7 @@ impl Growth {
 /// Reads `<run_dir>/resources.csv`: every column's growth after `warmup_s`, and
 /// `resources.png` drawn beside it.
 pub fn report(run_dir: &Path, warmup_s: f64) -> Result<Vec<Growth>> {
-    let path = run_dir.join("resources.csv");
+    let path = pour_common::RunDir::new(run_dir).resources();
     let text = fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
     let mut lines = text.lines();
     let header: Vec<&str> = lines
@@ -172,7 +172,7 @@ pub fn report(run_dir: &Path, warmup_s: f64) -> Result<Vec<Growth>> {
     }
     let (shm, rss): (Vec<Series>, Vec<Series>) = series.into_iter().partition(|s| s.label == "shm");
     plot::write_png(
-        &run_dir.join("resources.png"),
+        &pour_common::RunDir::new(run_dir).resources_plot(),
         &[
             Chart {
                 title: "resident memory per process (MiB)".into(),

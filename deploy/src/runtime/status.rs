@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
+use pour_common::RunDir;
 
 use super::cleanup::pid_alive;
 use super::procs::{Figures, Proc};
@@ -30,33 +31,35 @@ pub(super) fn write_status(
     v["running"] = running.into();
     v["elapsed_s"] = started.elapsed().as_secs_f64().into();
     v["supervisor_pid"] = std::process::id().into();
-    let tmp = dir.join("status.json.tmp");
-    fs::write(&tmp, v.to_string())?;
-    fs::rename(tmp, dir.join("status.json"))?;
+    crate::bridge::write_atomic(&RunDir::new(dir).status(), &v.to_string())?;
     Ok(())
 }
 
 /// `supervisor status`: the run's figures as the supervisor last wrote them.
 pub fn status(dir: &Path) -> Result<serde_json::Value> {
-    let path = dir.join("status.json");
+    let run = RunDir::new(dir);
+    let path = run.status();
     let text = fs::read_to_string(&path)
         .with_context(|| format!("no status in {} (has a run started there?)", dir.display()))?;
     let mut v: serde_json::Value = serde_json::from_str(&text).context("reading status.json")?;
-    let alive = fs::read_to_string(dir.join("supervisor.pid"))
+    let alive = fs::read_to_string(run.supervisor_pid())
         .ok()
         .and_then(|p| p.trim().parse::<u32>().ok())
         .is_some_and(pid_alive);
     v["running"] = (v["running"].as_bool().unwrap_or(false) && alive).into();
+    // Who holds the run's lock now (null when nobody: the run has ended).
+    v["owner_pid"] = run.owner().map(|o| o.pid).into();
     Ok(v)
 }
 
 /// `supervisor stop`: asks the run's supervisor to shut down in order and waits for it.
 pub fn stop(dir: &Path, timeout: Duration) -> Result<()> {
-    let pid = fs::read_to_string(dir.join("supervisor.pid"))
+    let run = RunDir::new(dir);
+    let pid = fs::read_to_string(run.supervisor_pid())
         .ok()
         .and_then(|p| p.trim().parse::<u32>().ok())
         .with_context(|| format!("no running supervisor in {}", dir.display()))?;
-    fs::write(dir.join("stop"), "")?;
+    fs::write(run.stop_request(), "")?;
     let start = Instant::now();
     while pid_alive(pid) {
         if start.elapsed() > timeout {
@@ -70,7 +73,8 @@ pub fn stop(dir: &Path, timeout: Duration) -> Result<()> {
 /// `supervisor dump`: asks the run's replay to write its contents to `<run>/dumps/<name>` and
 /// waits until the file is there.
 pub fn dump(dir: &Path, timeout: Duration) -> Result<PathBuf> {
-    let pid = fs::read_to_string(dir.join("supervisor.pid"))
+    let run = RunDir::new(dir);
+    let pid = fs::read_to_string(run.supervisor_pid())
         .ok()
         .and_then(|p| p.trim().parse::<u32>().ok())
         .filter(|p| pid_alive(*p))
@@ -79,10 +83,10 @@ pub fn dump(dir: &Path, timeout: Duration) -> Result<PathBuf> {
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| d.as_secs());
     let name = format!("requested-{secs}.mcap");
-    let path = dir.join("dumps").join(&name);
-    fs::write(dir.join("dump-request"), &name)?;
+    let path = run.dump(&name);
+    fs::write(run.dump_request(), &name)?;
     let start = Instant::now();
-    while !path.exists() || dir.join("dump-request").exists() {
+    while !path.exists() || run.dump_request().exists() {
         if start.elapsed() > timeout || !pid_alive(pid) {
             bail!(
                 "the replay did not write {} within {timeout:?}",

@@ -14,7 +14,9 @@ use pour_learner::service::EXIT_EARLY_STOPPING;
 
 use super::procs::{Figures, Proc, STALL_AFTER, actor_totals, host_figures};
 use super::status::write_status;
-use super::{CRASH_WINDOW, Ending, HostMode, Outcome, READY_TIMEOUT, StartOptions};
+use pour_common::{Ending, RunDir};
+
+use super::{CRASH_WINDOW, HostMode, Outcome, READY_TIMEOUT, StartOptions};
 use crate::bridge::Hosts;
 use crate::bridge::join::EXIT_HUB_RESTARTED;
 
@@ -244,7 +246,7 @@ impl<'a> Supervisor<'a> {
                 .map(|p| (p.id, actor_totals(p)))
                 .collect();
             crate::bridge::write_atomic(
-                &self.opts.run_dir.join(crate::bridge::ACTORS_FILE),
+                &RunDir::new(&self.opts.run_dir).actor_totals(),
                 &serde_json::to_string(&totals)?,
             )?;
         }
@@ -259,10 +261,7 @@ impl<'a> Supervisor<'a> {
         }
         let hosts = Hosts::load(&self.opts.run_dir).unwrap_or_default();
         for h in &hosts.hosts {
-            let file = self
-                .opts
-                .run_dir
-                .join(crate::bridge::host_totals_file(h.host));
+            let file = RunDir::new(&self.opts.run_dir).host_actor_totals(h.host);
             for (id, t) in crate::bridge::read_totals(&file) {
                 let i = match self
                     .procs
@@ -329,7 +328,7 @@ impl<'a> Supervisor<'a> {
             if self.signalled || self.node.wait(Duration::ZERO).is_err() {
                 return Ok(Ending::Signal);
             }
-            if dir.join("stop").exists() {
+            if RunDir::new(dir).stop_request().exists() {
                 return Ok(Ending::StopRequest);
             }
             let mut f = self.figures(false);
@@ -614,7 +613,7 @@ impl<'a> Supervisor<'a> {
         drop(stats);
         drop(node);
         let _ = prefix.remove_leftovers();
-        let _ = fs::remove_file(dir.join("supervisor.pid"));
+        let _ = fs::remove_file(RunDir::new(dir).supervisor_pid());
         Ok(Outcome {
             figures,
             ending,
@@ -626,13 +625,13 @@ impl<'a> Supervisor<'a> {
 
 /// Starts `p` (a new incarnation) under `prefix`, its output appended to `logs/<name>.log`.
 fn launch(opts: &StartOptions, prefix: &RunPrefix, p: &mut Proc) -> Result<()> {
-    let logs = opts.run_dir.join("logs");
-    fs::create_dir_all(&logs)?;
+    let run_dir = RunDir::new(&opts.run_dir);
+    fs::create_dir_all(run_dir.process_logs())?;
     let name = p.name();
     let log = fs::OpenOptions::new()
         .create(true)
         .append(true)
-        .open(logs.join(format!("{name}.log")))?;
+        .open(run_dir.process_log(&name))?;
     // A restarted process picks up where its predecessor left off: the replay recovers its
     // log, an actor continues its episode numbers, seeds and ε (the learner resumes from its
     // checkpoint by itself).

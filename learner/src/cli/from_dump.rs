@@ -4,9 +4,11 @@ use std::process::ExitCode;
 
 use super::TrainArgs;
 
-/// `learner --from-dump FILE…`: trains offline and prints the summary as one JSON object.
+/// `learner --from-dump FILE…`: trains offline and prints the run's summary as one JSON object
+/// (the keys of every mode's, `pour_common::RunSummary`, with `transitions` loaded and
+/// `critic_loss_recent`).
 pub fn run(a: &TrainArgs) -> ExitCode {
-    let run = || -> anyhow::Result<pour_learner::offline::OfflineSummary> {
+    let run = || -> anyhow::Result<pour_common::RunSummary> {
         let config = match &a.config {
             Some(path) => Some(pour_common::RunConfig::load(path)?),
             None => None,
@@ -35,14 +37,7 @@ pub fn run(a: &TrainArgs) -> ExitCode {
     };
     match run() {
         Ok(s) => {
-            println!(
-                "{}",
-                serde_json::json!({
-                    "transitions": s.transitions, "updates": s.updates,
-                    "checkpoint": s.checkpoint.display().to_string(),
-                    "critic_loss_recent": s.critic_loss_recent, "wall_s": s.wall_s,
-                })
-            );
+            println!("{}", s.to_json());
             ExitCode::SUCCESS
         }
         Err(e) => {

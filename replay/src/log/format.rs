@@ -1,11 +1,11 @@
 //! The format's vocabulary: the format tag, topics, schema names and their JSON Schemas, the
-//! message types as they are encoded (JSON), the `pour` metadata record ([`LogMeta`]) and the
-//! one error type of reading and writing ([`LogError`]).
+//! `pour` metadata record ([`LogMeta`]) and the one error type of reading and writing
+//! ([`LogError`]). The messages are the serde forms of the project's own types,
+//! [`pour_common::Transition`] and [`pour_common::Episode`]: there is no message type of the
+//! log's own to keep in step with them.
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
-use pour_common::Transition;
-use serde::{Deserialize, Serialize};
 
 /// The format tag in the metadata.
 pub const FORMAT: &str = "pour.log.v1";
@@ -61,104 +61,13 @@ pub const EPISODE_SCHEMA: &str = r#"{
     "outliers": {"type": "integer"},
     "return": {"type": "number", "description": "sum of rewards"},
     "steps": {"type": "integer"},
-    "policy_version": {"type": "integer"}
+    "truncated": {"type": "boolean", "description": "ended by timeout (absent in logs written before it was added: false)"},
+    "policy_version": {"type": "integer"},
+    "end": {"type": "array", "items": {"type": ["number", "null"]}, "description": "where the cup centre ended (y, z) relative to the box's top centre, m (absent in older logs)"},
+    "end_omega": {"type": ["number", "null"], "description": "the cup's angular velocity at the end, rad/s (absent in older logs)"}
   },
   "required": ["actor", "episode", "seed", "objects", "outliers", "return", "steps", "policy_version"]
 }"#;
-
-/// A transition message.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct TransitionMsg {
-    /// Actor id.
-    pub actor: u32,
-    /// Episode counter.
-    pub episode: u64,
-    /// Step.
-    pub step: u32,
-    /// Policy version.
-    pub policy_version: u64,
-    /// Observation.
-    pub obs: Vec<f32>,
-    /// Action.
-    pub action: Vec<f32>,
-    /// Reward.
-    pub reward: f32,
-    /// Next observation.
-    pub next_obs: Vec<f32>,
-    /// Terminated.
-    pub terminated: bool,
-    /// Truncated.
-    pub truncated: bool,
-}
-
-impl From<&Transition> for TransitionMsg {
-    fn from(t: &Transition) -> Self {
-        TransitionMsg {
-            actor: t.actor,
-            episode: t.episode,
-            step: t.step,
-            policy_version: t.policy_version,
-            obs: t.obs.clone(),
-            action: t.action.clone(),
-            reward: t.reward,
-            next_obs: t.next_obs.clone(),
-            terminated: t.terminated,
-            truncated: t.truncated,
-        }
-    }
-}
-
-impl From<TransitionMsg> for Transition {
-    fn from(m: TransitionMsg) -> Self {
-        Transition {
-            obs: m.obs,
-            action: m.action,
-            reward: m.reward,
-            next_obs: m.next_obs,
-            terminated: m.terminated,
-            truncated: m.truncated,
-            actor: m.actor,
-            episode: m.episode,
-            step: m.step,
-            policy_version: m.policy_version,
-        }
-    }
-}
-
-/// An episode summary message.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
-pub struct EpisodeMsg {
-    /// Actor id.
-    pub actor: u32,
-    /// Episode counter.
-    pub episode: u64,
-    /// Reset seed.
-    pub seed: u64,
-    /// training or testing.
-    #[serde(default)]
-    pub setting: String,
-    /// Objects.
-    pub objects: u32,
-    /// Object size, m.
-    #[serde(default)]
-    pub side: f32,
-    /// In the box.
-    #[serde(default)]
-    pub in_box: u32,
-    /// Left in the cup.
-    #[serde(default)]
-    pub in_cup: u32,
-    /// Outliers.
-    pub outliers: u32,
-    /// Sum of rewards.
-    #[serde(rename = "return")]
-    pub return_: f32,
-    /// Steps.
-    pub steps: u32,
-    /// Policy version at the episode's end.
-    pub policy_version: u64,
-}
 
 /// What a file is about (its `pour` metadata record).
 #[derive(Debug, Clone, PartialEq, Default)]

@@ -23,9 +23,8 @@ mod reader;
 mod writer;
 
 pub use format::{
-    EPISODE_SCHEMA, EPISODE_SCHEMA_NAME, EPISODES, EpisodeMsg, FORMAT, LogError, LogMeta,
-    MESSAGE_ENCODING, METADATA, SCHEMA_ENCODING, TRANSITION_SCHEMA, TRANSITION_SCHEMA_NAME,
-    TRANSITIONS, TransitionMsg,
+    EPISODE_SCHEMA, EPISODE_SCHEMA_NAME, EPISODES, FORMAT, LogError, LogMeta, MESSAGE_ENCODING,
+    METADATA, SCHEMA_ENCODING, TRANSITION_SCHEMA, TRANSITION_SCHEMA_NAME, TRANSITIONS,
 };
 pub use inspect::{Inspection, inspect};
 pub use reader::{LogContents, read, read_bytes, recover};

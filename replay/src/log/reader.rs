@@ -6,11 +6,11 @@ use std::collections::BTreeMap;
 
 use mcap::records::Record;
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
-use pour_common::Transition;
+use pour_common::{Episode, Transition};
 
 use super::format::{
-    EPISODE_SCHEMA_NAME, EPISODES, EpisodeMsg, LogError, LogMeta, MESSAGE_ENCODING, METADATA,
-    SCHEMA_ENCODING, TRANSITION_SCHEMA_NAME, TRANSITIONS, TransitionMsg,
+    EPISODE_SCHEMA_NAME, EPISODES, LogError, LogMeta, MESSAGE_ENCODING, METADATA,
+    SCHEMA_ENCODING, TRANSITION_SCHEMA_NAME, TRANSITIONS,
 };
 use super::writer::LogWriter;
 
@@ -22,7 +22,7 @@ pub struct LogContents {
     /// Transitions, in file order.
     pub transitions: Vec<Transition>,
     /// Episode summaries.
-    pub episodes: Vec<EpisodeMsg>,
+    pub episodes: Vec<Episode>,
     /// First and last log time, ns since the epoch.
     pub time_span: Option<(u64, u64)>,
     /// Whether the file was cut off (only with `allow_truncated`).
@@ -200,7 +200,7 @@ pub fn read_bytes(
             Some((a, b)) => (a.min(msg.log_time), b.max(msg.log_time)),
         });
         if topic == TRANSITIONS {
-            let m: TransitionMsg =
+            let m: Transition =
                 serde_json::from_slice(msg.data).map_err(|e| bad(e.to_string()))?;
             if m.obs.len() != out.meta.obs_dim
                 || m.next_obs.len() != out.meta.obs_dim
@@ -214,7 +214,7 @@ pub fn read_bytes(
                     out.meta.action_dim
                 )));
             }
-            out.transitions.push(m.into());
+            out.transitions.push(m);
         } else {
             out.episodes
                 .push(serde_json::from_slice(msg.data).map_err(|e| bad(e.to_string()))?);
@@ -306,7 +306,7 @@ mod tests {
         for t in &ts {
             w.transition(t).unwrap();
         }
-        w.episode(&EpisodeMsg {
+        w.episode(&Episode {
             actor: 1,
             outliers: 3,
             objects: 40,

@@ -5,12 +5,11 @@ use std::path::{Path, PathBuf};
 
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Compression, WriteOptions};
-use pour_common::Transition;
+use pour_common::{Episode, Transition};
 
 use super::format::{
-    EPISODE_SCHEMA, EPISODE_SCHEMA_NAME, EPISODES, EpisodeMsg, LogError, LogMeta, MESSAGE_ENCODING,
+    EPISODE_SCHEMA, EPISODE_SCHEMA_NAME, EPISODES, LogError, LogMeta, MESSAGE_ENCODING,
     METADATA, SCHEMA_ENCODING, TRANSITION_SCHEMA, TRANSITION_SCHEMA_NAME, TRANSITIONS,
-    TransitionMsg,
 };
 
 /// Writes one MCAP file of the format; rotate by starting a new one.
@@ -118,14 +117,14 @@ impl LogWriter {
 
     /// Appends a transition.
     pub fn transition(&mut self, t: &Transition) -> Result<(), LogError> {
-        let json = serde_json::to_vec(&TransitionMsg::from(t)).expect("plain data serialises");
+        let json = serde_json::to_vec(t).expect("plain data serialises");
         self.write(self.transitions, &json)?;
         self.transitions_written += 1;
         Ok(())
     }
 
     /// Appends an episode summary.
-    pub fn episode(&mut self, e: &EpisodeMsg) -> Result<(), LogError> {
+    pub fn episode(&mut self, e: &Episode) -> Result<(), LogError> {
         let json = serde_json::to_vec(e).expect("plain data serialises");
         self.write(self.episodes, &json)?;
         self.episodes_written += 1;
