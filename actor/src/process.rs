@@ -1,7 +1,9 @@
 //! The actor process of a distributed run (`actor run --run-dir D --id N --prefix P`): steps its
-//! environment with the latest weights from the learner and its own exploration and seed (run
-//! seed + id), publishes every transition to the replay (lossless: a full replay makes it wait
-//! and report, never drop), and publishes its counters. On SIGTERM it finishes the step, waits
+//! environment with the latest weights from the learner and its own exploration and seeds
+//! (episode `e` is reset with a splitmix64 hash of the run seed, the id and `e`, and the
+//! exploration stream is seeded by the same hash with episode `u64::MAX`:
+//! [`crate::worker::episode_seed`]), publishes every transition to the replay (lossless: a full
+//! replay makes it wait and report, never drop), and publishes its counters. On SIGTERM it finishes the step, waits
 //! until the replay has taken everything it sent, and exits.
 //!
 //! It keeps every transition it sent until the replay's ack says it is durable (logged and

@@ -10,7 +10,8 @@ pub struct RunArgs {
     /// The run directory (config, logs, checkpoints).
     #[arg(long)]
     run_dir: PathBuf,
-    /// This actor's id within the run (its seed is the run seed + id).
+    /// This actor's id within the run (its episodes' seeds hash the run seed, this id and the
+    /// episode number).
     #[arg(long)]
     id: u32,
     /// The run's iceoryx2 prefix (the supervisor's).
