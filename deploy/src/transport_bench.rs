@@ -9,7 +9,14 @@
 //!
 //! Two phases each: saturated (the sender goes as fast as backpressure allows: throughput) and
 //! paced (one record every `pace` µs: latency p50/p99 from a timestamp in the record).
-use std::process::{Command, Stdio};
+//!
+//! Every transport runs the same benchmark, and says only how a record crosses: `send_records`
+//! numbers, stamps and paces the records and hands each to the transport's send;
+//! `receive_records` takes them from the two transports between processes (iceoryx2, zenoh),
+//! checks their order under one deadline and counts them in a `Tally`, which the crossbeam
+//! channel's receiving thread fills too.
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use anyhow::{Context, Result, bail};
@@ -56,6 +63,110 @@ fn percentile(sorted: &[u64], q: f64) -> f64 {
         return f64::NAN;
     }
     sorted[((sorted.len() - 1) as f64 * q).round() as usize] as f64 / 1000.0
+}
+
+/// How long the receiving end waits for everything before it gives up.
+const RECEIVE_LIMIT: Duration = Duration::from_secs(300);
+
+/// A record as the receiving end took it: its number, its send time and the time it was taken
+/// (ns since the epoch).
+struct Arrival {
+    seq: u64,
+    sent: u64,
+    at: u64,
+}
+
+/// The sending end of every transport: `saturated` records as fast as `send` takes them, then
+/// `paced` records one per `pace`, each numbered and stamped with its send time (ns since the
+/// epoch, in `policy_version`). The first error of `send` ends it.
+fn send_records(
+    saturated: u64,
+    paced: u64,
+    pace: Duration,
+    mut send: impl FnMut(&TransitionRecord) -> Result<()>,
+) -> Result<()> {
+    let mut r = record(0);
+    for seq in 0..saturated + paced {
+        if seq >= saturated {
+            let t = Instant::now();
+            while t.elapsed() < pace {
+                std::hint::spin_loop();
+            }
+        }
+        r.seq = seq;
+        r.policy_version = now_ns();
+        send(&r)?;
+    }
+    Ok(())
+}
+
+/// The receiving end of a transport whose sender is the process `child`: takes records until
+/// all `saturated + paced` have come, in order, before `deadline`. `take` puts what has arrived
+/// into its buffer (and may wait a little for it); it is told whether nothing has come yet.
+/// A record out of order, or the deadline passed, kills the child; `name` (the transport) opens
+/// the error.
+fn receive_records(
+    name: &str,
+    child: &mut Child,
+    saturated: u64,
+    paced: u64,
+    deadline: Instant,
+    mut take: impl FnMut(bool, &mut Vec<Arrival>) -> Result<()>,
+) -> Result<Tally> {
+    let total = saturated + paced;
+    let mut tally = Tally::new(saturated, paced);
+    let mut arrived = Vec::new();
+    while tally.received < total {
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            bail!(
+                "{name}: only {} of {total} records within {} s",
+                tally.received,
+                RECEIVE_LIMIT.as_secs()
+            );
+        }
+        take(tally.received == 0, &mut arrived)?;
+        for a in arrived.drain(..) {
+            if a.seq != tally.received {
+                let _ = child.kill();
+                bail!(
+                    "{name}: record {} arrived as number {}",
+                    a.seq,
+                    tally.received
+                );
+            }
+            tally.arrived(a.seq, a.sent, a.at);
+        }
+    }
+    Ok(tally)
+}
+
+/// The supervisor binary `exe` run again as a sending process (`role`, a hidden flag of
+/// `bench-transport`, with its value), told what to send.
+fn publisher_command(
+    exe: &Path,
+    role: [&str; 2],
+    saturated: u64,
+    paced: u64,
+    pace: Duration,
+) -> Command {
+    let mut c = Command::new(exe);
+    c.arg("bench-transport")
+        .args(role)
+        .args(["--records", &saturated.to_string()])
+        .args(["--paced", &paced.to_string()])
+        .args(["--pace-us", &pace.as_micros().to_string()])
+        .stdout(Stdio::null());
+    c
+}
+
+/// Waits for a sending process (`what` names it) and fails when it did.
+fn finished(mut child: Child, what: &str) -> Result<()> {
+    let status = child.wait()?;
+    if !status.success() {
+        bail!("the {what} process failed: {status}");
+    }
+    Ok(())
 }
 
 /// What a receiving end counts: the records, when the saturated phase began and ended, and the
@@ -116,25 +227,14 @@ pub fn publisher(prefix: &str, saturated: u64, paced: u64, pace: Duration) -> Re
     let node = iox::node(&prefix, "bench-publisher")?;
     let tx = iox::run::transitions(&node)?.sender()?;
     let ack = iox::Event::open(&node, BENCH_ACK)?.listener()?;
-    let mut r = record(0);
-    for seq in 0..saturated + paced {
-        if seq >= saturated {
-            let t = Instant::now();
-            while t.elapsed() < pace {
-                std::hint::spin_loop();
-            }
-        }
-        r.seq = seq;
-        r.policy_version = now_ns();
-        tx.send(r)?;
-    }
+    send_records(saturated, paced, pace, |r| Ok(tx.send(*r)?))?;
     ack.wait_for(Duration::from_secs(120))?;
     Ok(())
 }
 
 /// Runs both transports; `exe` is the supervisor binary (re-run as the publisher).
 pub fn run(
-    exe: &std::path::Path,
+    exe: &Path,
     saturated: u64,
     paced: u64,
     pace: Duration,
@@ -145,50 +245,36 @@ pub fn run(
         let service = iox::run::transitions(&node)?;
         let rx = service.receiver()?;
         let ack = iox::Event::open(&node, BENCH_ACK)?.notifier()?;
-        let mut child = Command::new(exe)
-            .args(["bench-transport", "--publisher", prefix.as_str()])
-            .args([
-                "--records",
-                &saturated.to_string(),
-                "--paced",
-                &paced.to_string(),
-            ])
-            .args(["--pace-us", &pace.as_micros().to_string()])
-            .stdout(Stdio::null())
-            .spawn()
-            .context("starting the publisher process")?;
-        let mut tally = Tally::new(saturated, paced);
-        let deadline = Instant::now() + Duration::from_secs(300);
-        while tally.received < saturated + paced {
-            if Instant::now() > deadline {
-                let _ = child.kill();
-                bail!(
-                    "iceoryx2: only {} of {} records within 300 s",
-                    tally.received,
-                    saturated + paced
-                );
-            }
-            match rx.try_take()? {
-                Some(r) => {
-                    let t = now_ns();
-                    if r.seq != tally.received {
-                        let _ = child.kill();
-                        bail!(
-                            "iceoryx2: record {} arrived as number {}",
-                            r.seq,
-                            tally.received
-                        );
-                    }
-                    tally.arrived(r.seq, r.policy_version, t);
+        let mut child = publisher_command(
+            exe,
+            ["--publisher", prefix.as_str()],
+            saturated,
+            paced,
+            pace,
+        )
+        .spawn()
+        .context("starting the publisher process")?;
+        let deadline = Instant::now() + RECEIVE_LIMIT;
+        let tally = receive_records(
+            "iceoryx2",
+            &mut child,
+            saturated,
+            paced,
+            deadline,
+            |_, arrived| {
+                match rx.try_take()? {
+                    Some(r) => arrived.push(Arrival {
+                        seq: r.seq,
+                        sent: r.policy_version,
+                        at: now_ns(),
+                    }),
+                    None => std::hint::spin_loop(),
                 }
-                None => std::hint::spin_loop(),
-            }
-        }
+                Ok(())
+            },
+        )?;
         ack.notify()?;
-        let status = child.wait()?;
-        if !status.success() {
-            bail!("the publisher process failed: {status}");
-        }
+        finished(child, "publisher")?;
         tally.result()
     };
     let _ = prefix.remove_leftovers();
@@ -197,20 +283,11 @@ pub fn run(
     let (tx, rx) = crossbeam::channel::bounded::<TransitionRecord>(256);
     let total = saturated + paced;
     let sender = std::thread::spawn(move || {
-        let mut r = record(0);
-        for seq in 0..total {
-            if seq >= saturated {
-                let t = Instant::now();
-                while t.elapsed() < pace {
-                    std::hint::spin_loop();
-                }
-            }
-            r.seq = seq;
-            r.policy_version = now_ns();
-            if tx.send(r).is_err() {
-                return;
-            }
-        }
+        // A receiver gone ends the thread; the receiving end below reports why.
+        let _ = send_records(saturated, paced, pace, |r| {
+            tx.send(*r)
+                .map_err(|_| anyhow::anyhow!("crossbeam receiver vanished"))
+        });
     });
     let mut tally = Tally::new(saturated, paced);
     while tally.received < total {
@@ -277,28 +354,20 @@ pub fn zenoh_publisher(
     done.recv_timeout(Duration::from_secs(60))
         .map_err(session::err)?
         .context("the zenoh receiver did not answer")?;
-    let mut r = record(0);
     let mut msg = Vec::new();
     let mut framed = 0;
-    for seq in 0..saturated + paced {
-        if seq >= saturated {
-            let t = Instant::now();
-            while t.elapsed() < pace {
-                std::hint::spin_loop();
-            }
-        }
-        r.seq = seq;
-        r.policy_version = now_ns();
-        Frame::Transition(1, Box::new(r)).write(&mut msg);
+    send_records(saturated, paced, pace, |r| {
+        Frame::Transition(1, Box::new(*r)).write(&mut msg);
         framed += 1;
-        if seq >= saturated || framed == MAX_FRAMES || seq + 1 == saturated {
+        if r.seq >= saturated || framed == MAX_FRAMES || r.seq + 1 == saturated {
             records
                 .put(std::mem::take(&mut msg))
                 .wait()
                 .map_err(session::err)?;
             framed = 0;
         }
-    }
+        Ok(())
+    })?;
     let w = pour_common::Weights {
         version: 0,
         algo: pour_common::Algo::Td3,
@@ -329,7 +398,7 @@ pub fn zenoh_publisher(
 /// The bridge leg: the same records from a zenoh client process over loopback TCP to this
 /// process (listening as the hub does), then weights messages; `exe` is the supervisor binary.
 pub fn run_zenoh(
-    exe: &std::path::Path,
+    exe: &Path,
     saturated: u64,
     paced: u64,
     pace: Duration,
@@ -352,65 +421,62 @@ pub fn run_zenoh(
         .wait()
         .map_err(session::err)?;
     let done = session::publisher(&s, ZENOH_DONE)?;
-    let mut child = Command::new(exe)
-        .args(["bench-transport", "--zenoh-publisher", &endpoint])
-        .args(["--records", &saturated.to_string()])
-        .args(["--paced", &paced.to_string()])
-        .args(["--pace-us", &pace.as_micros().to_string()])
-        .args(["--weights", &weights.count.to_string()])
-        .args(["--weights-len", &weights.len.to_string()])
-        .args(["--weights-pace-ms", &weights.pace.as_millis().to_string()])
-        .stdout(Stdio::null())
-        .spawn()
-        .context("starting the zenoh publisher process")?;
+    let mut child = publisher_command(
+        exe,
+        ["--zenoh-publisher", &endpoint],
+        saturated,
+        paced,
+        pace,
+    )
+    .args(["--weights", &weights.count.to_string()])
+    .args(["--weights-len", &weights.len.to_string()])
+    .args(["--weights-pace-ms", &weights.pace.as_millis().to_string()])
+    .spawn()
+    .context("starting the zenoh publisher process")?;
+    let deadline = Instant::now() + RECEIVE_LIMIT;
     // Tell the publisher we are here until its first record arrives.
-    let total = saturated + paced;
-    let mut tally = Tally::new(saturated, paced);
-    let deadline = Instant::now() + Duration::from_secs(300);
     let mut last_hello = Instant::now() - Duration::from_secs(1);
-    while tally.received < total {
-        if Instant::now() > deadline {
-            let _ = child.kill();
-            bail!(
-                "zenoh: only {} of {total} records within 300 s",
-                tally.received
-            );
-        }
-        if tally.received == 0 && last_hello.elapsed() > Duration::from_millis(200) {
-            last_hello = Instant::now();
-            done.put(vec![0u8]).wait().map_err(session::err)?;
-        }
-        let Some(sample) = rx
-            .recv_timeout(Duration::from_millis(50))
-            .map_err(session::err)?
-        else {
-            continue;
-        };
-        let t = now_ns();
-        for f in Frame::read_all(&sample.payload().to_bytes())? {
-            let Frame::Transition(_, r) = f else {
-                bail!("zenoh: a frame that is not a transition");
-            };
-            if r.seq != tally.received {
-                let _ = child.kill();
-                bail!(
-                    "zenoh: record {} arrived as number {}",
-                    r.seq,
-                    tally.received
-                );
+    let tally = receive_records(
+        "zenoh",
+        &mut child,
+        saturated,
+        paced,
+        deadline,
+        |nothing_yet, arrived| {
+            if nothing_yet && last_hello.elapsed() > Duration::from_millis(200) {
+                last_hello = Instant::now();
+                done.put(vec![0u8]).wait().map_err(session::err)?;
             }
-            tally.arrived(r.seq, r.policy_version, t);
-        }
-    }
+            let Some(sample) = rx
+                .recv_timeout(Duration::from_millis(50))
+                .map_err(session::err)?
+            else {
+                return Ok(());
+            };
+            let t = now_ns();
+            for f in Frame::read_all(&sample.payload().to_bytes())? {
+                let Frame::Transition(_, r) = f else {
+                    bail!("zenoh: a frame that is not a transition");
+                };
+                arrived.push(Arrival {
+                    seq: r.seq,
+                    sent: r.policy_version,
+                    at: t,
+                });
+            }
+            Ok(())
+        },
+    )?;
     let mut wlat = Vec::with_capacity(weights.count as usize);
     let mut bytes = 0;
     while (wlat.len() as u64) < weights.count {
         if Instant::now() > deadline {
             let _ = child.kill();
             bail!(
-                "zenoh: only {} of {} weights within 300 s",
+                "zenoh: only {} of {} weights within {} s",
                 wlat.len(),
-                weights.count
+                weights.count,
+                RECEIVE_LIMIT.as_secs()
             );
         }
         if let Some(sample) = wx
@@ -425,10 +491,7 @@ pub fn run_zenoh(
         }
     }
     done.put(vec![1u8]).wait().map_err(session::err)?;
-    let status = child.wait()?;
-    if !status.success() {
-        bail!("the zenoh publisher process failed: {status}");
-    }
+    finished(child, "zenoh publisher")?;
     wlat.sort_unstable();
     Ok((
         tally.result(),
