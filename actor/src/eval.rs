@@ -10,11 +10,11 @@ use pour_common::config::ValidationPiles;
 use pour_common::Episode;
 
 use crate::baseline::Summary;
-use crate::env::reward::Rewards;
 use crate::env::PourEnv;
-use pour_common::config::EnvConfig;
+use crate::env::reward::Rewards;
 use crate::jobs::parallel_map;
 use crate::worker::{Chooser, WorkerError};
+use pour_common::config::EnvConfig;
 
 /// Runs `episodes` greedy episodes on `env_config` on up to `jobs` threads, each with its own
 /// environment and its own policy from `make_policy` (libtorch limited to one thread per

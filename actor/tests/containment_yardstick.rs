@@ -3,8 +3,8 @@
 use pour_actor::containment::{self, Policy, over_the_rim};
 use pour_actor::env::scene::{SceneConfig, SceneGeometry};
 use pour_actor::env::{Action, PourEnv};
-use pour_common::config::EnvConfig;
 use pour_common::ObsMode;
+use pour_common::config::EnvConfig;
 use rapier3d::prelude::Vector;
 
 #[test]

@@ -9,8 +9,8 @@
 use pour_actor::baseline;
 use pour_actor::env::settings::{Setting, Shape, TRAINING_SIDES};
 use pour_actor::env::{Action, PourEnv};
-use pour_common::config::EnvConfig;
 use pour_common::ObsMode;
+use pour_common::config::EnvConfig;
 
 fn run(env: &mut PourEnv, seed: u64, actions: &[[f32; 2]]) -> Vec<(Vec<f32>, f32, u32, u32)> {
     let mut out = vec![(env.reset(seed).unwrap(), 0.0, 0, 0)];

@@ -2,8 +2,8 @@
 //! (JSON Schema) with the box, the cup, every object of the pile and the arm, one per step,
 //! and `foxglove.FrameTransform` messages for the cup.
 use pour_actor::env::{Action, PourEnv};
-use pour_common::config::EnvConfig;
 use pour_actor::foxglove::SceneRecorder;
+use pour_common::config::EnvConfig;
 
 #[test]
 fn an_episode_is_recorded_as_scene_updates() {

@@ -4,10 +4,10 @@ use std::num::NonZeroUsize;
 use std::process::Command;
 
 use pour_actor::baseline::Summary;
-use pour_common::config::EnvConfig;
 use pour_actor::eval::evaluate;
 use pour_actor::worker::WorkerError;
 use pour_agent::{AgentConfig, Policy};
+use pour_common::config::EnvConfig;
 
 /// `actor` with these arguments; its stdout (it must succeed).
 fn actor(args: &[&str]) -> String {

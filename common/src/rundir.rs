@@ -255,7 +255,11 @@ impl RunDir {
         } else {
             start
         };
-        let absolute = fs::canonicalize(start).ok()?;
+        // The folders need not exist yet (`--record runs/main/new/eval.mcap`): every ancestor
+        // is looked at, the nearest first.
+        let absolute = fs::canonicalize(start)
+            .or_else(|_| std::path::absolute(start))
+            .ok()?;
         absolute.ancestors().find_map(|dir| {
             let run = RunDir::new(dir);
             run.lock_file()
@@ -414,7 +418,10 @@ mod tests {
         assert!(run.owner().is_none());
         assert!(RunDir::live_run_holding(&run.root().join("eval.mcap")).is_none());
         let again = run.lock("learner --from-dump").unwrap();
-        assert!(again.took_over().is_none(), "an owner that ended in order is not stale");
+        assert!(
+            again.took_over().is_none(),
+            "an owner that ended in order is not stale"
+        );
     }
 
     #[test]

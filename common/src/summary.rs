@@ -190,9 +190,10 @@ impl RunSummary {
             json!(self.transitions_lost),
             json!(self.actor_restarts),
             finite(self.mean_outliers_recent),
-            self.best_validation.map_or(Value::Null, |b| {
-                json!({"not_in_box": finite(b.not_in_box), "reward": finite(b.reward)})
-            }),
+            self.best_validation.map_or(
+                Value::Null,
+                |b| json!({"not_in_box": finite(b.not_in_box), "reward": finite(b.reward)}),
+            ),
             json!(self.checkpoint.as_ref().map(|p| p.display().to_string())),
             json!(self.resumed_from_episode),
         ];

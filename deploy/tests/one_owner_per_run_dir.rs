@@ -47,7 +47,11 @@ fn a_second_owner_is_refused_and_the_live_run_is_untouched() {
     let dir = tempfile::tempdir().unwrap();
     let config = small_config(dir.path(), 1 << 20);
     let run_dir = dir.path().join("run");
-    let first = start(&run_dir, &config, &["--actors", "1", "--episodes", "100000"]);
+    let first = start(
+        &run_dir,
+        &config,
+        &["--actors", "1", "--episodes", "100000"],
+    );
     let pid = first.id();
     // Live and learning: episodes counted and the learner updating.
     wait_status(&run_dir, Duration::from_secs(300), "a learning run", |s| {
@@ -85,7 +89,13 @@ fn a_second_owner_is_refused_and_the_live_run_is_untouched() {
     refused(&serial, pid, "a serial start");
     let offline = run(
         Command::new(bin("learner"))
-            .args(["--from-dump", "no-such.mcap", "--updates", "10", "--run-dir"])
+            .args([
+                "--from-dump",
+                "no-such.mcap",
+                "--updates",
+                "10",
+                "--run-dir",
+            ])
             .arg(&run_dir),
         limit,
     );
@@ -102,9 +112,16 @@ fn a_second_owner_is_refused_and_the_live_run_is_untouched() {
     refused(&eval, pid, "actor eval --record");
     assert!(!run_dir.join("logs/scenes.mcap").exists());
 
-    assert_eq!(snapshot(&run_dir), before, "a refused command changed the run's files");
+    assert_eq!(
+        snapshot(&run_dir),
+        before,
+        "a refused command changed the run's files"
+    );
     assert!(
-        std::fs::read_dir(run_dir.join("checkpoints")).unwrap().count() >= checkpoints,
+        std::fs::read_dir(run_dir.join("checkpoints"))
+            .unwrap()
+            .count()
+            >= checkpoints,
         "checkpoints removed"
     );
     // The first run goes on and ends in order, every transition accounted for.
@@ -118,14 +135,14 @@ fn a_second_owner_is_refused_and_the_live_run_is_untouched() {
     let s = summary(&out);
     assert_eq!(s["ending"], "stop_request", "{s}");
     assert_eq!(s["transitions_lost"], 0, "{s}");
-    assert_eq!(
-        s["transitions_published"], s["transitions_received"],
-        "{s}"
-    );
+    assert_eq!(s["transitions_published"], s["transitions_received"], "{s}");
     for (name, clean) in s["clean_exits"].as_object().unwrap() {
         assert_eq!(clean, true, "{name} did not stop in order: {s}");
     }
     // Released with the run: the directory is free again (a fresh start would resume it).
     let lock = std::fs::read_to_string(run_dir.join("lock")).unwrap();
-    assert!(lock.is_empty(), "an owner that ended in order leaves no stale lock: {lock}");
+    assert!(
+        lock.is_empty(),
+        "an owner that ended in order leaves no stale lock: {lock}"
+    );
 }

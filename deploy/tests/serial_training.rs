@@ -5,8 +5,8 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Duration;
 
-use pour_common::RunConfig;
 use pour_common::Ending;
+use pour_common::RunConfig;
 use pour_deploy::serial::{self, Limits};
 
 fn bin(name: &str) -> PathBuf {
@@ -71,7 +71,10 @@ fn serial_start_writes_a_checkpoint_that_eval_reads() {
     for key in pour_common::RunSummary::KEYS {
         assert!(s.get(key).is_some(), "{key} missing: {s}");
     }
-    assert_eq!((&s["mode"], &s["ending"]), (&"serial".into(), &"episodes".into()));
+    assert_eq!(
+        (&s["mode"], &s["ending"]),
+        (&"serial".into(), &"episodes".into())
+    );
     assert_eq!(s["transitions_lost"], 0, "{s}");
     assert_eq!(s["episodes"], 3);
     let steps = s["env_steps"].as_u64().unwrap();
@@ -230,10 +233,7 @@ fn a_run_resumes_from_its_checkpoint() {
         |_| {},
     )
     .unwrap();
-    assert_eq!(
-        (first.episodes, first.ending),
-        (2, Ending::Episodes)
-    );
+    assert_eq!((first.episodes, first.ending), (2, Ending::Episodes));
     let second = serial::train(
         &c,
         &run_dir,

@@ -101,7 +101,10 @@ fn a_runs_log_is_what_the_replay_received_and_trains_an_offline_agent() {
     for key in pour_common::RunSummary::KEYS {
         assert!(o.get(key).is_some(), "{key} missing: {o}");
     }
-    assert_eq!((&o["mode"], &o["ending"]), (&"offline".into(), &"updates".into()));
+    assert_eq!(
+        (&o["mode"], &o["ending"]),
+        (&"offline".into(), &"updates".into())
+    );
     let eval = Command::new(bin("actor"))
         .args(["eval", "--episodes", "5", "--json", "--checkpoint"])
         .arg(offline.join("checkpoints/latest"))

@@ -9,8 +9,8 @@ use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use pour_common::{BestValidation, Ending, RunConfig, RunDir, RunMode, RunSummary};
 use pour_common::transition::NoActors;
+use pour_common::{BestValidation, Ending, RunConfig, RunDir, RunMode, RunSummary};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 

@@ -17,8 +17,8 @@ use pour_common::iox::{self, IoxError, ProcessState, Role, RunPrefix, SendError,
 use pour_common::{Batch, RunConfig, WeightSink, Weights};
 
 use crate::trainer::{BatchSource, BoxError, Trainer, TrainerError};
-use pour_common::Ending;
 use crate::validator::ProcessValidator;
+use pour_common::Ending;
 
 /// The learner's exit status after early stopping (the run is over, not crashed).
 pub const EXIT_EARLY_STOPPING: u8 = 3;

@@ -353,16 +353,16 @@ mod tests {
     }
 
     /// The batched twin computes both critics' Q values, in every observation mode (camera
-    /// branches, κ for the critics, no LayerNorm), within float rounding.
+    /// branches, κ for the critics, no LayerNorm), within float rounding: the twin is one of
+    /// the three definitions of the networks (`learner/README.md`).
     #[test]
     fn the_twin_computes_both_critics() {
-        for (mode, critic_kappa, layer_norm) in [
-            (ObsMode::NonvisualKappa, false, true),
+        // Every mode with the default options, then κ for the critics and no LayerNorm.
+        let defaults = ObsMode::ALL.iter().map(|&mode| (mode, false, true));
+        for (mode, critic_kappa, layer_norm) in defaults.chain([
             (ObsMode::NonvisualKappa, true, true),
-            (ObsMode::Structural, false, true),
-            (ObsMode::Cam1Cam2, false, true),
             (ObsMode::Nonvisual, false, false),
-        ] {
+        ]) {
             let cfg = NetConfig {
                 critic_kappa,
                 layer_norm,

@@ -5,9 +5,9 @@
 //! from `checkpoints/latest` with its counters.
 use std::path::Path;
 
+use pour_common::Ending;
 use pour_common::{Batch, Episode, RunConfig, Transition, WeightSink, Weights};
 use pour_learner::checkpoint;
-use pour_common::Ending;
 use pour_learner::trainer::{BatchSource, BoxError, Trainer, Validation, Validator};
 
 /// A source that serves the same small batch `left` times and records priority updates.
@@ -133,10 +133,7 @@ fn the_loop_learns_publishes_scores_and_stops_early() {
     for r in [-10.0, -5.0, 0.0, -20.0, -20.0] {
         stops.push(t.end_episode(&episode(r)).unwrap());
     }
-    assert_eq!(
-        stops,
-        [None, None, None, None, Some(Ending::EarlyStopping)]
-    );
+    assert_eq!(stops, [None, None, None, None, Some(Ending::EarlyStopping)]);
     assert_eq!(t.state().best_score, Some(-2.5));
     let best = checkpoint::load_state(&dir.path().join("checkpoints/best")).unwrap();
     assert_eq!((best.episodes, best.best_score), (3, Some(-2.5)));

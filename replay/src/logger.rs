@@ -11,8 +11,8 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use crossbeam::channel::{RecvTimeoutError, Sender, TrySendError, bounded};
-use pour_common::{Episode, Transition};
 pub use pour_common::config::LogConfig;
+use pour_common::{Episode, Transition};
 
 use crate::log::{LogError, LogMeta, LogWriter};
 

@@ -14,7 +14,10 @@ fn old_log() -> std::path::PathBuf {
 #[test]
 fn a_log_from_9fed983_loads_with_its_transitions_and_episodes() {
     let c = read(&old_log(), false).unwrap();
-    assert_eq!((c.meta.kind.as_str(), c.meta.obs_mode.as_str()), ("log", "nonvisual-kappa"));
+    assert_eq!(
+        (c.meta.kind.as_str(), c.meta.obs_mode.as_str()),
+        ("log", "nonvisual-kappa")
+    );
     assert_eq!((c.meta.obs_dim, c.meta.action_dim), (6, 2));
     assert_eq!(c.episodes.len(), 2);
     let steps: u64 = c.episodes.iter().map(|e| u64::from(e.steps)).sum();

@@ -4,8 +4,8 @@ use std::time::Instant;
 use anyhow::{Result, bail};
 use clap::Args;
 use pour_actor::env::{Action, PourEnv};
-use pour_common::config::EnvConfig;
 use pour_common::ObsMode;
+use pour_common::config::EnvConfig;
 
 use super::Grasp;
 

@@ -5,8 +5,8 @@ use std::time::Instant;
 use anyhow::Result;
 use clap::Args;
 use pour_actor::containment::{self, Policy, Report};
-use pour_common::config::EnvConfig;
 use pour_common::ObsMode;
+use pour_common::config::EnvConfig;
 
 /// What `containment` is given.
 #[derive(Args)]

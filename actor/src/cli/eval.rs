@@ -6,9 +6,9 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use pour_actor::baseline::Summary;
 use pour_actor::env::{PourEnv, Setting};
-use pour_common::config::EnvConfig;
 use pour_actor::worker::WorkerError;
 use pour_common::Episode;
+use pour_common::config::EnvConfig;
 
 use super::{Jobs, summary_json};
 
@@ -74,7 +74,9 @@ pub fn run(a: EvalArgs) -> Result<()> {
     {
         bail!(
             "--record {} is inside {}, a live run owned by {owner}: record elsewhere, or after the run",
-            record.as_deref().map_or(String::new(), |p| p.display().to_string()),
+            record
+                .as_deref()
+                .map_or(String::new(), |p| p.display().to_string()),
             run.root().display()
         );
     }

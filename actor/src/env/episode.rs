@@ -20,13 +20,13 @@ use rapier3d::prelude::*;
 
 use super::actions::Action;
 use super::arm::{self, ArmConfig, PlanePose};
-use pour_common::config::EnvConfig;
 use super::observation::{self, ObsSource};
 use super::reach::Reach;
 use super::reward::{Movement, Rewards, Settlement};
 use super::scene::{Scene, SceneGeometry};
 use super::settings::Pile;
 use super::step::{self, Phase, Step, StepInfo, cup_pose};
+use pour_common::config::EnvConfig;
 
 /// Errors of the environment.
 #[derive(Debug, thiserror::Error)]

@@ -13,11 +13,11 @@ use rapier3d::prelude::*;
 
 use super::actions::Action;
 use super::arm::{ArmConfig, PlanePose};
-use pour_common::config::EnvConfig;
 use super::motion::JointMove;
 use super::reach::Reach;
 use super::scene::{Counts, Scene};
 use super::settings::Pile;
+use pour_common::config::EnvConfig;
 
 /// The thesis's stages of a pour (§3.4.1), as far as the environment can tell them apart.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]

@@ -255,7 +255,8 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, endpoint: &str, local_actors: u
                             serde_json::from_slice(&json);
                         match parsed {
                             Ok(totals) => {
-                                let path = pour_common::RunDir::new(run_dir).host_actor_totals(host);
+                                let path =
+                                    pour_common::RunDir::new(run_dir).host_actor_totals(host);
                                 let text = serde_json::to_string(&totals)?;
                                 if let Err(e) = super::write_atomic(&path, &text) {
                                     eprintln!(

@@ -197,8 +197,9 @@ impl Hosts {
     pub fn load(run_dir: &Path) -> Result<Hosts> {
         let path = RunDir::new(run_dir).hosts();
         match std::fs::read_to_string(&path) {
-            Ok(text) => serde_json::from_str(&text)
-                .with_context(|| format!("reading {}", path.display())),
+            Ok(text) => {
+                serde_json::from_str(&text).with_context(|| format!("reading {}", path.display()))
+            }
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Hosts::default()),
             Err(e) => Err(e).context("reading hosts.json"),
         }

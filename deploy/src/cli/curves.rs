@@ -37,7 +37,10 @@ pub fn run(a: CurvesArgs) -> Result<bool> {
             }
             _ => name,
         };
-        runs.push((name, plot::read_metrics(&pour_common::RunDir::new(dir).metrics())?));
+        runs.push((
+            name,
+            plot::read_metrics(&pour_common::RunDir::new(dir).metrics())?,
+        ));
     }
     let ceiling = match a.ceiling.as_deref() {
         Some([o, r]) => Some((*o, *r)),

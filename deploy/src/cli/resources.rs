@@ -54,7 +54,12 @@ pub fn run(a: ResourcesArgs) -> Result<bool> {
                 g.percent()
             );
         }
-        println!("plot: {}", pour_common::RunDir::new(&a.run_dir).resources_plot().display());
+        println!(
+            "plot: {}",
+            pour_common::RunDir::new(&a.run_dir)
+                .resources_plot()
+                .display()
+        );
     }
     Ok(flat)
 }

@@ -268,7 +268,9 @@ pub fn serial(a: &StartArgs) -> Result<bool> {
             summary.ending.name(),
             window.min(summary.episodes as usize),
             summary.mean_outliers_recent,
-            summary.extra["mean_reward_recent"].as_f64().unwrap_or(f64::NAN),
+            summary.extra["mean_reward_recent"]
+                .as_f64()
+                .unwrap_or(f64::NAN),
             summary
                 .checkpoint
                 .as_ref()

@@ -10,7 +10,7 @@ use crate::LearnerError;
 
 pub mod ddpg;
 pub mod ddqn;
-mod host;
+mod host_steps;
 pub mod td3;
 
 /// What one update measured.

@@ -32,8 +32,11 @@ fn assert_close(got: &[f32], want: &[f32], tol: f32, what: &str) {
     );
 }
 
-/// The modes and options the networks have: κ for the critics, camera branches, no
-/// LayerNorm, the small output initialisation.
+/// Every observation mode with the default options (so a branch changed for one mode in one of
+/// the three definitions fails here), then the options the networks have: κ for the critics,
+/// no LayerNorm, no small output initialisation. These tests and `crate::twin`'s hold the
+/// three definitions of the networks to each other (`learner/README.md`, "When a network's
+/// shape changes").
 fn cases() -> Vec<(ObsMode, NetConfig)> {
     let cfg = |critic_kappa, layer_norm, output_init| NetConfig {
         critic_kappa,
@@ -41,13 +44,18 @@ fn cases() -> Vec<(ObsMode, NetConfig)> {
         output_init,
         ..NetConfig::default()
     };
-    vec![
+    let mut cases: Vec<_> = ObsMode::ALL
+        .iter()
+        .map(|&mode| (mode, NetConfig::default()))
+        .collect();
+    cases.extend([
         (ObsMode::NonvisualKappa, cfg(false, true, 0.003)),
         (ObsMode::NonvisualKappa, cfg(true, true, 0.0)),
         (ObsMode::Structural, cfg(false, true, 0.003)),
         (ObsMode::Cam1Cam2, cfg(false, true, 0.0)),
         (ObsMode::Nonvisual, cfg(false, false, 0.0)),
-    ]
+    ]);
+    cases
 }
 
 /// The trainable variables' names, sorted (the optimiser's order).

@@ -6,7 +6,6 @@
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
-
 /// The format tag in the metadata.
 pub const FORMAT: &str = "pour.log.v1";
 /// Topic of transitions.

@@ -9,8 +9,8 @@ use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use pour_common::{Episode, Transition};
 
 use super::format::{
-    EPISODE_SCHEMA_NAME, EPISODES, LogError, LogMeta, MESSAGE_ENCODING, METADATA,
-    SCHEMA_ENCODING, TRANSITION_SCHEMA_NAME, TRANSITIONS,
+    EPISODE_SCHEMA_NAME, EPISODES, LogError, LogMeta, MESSAGE_ENCODING, METADATA, SCHEMA_ENCODING,
+    TRANSITION_SCHEMA_NAME, TRANSITIONS,
 };
 use super::writer::LogWriter;
 
@@ -200,8 +200,7 @@ pub fn read_bytes(
             Some((a, b)) => (a.min(msg.log_time), b.max(msg.log_time)),
         });
         if topic == TRANSITIONS {
-            let m: Transition =
-                serde_json::from_slice(msg.data).map_err(|e| bad(e.to_string()))?;
+            let m: Transition = serde_json::from_slice(msg.data).map_err(|e| bad(e.to_string()))?;
             if m.obs.len() != out.meta.obs_dim
                 || m.next_obs.len() != out.meta.obs_dim
                 || m.action.len() != out.meta.action_dim

@@ -8,8 +8,8 @@ use mcap::{Compression, WriteOptions};
 use pour_common::{Episode, Transition};
 
 use super::format::{
-    EPISODE_SCHEMA, EPISODE_SCHEMA_NAME, EPISODES, LogError, LogMeta, MESSAGE_ENCODING,
-    METADATA, SCHEMA_ENCODING, TRANSITION_SCHEMA, TRANSITION_SCHEMA_NAME, TRANSITIONS,
+    EPISODE_SCHEMA, EPISODE_SCHEMA_NAME, EPISODES, LogError, LogMeta, MESSAGE_ENCODING, METADATA,
+    SCHEMA_ENCODING, TRANSITION_SCHEMA, TRANSITION_SCHEMA_NAME, TRANSITIONS,
 };
 
 /// Writes one MCAP file of the format; rotate by starting a new one.

@@ -3,23 +3,25 @@
 //! Per update, on a batch (s, a, r, s', done): the critic regresses to
 //! y = r + γ(1 − done)·Q_t(s', π_t(s')); the actor ascends Q(s, π(s)); both targets move by τ
 //! (eq. 3.4). Unlike TD3: one critic, no target smoothing, the actor updates every time.
+//!
+//! This file is the equations, in libtorch operations (what runs on other devices than the
+//! CPU, and the reference); `host.rs` is the same update on the host networks, the CPU's fast
+//! path, and `tests.rs` holds the two to each other.
 use pour_common::Batch;
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 use tch::nn::VarStore;
 use tch::{Device, Kind};
 
-use super::host::{Scratch, ascend, regress, td_targets};
-use super::{
-    Agent, BatchTensors, Losses, actor_loss, check_batch, finite, scaled_rewards, td_target,
-    to_vec, weighted_mse,
-};
+use super::{Agent, BatchTensors, Losses, actor_loss, finite, td_target, to_vec, weighted_mse};
 use crate::AgentConfig;
 use crate::LearnerError;
 use crate::adam::Adam;
-use crate::host::{HostCritic, HostError, HostNet, Source};
 use crate::nets::{ActorNet, CriticNet};
 use crate::target::{hard_copy, soft_update};
+
+mod host;
+use host::HostDdpg;
 
 /// A DDPG agent.
 pub struct Ddpg {
@@ -39,40 +41,6 @@ pub struct Ddpg {
     /// The networks as host computations, when they live on the CPU (what [`Ddpg::update`]
     /// then runs); `None` elsewhere, where the libtorch formulation runs.
     host: Option<Box<HostDdpg>>,
-}
-
-/// DDPG's four networks on the host ([`crate::host`]), with the gradient buffers and the
-/// scratch of one update.
-struct HostDdpg {
-    actor: HostNet,
-    actor_target: HostNet,
-    critic: HostCritic,
-    critic_target: HostCritic,
-    actor_grads: Vec<Vec<f32>>,
-    critic_grads: Vec<Vec<f32>>,
-    inv_bounds: Vec<f32>,
-    scratch: Scratch,
-}
-
-impl HostDdpg {
-    fn new(d: &Ddpg) -> Result<HostDdpg, HostError> {
-        let layout = d.config.obs.layout();
-        let bounds = d.config.bounds();
-        let kappa = d.config.net.critic_kappa;
-        let (actor_names, critic_names) = (d.actor_opt.names(), d.critic_opt.names());
-        let actor = |vs, names| HostNet::actor(&Source::plain(vs, names), layout, &bounds);
-        let critic = |vs, names| HostCritic::new(&Source::plain(vs, names), layout, &bounds, kappa);
-        Ok(HostDdpg {
-            actor: actor(&d.actor_vs, Some(&actor_names))?,
-            actor_target: actor(&d.actor_target_vs, None)?,
-            critic: critic(&d.critic_vs, Some(&critic_names))?,
-            critic_target: critic(&d.critic_target_vs, None)?,
-            actor_grads: d.actor_opt.host_grads(),
-            critic_grads: d.critic_opt.host_grads(),
-            inv_bounds: bounds.iter().map(|b| 1.0 / b).collect(),
-            scratch: Scratch::default(),
-        })
-    }
 }
 
 impl Ddpg {
@@ -125,47 +93,6 @@ impl Ddpg {
         soft_update(&self.actor_target_vs, &self.actor_vs, tau);
         soft_update(&self.critic_target_vs, &self.critic_vs, tau);
         self.updates += 1;
-    }
-
-    /// The update on the host networks ([`HostDdpg`]): the same steps as the libtorch
-    /// formulation in [`Agent::update`], each written out.
-    fn update_host(&mut self, batch: &Batch) -> Result<Losses, LearnerError> {
-        check_batch(batch, &self.config)?;
-        let rows = batch.size;
-        let rewards = scaled_rewards(batch, &self.config);
-        let Some(h) = self.host.as_deref_mut() else {
-            unreachable!("update_host runs only with the host networks");
-        };
-        let s = &mut h.scratch;
-        s.resize(rows, h.inv_bounds.len());
-        s.a.copy_from_slice(h.actor_target.forward(&batch.next_obs, rows));
-        s.y.copy_from_slice(h.critic_target.forward(&batch.next_obs, &s.a, rows));
-        td_targets(&mut s.y, &rewards, &batch.terminated, self.config.gamma);
-        let (critic, q_mean) = regress(
-            std::slice::from_mut(&mut h.critic),
-            batch,
-            s,
-            &mut h.critic_grads,
-            &mut self.critic_opt,
-        )?;
-        let actor = ascend(
-            &mut h.actor,
-            &mut h.critic,
-            batch,
-            &h.inv_bounds,
-            self.config.action_l2,
-            s,
-            &mut h.actor_grads,
-            &mut self.actor_opt,
-        )?;
-        let td_errors = s.err.clone();
-        self.move_targets();
-        Ok(Losses {
-            critic,
-            actor: Some(actor),
-            q_mean,
-            td_errors,
-        })
     }
 }
 
@@ -250,58 +177,4 @@ impl Agent for Ddpg {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::algo::testing::assert_same_updates;
-    use crate::target::soft_update_tensors;
-
-    /// DDPG's update as it was before the speed-ups of issue 16: Adam and the soft update in
-    /// libtorch operations, the actor's backward through the critic's weights.
-    fn previous_update(d: &mut Ddpg, batch: &Batch) -> Losses {
-        let b = BatchTensors::new(batch, &d.config, d.device).unwrap();
-        let gamma = d.config.gamma;
-        let target = tch::no_grad(|| {
-            let a2 = d.actor_target.forward(&b.next_obs);
-            let q = d.critic_target.forward(&b.next_obs, &a2);
-            td_target(&b.rewards, &b.terminated, &q, gamma)
-        });
-        let q = d.critic.forward(&b.obs, &b.actions);
-        let (critic_loss, err) = weighted_mse(&q, &target, &b.weights);
-        let critic = finite(&critic_loss, "critic loss").unwrap();
-        d.critic_opt.zero_grad();
-        critic_loss.backward();
-        d.critic_opt.step_tensors();
-        let a = d.actor.forward(&b.obs);
-        let q_pi = d.critic.forward(&b.obs, &a);
-        let inv: Vec<f32> = d.config.bounds().iter().map(|b| 1.0 / b).collect();
-        let loss = actor_loss(&q_pi, &a, &inv, d.config.action_l2);
-        let actor = finite(&loss, "actor loss").unwrap();
-        d.actor_opt.zero_grad();
-        loss.backward();
-        d.actor_opt.step_tensors();
-        let tau = d.config.ddpg.tau;
-        soft_update_tensors(&d.actor_target_vs, &d.actor_vs, tau);
-        soft_update_tensors(&d.critic_target_vs, &d.critic_vs, tau);
-        d.updates += 1;
-        Losses {
-            critic,
-            actor: Some(actor),
-            q_mean: q.detach().mean(Kind::Float).double_value(&[]) as f32,
-            td_errors: to_vec(&err),
-        }
-    }
-
-    /// The fused loops and the frozen critic take the steps the previous formulation takes,
-    /// within float rounding.
-    #[test]
-    fn the_update_is_the_previous_formulation() {
-        let config = AgentConfig {
-            algo: pour_common::Algo::Ddpg,
-            batch_size: 32,
-            ..AgentConfig::default()
-        };
-        let mut new = Ddpg::new(config.clone(), Device::Cpu);
-        let mut old = Ddpg::new(config, Device::Cpu);
-        assert_same_updates(6, &mut new, &mut old, previous_update);
-    }
-}
+mod tests;
