@@ -1,4 +1,4 @@
-//! The actor side of pour: the pouring environment ([`env`]), pictures of episodes
+//! The actor side of pour: the pouring environment ([`env`](mod@env)), pictures of episodes
 //! ([`render`]), exploration ([`explore`]), the actor component that steps an environment with
 //! the latest weights ([`worker`]), the evaluation protocol ([`eval`]) and scripted baselines
 //! ([`baseline`]), both run on several threads by [`jobs`].

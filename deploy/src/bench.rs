@@ -351,7 +351,7 @@ fn rank(a: &Outcome, b: &Outcome) -> std::cmp::Ordering {
     x.0.total_cmp(&y.0).then(x.1.total_cmp(&y.1))
 }
 
-/// The thesis-style table: per group the median seed and the best seed (ranked by [`rank`]),
+/// The thesis-style table: per group the median seed and the best seed (ranked by `rank`),
 /// then one row per agent with wall time and env steps.
 pub fn table(outcomes: &[Outcome]) -> String {
     let mut groups: Vec<String> = Vec::new();

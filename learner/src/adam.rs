@@ -155,8 +155,8 @@ impl Adam {
 
     /// One step on the gradients the parameters hold in `.grad` (a parameter without one is
     /// skipped, as libtorch does). On the host each parameter takes one fused pass
-    /// ([`crate::fused::adam_step`]); elsewhere, libtorch's operations ([`Adam::step_tensors`]).
-    /// Both agree within float rounding (see [`crate::fused`]).
+    /// (`fused::adam_step`); elsewhere, libtorch's operations ([`Adam::step_tensors`]).
+    /// Both agree within float rounding (see `src/fused.rs`).
     pub fn step(&mut self) {
         let grads: Vec<Tensor> = self.slots.iter().map(|s| s.param.grad()).collect();
         self.step_with(&grads);

@@ -7,7 +7,7 @@ use tch::nn::VarStore;
 
 /// θᵗ ← τθ + (1 − τ)θᵗ for every variable (thesis eq. 3.4). Both stores must have the same
 /// architecture (same names). Host tensors take one fused pass each
-/// ([`crate::fused::lerp_toward`]), others libtorch's operations; the bits are the same.
+/// (`fused::lerp_toward`), others libtorch's operations; the bits are the same.
 pub fn soft_update(target: &VarStore, source: &VarStore, tau: f64) {
     let src = source.variables();
     tch::no_grad(|| {

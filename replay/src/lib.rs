@@ -12,7 +12,7 @@
 //!   to the run's MCAP log, rotating by size and counting what it had to drop.
 //! - [`log`]: the data format (MCAP, JSON Schema messages) of logs, dumps and offline data
 //!   sets: writer, reader, recovery of cut-off files and `replay inspect`'s summary.
-//! - [`bench`]: `replay bench`, insert and sample rates at full capacity.
+//! - [`bench`](mod@bench): `replay bench`, insert and sample rates at full capacity.
 //! - [`selfcheck`]: the proof that MCAP files are written and read back whole.
 #![warn(missing_docs)]
 pub mod bench;

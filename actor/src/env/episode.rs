@@ -12,7 +12,7 @@
 //! rest (or `settle_max_s` has passed), with the cup held where the episode ended: objects still
 //! sliding out of a cup turned past 100° are part of the pour and land where they land.
 //!
-//! Its parts: the configuration ([`super::config`]), the observation ([`super::observation`]) and
+//! Its parts: the configuration ([`pour_common::config::EnvConfig`]), the observation ([`super::observation`]) and
 //! the step's phases and physics substeps ([`super::step`]); this file drives them.
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};

@@ -120,7 +120,7 @@ struct Counts {
 
 /// Runs the hub of the run in `run_dir` (prefix `prefix`, `local_actors` actors on this host)
 /// listening at `endpoint`, until SIGTERM; then it asks every joined host to stop and waits
-/// until they have (or [`STOP_HOSTS`] passed).
+/// until they have (or `STOP_HOSTS` passed).
 pub fn serve(run_dir: &Path, prefix: &RunPrefix, endpoint: &str, local_actors: u32) -> Result<()> {
     let config_text = std::fs::read_to_string(pour_common::RunDir::new(run_dir).config())
         .context("reading the run's config.toml")?;

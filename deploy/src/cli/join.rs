@@ -20,7 +20,7 @@ pub struct JoinArgs {
     /// Actor processes to run on this host.
     #[arg(long, default_value_t = 1)]
     actors: u32,
-    /// This host's run directory; defaults to runs/joined-<host>-<timestamp>.
+    /// This host's run directory; defaults to runs/joined-HOST-TIMESTAMP.
     #[arg(long)]
     run_dir: Option<PathBuf>,
     /// This host's name in the run (default: the hostname). A host that joins again under the

@@ -24,7 +24,7 @@ pub struct StartArgs {
     /// Config file (TOML); defaults to deploy/pour.toml.
     #[arg(long)]
     config: Option<PathBuf>,
-    /// Run directory; defaults to runs/<timestamp>.
+    /// Run directory; defaults to runs/ALGO-OBS-SECONDS (the start time, in seconds since 1970).
     #[arg(long)]
     run_dir: Option<PathBuf>,
     /// Stop after this many episodes in all.

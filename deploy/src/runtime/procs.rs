@@ -219,7 +219,7 @@ pub struct Figures {
     /// Per host of a multi-host run (the main host first); empty on one host.
     pub hosts: Vec<HostFigures>,
     /// Set while learning stalls: seconds without a learner update while the actors produce
-    /// ([`STALL_AFTER`] or more). The supervisor fills it in.
+    /// (`STALL_AFTER` or more). The supervisor fills it in.
     pub stalled_s: Option<f64>,
     /// Stalls of learning seen so far (each warned of once).
     pub stalls: u64,

@@ -4,7 +4,7 @@
 //! Per update, on a batch (s, a, r, s', done): the online network picks a* = argmax_a Q(s', a),
 //! the target network values it: y = r + γ(1 − done)·Q_t(s', a*); Q(s, a) regresses to y. The
 //! target network is a copy of the online one, refreshed every `target_update_every` updates.
-//! Exploration (ε-greedy) is the actor's job; the schedule is [`crate::config::DdqnConfig::epsilon`].
+//! Exploration (ε-greedy) is the actor's job; the schedule is [`pour_common::config::ExploreConfig::epsilon`].
 //!
 //! This file is the equations, in libtorch operations (what runs on other devices than the
 //! CPU, and the reference); `host.rs` is the same update on the host networks, the CPU's fast
