@@ -253,7 +253,8 @@ fn bad_files_get_clear_errors_from_the_tools() {
         ("replay", vec!["recover"]),
     ] {
         let mut cmd = Command::new(bin(tool));
-        cmd.args(&args).arg(&junk);
+        // In the temporary folder: nothing a tool makes for junk lands in the source tree.
+        cmd.current_dir(dir.path()).args(&args).arg(&junk);
         if args[0] == "recover" {
             cmd.arg(dir.path().join("out.mcap"));
         }
@@ -265,4 +266,9 @@ fn bad_files_get_clear_errors_from_the_tools() {
             "{tool}: {err}"
         );
     }
+    // `learner --from-dump` made no run directory (`runs/offline`) for files it refused.
+    assert!(
+        !dir.path().join("runs").exists(),
+        "a run directory for junk"
+    );
 }

@@ -46,11 +46,27 @@ pub fn train(
 ) -> Result<RunSummary, OfflineError> {
     let start = Instant::now();
     let dir = RunDir::new(run_dir);
+    // The lock first, so that a live run's directory is refused before any file is read; a
+    // directory it made for files that then do not load goes again.
+    let made = run_dir
+        .ancestors()
+        .take_while(|a| !a.as_os_str().is_empty() && !a.exists())
+        .last()
+        .map(Path::to_path_buf);
     let lock = dir.lock("learner --from-dump")?;
     if let Some(old) = lock.took_over() {
         eprintln!("warning: took over the stale lock of {old}, which is gone");
     }
-    let (mut buffer, run) = load_dumps(files, config.as_ref())?;
+    let (mut buffer, run) = match load_dumps(files, config.as_ref()) {
+        Ok(loaded) => loaded,
+        Err(e) => {
+            drop(lock);
+            if let Some(made) = made {
+                let _ = std::fs::remove_dir_all(made);
+            }
+            return Err(e.into());
+        }
+    };
     tch::set_num_threads(run.train.torch_threads);
     let mut trainer = Trainer::open(&run, run_dir)?;
     trainer.validate_by_time();
