@@ -445,3 +445,24 @@ fn a_target_inside_the_scene_is_raised_and_counted_in_beta() {
         s.info.cup[1]
     );
 }
+
+/// What `actor bench` reports per step: a step of a still cup is one rapier step per frame; a
+/// step that moves the cup fast splits its frames into more (one detection per
+/// `detection_travel` of the wall), and a step's count covers its frames.
+#[test]
+fn a_moving_step_takes_more_rapier_steps_than_frames() {
+    let mut env = PourEnv::new(EnvConfig::default()).unwrap();
+    env.reset(3).unwrap();
+    let still = env.step(Action::continuous(&[0.0, 0.0])).unwrap();
+    assert_eq!(
+        still.info.physics_steps, still.info.frames,
+        "{:?}",
+        still.info
+    );
+    let moved = env.step(Action::continuous(&[0.1, -0.1])).unwrap();
+    assert!(
+        moved.info.physics_steps > moved.info.frames,
+        "a 14 cm move in one step: {:?}",
+        moved.info
+    );
+}

@@ -54,6 +54,9 @@ pub fn run(a: BenchArgs) -> Result<()> {
     grasp.apply(&mut config)?;
     let mut env = PourEnv::new(config)?;
     let (mut steps, mut frames, mut busy) = (0u64, 0u64, 0.0f64);
+    // rapier steps of each step but the last of an episode (whose settling runs until the
+    // counts are final, hundreds of frames of a still cup), and of the last ones apart.
+    let (mut moving, mut settling) = (Vec::new(), 0u64);
     let mut seed = 0;
     while busy < 5.0 {
         env.reset_with_amount(seed, objects)?;
@@ -70,20 +73,44 @@ pub fn run(a: BenchArgs) -> Result<()> {
             steps += 1;
             frames += u64::from(s.info.frames);
             if s.terminated || s.truncated {
+                settling += u64::from(s.info.physics_steps);
                 break;
             }
+            moving.push(s.info.physics_steps);
         }
         busy += t.elapsed().as_secs_f64();
     }
     let sps = steps as f64 / busy;
+    let physics = moving.iter().map(|&n| u64::from(n)).sum::<u64>() + settling;
+    moving.sort_unstable();
+    let mean = moving.iter().map(|&n| f64::from(n)).sum::<f64>() / moving.len().max(1) as f64;
+    let p95 = moving
+        .get(((moving.len() as f64 - 1.0) * 0.95).round() as usize)
+        .copied()
+        .unwrap_or(0);
     println!(
-        "{obs}: {objects} objects, {sps:.1} steps/s, {:.0} frames/s (one thread; episodes of the {policy} policy; the end-of-episode settling is in the time and the frames, resets are in neither)",
-        frames as f64 / busy
+        "{obs}: {objects} objects, {sps:.1} steps/s, {:.0} frames/s, {:.0} rapier steps/s (one thread; episodes of the {policy} policy; the end-of-episode settling is in the time and the frames, resets are in neither); rapier steps per step before the last of an episode: mean {mean:.1}, p95 {p95}; the last steps' settling: {:.0} rapier steps each",
+        frames as f64 / busy,
+        physics as f64 / busy,
+        settling as f64 / seed as f64,
     );
     if json {
         println!(
             "{}",
-            serde_json::json!({"mode": obs.name(), "objects": objects, "policy": policy, "steps_per_second": sps, "frames_per_second": frames as f64 / busy})
+            serde_json::json!({
+                "mode": obs.name(),
+                "objects": objects,
+                "policy": policy,
+                "steps_per_second": sps,
+                "frames_per_second": frames as f64 / busy,
+                "rapier_steps_per_second": physics as f64 / busy,
+                "rapier_steps_per_step_mean": mean,
+                "rapier_steps_per_step_p95": p95,
+                "rapier_steps_per_frame": physics as f64 / frames.max(1) as f64,
+                "settling_rapier_steps_per_episode": settling as f64 / seed as f64,
+                "episodes": seed,
+                "steps": steps,
+            })
         );
     }
     Ok(())

@@ -283,8 +283,11 @@ impl PourEnv {
             cup_pose(&self.arm, &self.q),
         );
         scene.world.params.num_solver_iterations = c.solver_iterations;
-        scene.world.params.normalized_contact_recycle_distance = c.contact_recycle_distance;
-        scene.world.params.normalized_prediction_distance = c.prediction_distance;
+        // The two distances are in metres; rapier multiplies its normalised ones by the unit.
+        scene.world.params.length_unit = c.length_unit;
+        scene.world.params.normalized_contact_recycle_distance =
+            c.contact_recycle_distance / c.length_unit;
+        scene.world.params.normalized_prediction_distance = c.prediction_distance / c.length_unit;
         scene.fill(&pile, c.fill_frames, &mut rng);
         self.scene = Some(scene);
         self.pile = Some(pile);
@@ -335,6 +338,7 @@ impl PourEnv {
             &self.q,
         )?;
         let scene = self.scene.as_mut().expect("checked above");
+        let physics_before = scene.world.steps();
         let mut frames = step::move_then_rotate(
             scene,
             c,
@@ -390,6 +394,7 @@ impl PourEnv {
             omega: self.omega,
             steps: self.steps,
             frames,
+            physics_steps: (scene.world.steps() - physics_before) as u32,
             cup: [after.y as f32, after.z as f32],
             pile: self.pile,
         };

@@ -21,6 +21,8 @@ pub struct World {
     multibody_joints: MultibodyJointSet,
     soft_bodies: SoftBodySet,
     ccd: CCDSolver,
+    /// rapier steps taken since the world was made (`actor bench` reports them per RL step).
+    steps: u64,
 }
 
 impl World {
@@ -43,6 +45,7 @@ impl World {
             multibody_joints: MultibodyJointSet::new(),
             soft_bodies: SoftBodySet::new(),
             ccd: CCDSolver::new(),
+            steps: 0,
         }
     }
 
@@ -87,8 +90,14 @@ impl World {
         &self.narrow_phase
     }
 
-    /// Advances the simulation by one frame of `params.dt`.
+    /// rapier steps (full pipeline passes) taken since the world was made.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Advances the simulation by one rapier step of `params.dt` (a frame, or a part of one).
     pub fn step(&mut self) {
+        self.steps += 1;
         self.pipeline.step(
             self.gravity,
             &self.params,

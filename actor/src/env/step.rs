@@ -50,6 +50,9 @@ pub struct StepInfo {
     /// Physics frames this step simulated (`frames_per_step`, more when the move took longer,
     /// plus the settling at the end).
     pub frames: u32,
+    /// rapier steps this step took: one per frame, more in a frame whose moving wall is split
+    /// into several collision detections (`detection_travel`), the settling's included.
+    pub physics_steps: u32,
     /// The cup centre after the step, (y, z) world, m.
     pub cup: [f32; 2],
     /// The episode's pile.

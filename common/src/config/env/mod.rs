@@ -140,6 +140,14 @@ pub struct EnvConfig {
     /// outlier map over the plane with 2 matches the one with 4 within episode noise and runs
     /// 1.4× faster; with 1 the resting pile keeps jittering (the held-still test fails).
     pub solver_iterations: usize,
+    /// rapier's length unit, m (`IntegrationParameters::length_unit`; rapier's default and ours:
+    /// 1). rapier scales its tolerances for metre-sized bodies by it: the allowed penetration
+    /// (1 mm at 1), the largest corrective velocity (10 m/s at 1) and the sleep thresholds.
+    /// `prediction_distance` and `contact_recycle_distance` stay in metres whatever it is.
+    /// At 0.1 (0.5 mm allowed penetration, 0.3 m/s corrective velocity) two `stay` episodes took
+    /// 3 % fewer instructions (callgrind, `docs/results.md`); not adopted: not yet measured
+    /// against the containment yardstick and the pour.
+    pub length_unit: f32,
     /// Factor applied to κ in the observation (the thesis's code divides κ by 500).
     pub kappa_scale: f32,
 }
@@ -184,6 +192,7 @@ impl Default for EnvConfig {
             contact_recycle_distance: 0.005,
             prediction_distance: 0.01,
             solver_iterations: 2,
+            length_unit: 1.0,
             kappa_scale: 1.0 / 500.0,
         }
     }
@@ -202,6 +211,9 @@ impl EnvConfig {
         }
         if self.prediction_distance.is_nan() || self.prediction_distance <= 0.0 {
             return bad("prediction_distance must be positive");
+        }
+        if !(self.length_unit > 0.0 && self.length_unit.is_finite()) {
+            return bad("length_unit must be positive and finite");
         }
         if self.contact_recycle_distance.is_nan() || self.contact_recycle_distance < 0.0 {
             return bad("contact_recycle_distance must be ≥ 0");
