@@ -15,7 +15,10 @@ run: setup
 	cargo build --release --workspace --locked
 	target/release/supervisor selfcheck
 	target/release/supervisor start --actors $(ACTORS) --run-dir $(RUN_DIR) $(if $(EPISODES),--episodes $(EPISODES))
-	target/release/actor eval --setting testing --checkpoint $(if $(wildcard $(RUN_DIR)/checkpoints/best),$(RUN_DIR)/checkpoints/best,$(RUN_DIR)/checkpoints/latest)
+	@# The checkpoint is chosen by the shell once the run has ended: make would expand a
+	@# $$(wildcard …) before the recipe's first line, when a fresh clone has no run yet.
+	ckpt=$(RUN_DIR)/checkpoints/best; [ -d "$$ckpt" ] || ckpt=$(RUN_DIR)/checkpoints/latest; \
+	  echo "evaluating $$ckpt"; target/release/actor eval --setting testing --checkpoint "$$ckpt"
 
 # Format check, clippy with warnings as errors, and the whole test suite; prints stage timings.
 test:
