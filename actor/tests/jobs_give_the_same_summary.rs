@@ -103,3 +103,32 @@ fn no_jobs_is_refused() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("--jobs must be at least 1"), "{err}");
 }
+
+/// The reach table read from the cache is the one computed: with the cache off, with an empty
+/// cache (computed and written) and with the written one (read back), the same episodes.
+#[test]
+fn the_cached_reach_table_gives_the_same_episodes() {
+    let cache = tempfile::tempdir().unwrap();
+    let run = |dir: &std::ffi::OsStr| {
+        let out = Command::new(env!("CARGO_BIN_EXE_actor"))
+            .args(["baseline", "--policy", "at", "--at", "-0.067", "0.2"])
+            .args(["--episodes", "2", "--seed", "3", "--json", "--jobs", "1"])
+            .env("POUR_CACHE_DIR", dir)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8(out.stdout).unwrap()
+    };
+    let off = run("off".as_ref());
+    assert_eq!(std::fs::read_dir(cache.path()).unwrap().count(), 0);
+    let written = run(cache.path().as_os_str());
+    let files = std::fs::read_dir(cache.path()).unwrap().count();
+    assert_eq!(files, 1, "one table written");
+    let read = run(cache.path().as_os_str());
+    assert_eq!(off, written);
+    assert_eq!(off, read);
+}

@@ -448,6 +448,20 @@ fn reach_of(
     start_q: [f64; 6],
 ) -> Result<Reach, EnvError> {
     let c = config;
+    // Every input of the table, written exactly (Debug prints floats round-trip).
+    let key = format!(
+        "scene {:?}\narm {:?}\nframe_rate {:?}\nsquare {square:?}\ntheta_min {:?}\nstart {start_q:?}",
+        c.scene, c.arm, c.frame_rate, c.theta_min
+    );
+    super::reach_cache::cached(&key, || compute_reach(c, arm, square, start_q))
+}
+
+fn compute_reach(
+    c: &EnvConfig,
+    arm: &ArmConfig,
+    square: &[[f32; 2]; 2],
+    start_q: [f64; 6],
+) -> Result<Reach, EnvError> {
     let start = arm.plane_pose(&start_q);
     let scene = Scene::new(
         c.scene.clone(),
@@ -465,4 +479,22 @@ fn reach_of(
         -c.theta_min,
     )
     .map_err(|e| EnvError::Config(format!("no clear height above the movement square: {e}")))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The real table survives the cache's text exactly (every bit of every entry).
+    #[test]
+    fn the_reach_table_round_trips_through_its_text() {
+        let env = PourEnv::new(EnvConfig::default()).unwrap();
+        let reach = env
+            .reach
+            .clone()
+            .expect("the default config clips by clearance");
+        let text = reach.to_text();
+        assert_eq!(Reach::from_text(&text), Some(reach));
+        assert_eq!(Reach::from_text(&text.replacen('\n', "\n0", 2)), None);
+    }
 }

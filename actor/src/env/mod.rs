@@ -16,6 +16,7 @@ pub mod motion;
 pub mod observation;
 pub mod physics;
 pub mod reach;
+mod reach_cache;
 pub mod reward;
 pub mod scene;
 pub mod sensors;

@@ -189,6 +189,60 @@ impl Reach {
         })
     }
 
+    /// The table as text: every value as the hex of its bits (exact), the start y and the
+    /// grasp, then a line per tilt row, then `end` ([`super::reach_cache`]).
+    pub(super) fn to_text(&self) -> String {
+        let hex32 = |v: &f32| format!("{:08x}", v.to_bits());
+        let mut t = hex32(&self.y0);
+        t.push('\n');
+        let grasp: Vec<String> = self
+            .grasp
+            .iter()
+            .map(|g| format!("{:016x}", g.to_bits()))
+            .collect();
+        t.push_str(&grasp.join(" "));
+        t.push('\n');
+        for row in &self.floor {
+            t.push_str(&row.iter().map(hex32).collect::<Vec<_>>().join(" "));
+            t.push('\n');
+        }
+        t.push_str("end\n");
+        t
+    }
+
+    /// The table [`Reach::to_text`] wrote, whole, or `None` for anything else (a cut or
+    /// damaged file among them: every value has all its digits, and the text its end line).
+    pub(super) fn from_text(text: &str) -> Option<Reach> {
+        let body = text.strip_suffix("end\n")?;
+        let hex = |v: &str, digits: usize| {
+            (v.len() == digits)
+                .then(|| u64::from_str_radix(v, 16).ok())
+                .flatten()
+        };
+        let f32s = |line: &str| {
+            line.split(' ')
+                .map(|v| hex(v, 8).map(|b| f32::from_bits(b as u32)))
+                .collect::<Option<Vec<f32>>>()
+        };
+        let mut lines = body.lines();
+        let y0 = f32::from_bits(hex(lines.next()?, 8)? as u32);
+        let grasp: Vec<f64> = lines
+            .next()?
+            .split(' ')
+            .map(|g| hex(g, 16).map(f64::from_bits))
+            .collect::<Option<_>>()?;
+        let floor: Vec<Vec<f32>> = lines.map(f32s).collect::<Option<_>>()?;
+        let width = floor.first()?.len();
+        if floor.iter().any(|row| row.len() != width) {
+            return None;
+        }
+        Some(Reach {
+            y0,
+            floor,
+            grasp: grasp.try_into().ok()?,
+        })
+    }
+
     /// The lowest allowed wrist-axis height at wrist-axis position `y` (m) for a cup that takes
     /// every tilt between `theta_a` and `theta_b` (rad, ≤ 0): the highest table entry around
     /// `y` (the two y samples on either side) over the tilt rows that bracket the range.
