@@ -11,8 +11,14 @@ use pour_common::config::EnvConfig;
 
 /// `actor` with these arguments; its stdout (it must succeed).
 fn actor(args: &[&str]) -> String {
+    actor_in(args, "off".as_ref())
+}
+
+/// `actor` with these arguments and this reach cache (`POUR_CACHE_DIR`); its stdout.
+fn actor_in(args: &[&str], cache: &std::ffi::OsStr) -> String {
     let out = Command::new(env!("CARGO_BIN_EXE_actor"))
         .args(args)
+        .env("POUR_CACHE_DIR", cache)
         .output()
         .unwrap();
     assert!(
@@ -110,18 +116,20 @@ fn no_jobs_is_refused() {
 fn the_cached_reach_table_gives_the_same_episodes() {
     let cache = tempfile::tempdir().unwrap();
     let run = |dir: &std::ffi::OsStr| {
-        let out = Command::new(env!("CARGO_BIN_EXE_actor"))
-            .args(["baseline", "--policy", "at", "--at", "-0.067", "0.2"])
-            .args(["--episodes", "2", "--seed", "3", "--json", "--jobs", "1"])
-            .env("POUR_CACHE_DIR", dir)
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        String::from_utf8(out.stdout).unwrap()
+        let args = [
+            "baseline",
+            "--policy",
+            "at",
+            "--at",
+            "-0.067",
+            "0.2",
+            "--episodes",
+            "2",
+        ];
+        actor_in(
+            &[&args[..], &["--seed", "3", "--json", "--jobs", "1"]].concat(),
+            dir,
+        )
     };
     let off = run("off".as_ref());
     assert_eq!(std::fs::read_dir(cache.path()).unwrap().count(), 0);
