@@ -22,7 +22,7 @@ pub fn run(a: StatusArgs) -> Result<bool> {
         println!("{v}");
     } else {
         println!(
-            "{}: {} | episodes {} | env steps {} | updates {} | transitions {} published, {} received, {} dropped, {} lost | policy v{} | restarts {} actors, {} learner, {} replay | recent outliers {}{}",
+            "{}: {} | episodes {} | env steps {} | updates {} | transitions {} published, {} received, {} dropped, {} | policy v{} | restarts {} actors, {} learner, {} replay | recent outliers {}{}",
             dir.display(),
             if v["running"].as_bool() == Some(true) {
                 "running"
@@ -35,7 +35,7 @@ pub fn run(a: StatusArgs) -> Result<bool> {
             v["transitions_published"],
             v["transitions_received"],
             v["transitions_dropped"],
-            v["transitions_lost"],
+            lost(&v["transitions_lost"]),
             v["policy_version"],
             v["actor_restarts"],
             v["learner_restarts"],
@@ -49,7 +49,7 @@ pub fn run(a: StatusArgs) -> Result<bool> {
         // A multi-host run: one line per host.
         for h in v["hosts"].as_array().into_iter().flatten() {
             println!(
-                "  host {} ({}): {} actors | episodes {} | transitions {} published, {} received, {} dropped, {} lost, {} duplicates | policy lag {} versions | {} actor restarts",
+                "  host {} ({}): {} actors | episodes {} | transitions {} published, {} received, {} dropped, {}, {} duplicates | policy lag {} versions | {} actor restarts",
                 h["host"],
                 h["name"].as_str().unwrap_or("?"),
                 h["actors"],
@@ -57,7 +57,7 @@ pub fn run(a: StatusArgs) -> Result<bool> {
                 h["transitions_published"],
                 h["transitions_received"],
                 h["transitions_dropped"],
-                h["transitions_lost"],
+                lost(&h["transitions_lost"]),
                 h["transitions_duplicate"],
                 h["policy_lag"],
                 h["actor_restarts"]
@@ -65,4 +65,14 @@ pub fn run(a: StatusArgs) -> Result<bool> {
         }
     }
     Ok(true)
+}
+
+/// "N lost", or, while a run is live (the count is `null`: the lost are known when every
+/// process has said what it sent), that it is counted at the end.
+fn lost(count: &serde_json::Value) -> String {
+    if count.is_null() {
+        "lost counted at the end".to_owned()
+    } else {
+        format!("{count} lost")
+    }
 }
