@@ -84,6 +84,12 @@ pub struct ValidationRunner {
     reward_bounds: Option<Vec<f64>>,
     /// Objects each episode left out of the box, summed over the runs that played it.
     lost: Vec<u64>,
+    /// The screen: the first this many episodes (in the validation's order) are played first,
+    /// and a run told the best goes on past them only if their mean objects outside the box
+    /// do not exceed the best's (`train.validation_screen`; 0: no screen).
+    screen: usize,
+    /// Whether a run told the best stops once it cannot beat it (`train.validation_cutoff`).
+    cutoff: bool,
 }
 
 impl ValidationRunner {
@@ -113,12 +119,31 @@ impl ValidationRunner {
             seeds,
             env,
             chooser: Chooser::greedy(policy),
+            screen: 0,
+            cutoff: true,
         })
+    }
+
+    /// The same runner with a screen of `screen` episodes (0: none, or the whole validation
+    /// when it has no more) and the cutoff on or off (a new runner: the screen off, the
+    /// cutoff on). See [`ValidationRunner::run`].
+    pub fn screened(mut self, screen: u32, cutoff: bool) -> ValidationRunner {
+        self.screen = (screen as usize).min(self.seeds.len());
+        self.cutoff = cutoff;
+        self
     }
 
     /// Plays the validation episodes with `weights`. With `beat`, the best validation's
     /// (objects per episode not in the box, mean reward), it stops after the first episode
-    /// from which the run can no longer beat it ([`ValidationRunner::cannot_beat`]).
+    /// from which the run can no longer beat it ([`ValidationRunner::cannot_beat`], when the
+    /// cutoff is on), and after the screen's episodes when their mean objects outside the box
+    /// exceed the best's (a screen's episodes are played before the others). A run stopped
+    /// either way is cut short, and a run cut short is never the best.
+    ///
+    /// Why a screen: the best is the fewest objects outside the box over the whole
+    /// validation; twenty episodes of the largest piles rank noise (a policy's twenty can read
+    /// 0 or 4 outliers), so a candidate has to hold its screen's level over more episodes, but
+    /// a policy already worse than the best on the screen is not worth them.
     pub fn run(
         &mut self,
         weights: &pour_common::Weights,
@@ -126,8 +151,10 @@ impl ValidationRunner {
     ) -> Result<ValidationRun, WorkerError> {
         self.chooser.policy.load_weights(weights)?;
         let mut order: Vec<usize> = (0..self.seeds.len()).collect();
+        let screen = self.screen;
         order.sort_by_key(|&i| {
             (
+                screen > 0 && i >= screen,
                 std::cmp::Reverse(self.lost[i]),
                 std::cmp::Reverse(self.amounts[i]),
                 i,
@@ -149,7 +176,13 @@ impl ValidationRunner {
             self.lost[i] += u64::from(r.outliers + r.in_cup);
             played[i] = Some(r);
             run.results.push(r);
-            if beat.is_some_and(|b| self.cannot_beat(&run, &played, b)) {
+            if self.cutoff && beat.is_some_and(|b| self.cannot_beat(&run, &played, b)) {
+                break;
+            }
+            if run.results.len() == screen
+                && screen < run.planned
+                && beat.is_some_and(|[not_in_box, _]| run.mean_not_in_box() > not_in_box)
+            {
                 break;
             }
         }
@@ -218,6 +251,17 @@ impl ValidationRun {
     /// plus mean left in the cup, computed as the learner ranks validations.
     pub fn not_in_box(&self) -> f64 {
         self.summary().mean_outliers + self.mean_in_cup()
+    }
+
+    /// Objects outside the box per episode *played*: the screen's test (equal to
+    /// [`ValidationRun::not_in_box`] up to the floating sums' order).
+    pub fn mean_not_in_box(&self) -> f64 {
+        let lost = self
+            .results
+            .iter()
+            .map(|r| f64::from(r.outliers + r.in_cup))
+            .sum::<f64>();
+        lost / self.results.len().max(1) as f64
     }
 
     /// Whether the whole validation's [`ValidationRun::not_in_box`] must exceed `beat`,
@@ -460,6 +504,59 @@ mod tests {
             .unwrap();
         assert_eq!(cut.results, [whole.results[worst]]);
         assert!(cut.cut_short() && cut.cannot_reach(beat) && whole.not_in_box() > beat);
+    }
+
+    /// A screened validation plays its screen's episodes first and stops after them when
+    /// their mean objects outside the box exceed the best's; no worse, it plays them all. The
+    /// screen works with the cutoff off, and a run without a best plays everything.
+    #[test]
+    fn a_screened_validation_stops_after_a_screen_worse_than_the_best() {
+        use pour_common::ObsMode;
+        let agent = pour_agent::AgentConfig {
+            obs: ObsMode::NonvisualKappa,
+            ..pour_agent::AgentConfig::default()
+        };
+        let env = EnvConfig {
+            obs: ObsMode::NonvisualKappa,
+            ..EnvConfig::default()
+        };
+        let policy = Policy::new(&agent).unwrap();
+        // The drifting policy of the test above, which spills.
+        let weights = pour_common::Weights {
+            version: 1,
+            algo: agent.algo,
+            obs: agent.obs,
+            data: vec![0.3; policy.flat().len()],
+        };
+        let mut runner = ValidationRunner::new(&agent, env, 4, 2_000_000, ValidationPiles::Drawn)
+            .unwrap()
+            .screened(2, false);
+        let whole = runner.run(&weights, None).unwrap();
+        assert_eq!(whole.results.len(), 4);
+        let lost = |r: &Episode| f64::from(r.outliers + r.in_cup);
+        let screen = (lost(&whole.results[0]) + lost(&whole.results[1])) / 2.0;
+        assert!(screen > 0.0, "the drifting policy spills on the screen");
+        // A best equal to the screen's mean: the screen passes, every episode is played.
+        let passed = runner.run(&weights, Some([screen, 0.0])).unwrap();
+        assert_eq!(passed.results, whole.results);
+        // A better best: only the screen's two episodes, the validation's first two.
+        let cut = runner.run(&weights, Some([screen - 0.25, 0.0])).unwrap();
+        assert_eq!(cut.results, whole.results[..2]);
+        assert!(cut.cut_short());
+        // A screen as long as the validation is none.
+        let mut unscreened =
+            ValidationRunner::new(&agent, env_config_kappa(), 4, 2_000_000, ValidationPiles::Drawn)
+                .unwrap()
+                .screened(4, false);
+        let all = unscreened.run(&weights, Some([0.0, 0.0])).unwrap();
+        assert_eq!(all.results, whole.results);
+    }
+
+    fn env_config_kappa() -> EnvConfig {
+        EnvConfig {
+            obs: pour_common::ObsMode::NonvisualKappa,
+            ..EnvConfig::default()
+        }
     }
 
     /// A validation that leaves every object in the box ties a best of 0 objects outside: it

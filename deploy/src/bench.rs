@@ -129,6 +129,22 @@ pub struct Outcome {
     pub train_s: f64,
     /// Evaluation wall time, s.
     pub eval_s: f64,
+    /// `actor eval --json`'s summary of `checkpoints/latest` too (`--eval-latest`), where the
+    /// run kept a best beside it.
+    pub eval_latest: Option<Value>,
+}
+
+/// `jobs`' groups, each with seeds 0 to `seeds − 1` (the protocol's other settings of the
+/// group kept), in the groups' order.
+pub fn with_seeds(jobs: Vec<Job>, seeds: u64) -> Vec<Job> {
+    let mut out: Vec<Job> = Vec::new();
+    for j in jobs {
+        if out.iter().any(|o| o.group == j.group) {
+            continue;
+        }
+        out.extend((0..seeds).map(|seed| Job { seed, ..j.clone() }));
+    }
+    out
 }
 
 /// Options of the benchmark.
@@ -144,6 +160,8 @@ pub struct Options {
     pub episodes: Option<u64>,
     /// Config file for training.
     pub config: Option<PathBuf>,
+    /// Also evaluate `checkpoints/latest` (the policy training ended with).
+    pub eval_latest: bool,
 }
 
 fn last_json_line(text: &str) -> Result<Value> {
@@ -205,13 +223,30 @@ fn run_job(exe_dir: &Path, job: &Job, opts: &Options) -> Result<Outcome> {
     }
     let train = last_json_line(&stdout)?;
     let run = pour_common::RunDir::new(&dir);
-    let best = run.best_checkpoint();
-    let ckpt = if best.exists() {
-        best
-    } else {
-        run.latest_checkpoint()
-    };
+    let (best, latest) = (run.best_checkpoint(), run.latest_checkpoint());
+    let has_best = best.exists();
+    let ckpt = if has_best { best } else { latest.clone() };
     let t1 = Instant::now();
+    let eval = evaluate(exe_dir, job, opts, &ckpt, &dir.join("eval"))?;
+    let eval_s = t1.elapsed().as_secs_f64();
+    let eval_latest = if opts.eval_latest && has_best {
+        Some(evaluate(exe_dir, job, opts, &latest, &dir.join("eval-latest"))?)
+    } else {
+        None
+    };
+    Ok(Outcome {
+        job: job.clone(),
+        train,
+        eval,
+        train_s,
+        eval_s,
+        eval_latest,
+    })
+}
+
+/// `actor eval --setting testing --json` of `ckpt`: its episodes in `<stem>.jsonl`, its
+/// progress in `<stem>.log`; returns the summary.
+fn evaluate(exe_dir: &Path, job: &Job, opts: &Options, ckpt: &Path, stem: &Path) -> Result<Value> {
     // The evaluation's episodes run on this agent's share of the cores (`actor eval --jobs`,
     // whose summary does not depend on the number): all of them when agents run one at a time.
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
@@ -225,23 +260,16 @@ fn run_job(exe_dir: &Path, job: &Job, opts: &Options) -> Result<Outcome> {
         .args(["--episodes", &opts.eval_episodes.to_string()])
         .args(["--jobs", &eval_jobs.to_string()])
         .arg("--checkpoint")
-        .arg(&ckpt)
-        .stderr(Stdio::from(fs::File::create(dir.join("eval.log"))?))
+        .arg(ckpt)
+        .stderr(Stdio::from(fs::File::create(stem.with_extension("log"))?))
         .output()
         .context("starting actor eval")?;
-    let eval_s = t1.elapsed().as_secs_f64();
     let stdout = String::from_utf8_lossy(&out.stdout);
-    fs::write(dir.join("eval.jsonl"), stdout.as_bytes())?;
+    fs::write(stem.with_extension("jsonl"), stdout.as_bytes())?;
     if !out.status.success() {
         bail!("evaluating {} failed ({})", ckpt.display(), out.status);
     }
-    Ok(Outcome {
-        job: job.clone(),
-        train,
-        eval: last_json_line(&stdout)?,
-        train_s,
-        eval_s,
-    })
+    last_json_line(&stdout)
 }
 
 fn outcome_json(o: &Outcome) -> Value {
@@ -249,7 +277,7 @@ fn outcome_json(o: &Outcome) -> Value {
         "group": o.job.group, "algo": o.job.algo.name(), "obs": o.job.obs.name(),
         "seed": o.job.seed, "shapes": o.job.shapes, "thesis": o.job.thesis,
         "train": o.train, "eval": o.eval,
-        "train_s": o.train_s, "eval_s": o.eval_s,
+        "train_s": o.train_s, "eval_s": o.eval_s, "eval_latest": o.eval_latest,
     })
 }
 
@@ -329,6 +357,7 @@ pub fn load(out: &Path) -> Result<Vec<Outcome>> {
                 eval: o["eval"].clone(),
                 train_s: o["train_s"].as_f64().unwrap_or(f64::NAN),
                 eval_s: o["eval_s"].as_f64().unwrap_or(f64::NAN),
+                eval_latest: o.get("eval_latest").filter(|v| !v.is_null()).cloned(),
             })
         })
         .collect()
@@ -388,10 +417,13 @@ pub fn table(outcomes: &[Outcome]) -> String {
             );
         }
     }
-    out += "\n| agent | seed | training episodes | env steps | updates | stopped by | training wall s | eval wall s | testing μ | AS |\n|---|---|---|---|---|---|---|---|---|---|\n";
+    out += "\n| agent | seed | training episodes | env steps | updates | stopped by | training wall s | eval wall s | testing μ | AS | `latest` μ, AS |\n|---|---|---|---|---|---|---|---|---|---|---|\n";
     for o in outcomes {
+        let latest = o.eval_latest.as_ref().map_or("–".into(), |l| {
+            format!("{:.2}, {}", f(l, "mean_outliers"), l["acceptable_successes"])
+        });
         out += &format!(
-            "| {} | {} | {} | {} | {} | {} | {:.0} | {:.0} | {:.2} | {} |\n",
+            "| {} | {} | {} | {} | {} | {} | {:.0} | {:.0} | {:.2} | {} | {latest} |\n",
             o.job.group,
             o.job.seed,
             o.train["episodes"],
@@ -473,7 +505,32 @@ mod tests {
             }),
             train_s: 0.0,
             eval_s: 0.0,
+            eval_latest: None,
         }
+    }
+
+    #[test]
+    fn more_seeds_keep_each_group_once_in_order() {
+        let jobs = with_seeds(protocol(), 10);
+        assert_eq!(jobs.len(), 8 * 10);
+        let first: Vec<&Job> = jobs.iter().take(10).collect();
+        assert!(first.iter().all(|j| j.group == "TD3 non-visual κ"));
+        assert_eq!(
+            first.iter().map(|j| j.seed).collect::<Vec<_>>(),
+            (0..10).collect::<Vec<_>>()
+        );
+        let cylinders: Vec<&Job> = jobs.iter().filter(|j| j.shapes.is_some()).collect();
+        assert_eq!(cylinders.len(), 20, "the shapes' groups keep their shapes");
+    }
+
+    #[test]
+    fn the_latest_checkpoint_has_its_column() {
+        let mut o = outcome(0, 0.2, 0.99);
+        o.eval["acceptable_successes"] = 195.into();
+        assert!(table(std::slice::from_ref(&o)).contains("| 0.20 | 195 | – |"));
+        o.eval_latest = Some(serde_json::json!({"mean_outliers": 1.05, "acceptable_successes": 159}));
+        let t = table(&[o]);
+        assert!(t.contains("| 0.20 | 195 | 1.05, 159 |"), "{t}");
     }
 
     #[test]

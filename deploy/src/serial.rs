@@ -77,7 +77,8 @@ impl SerialValidator {
             t.validation_episodes,
             t.validation_seed,
             t.validation_piles,
-        )?))
+        )?
+        .screened(t.validation_screen, t.validation_cutoff)))
     }
 }
 

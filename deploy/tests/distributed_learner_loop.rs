@@ -6,18 +6,19 @@ mod support;
 
 use support::{small_config, start_ok, summary};
 
-/// The small config with a score window of 2 episodes and the given patience, scored on the
-/// training reward (no validation: the thesis's rule).
+/// The small config with a score window of 2 episodes and the given patience from the first
+/// episode, scored on the training reward (no validation: the thesis's rule).
 fn config(dir: &std::path::Path, patience: u64) -> std::path::PathBuf {
     let path = small_config(dir, 1 << 20);
     let text = std::fs::read_to_string(&path)
         .unwrap()
         .replace("score_window = 100", "score_window = 2")
         .replace("validate_every = 10 ", "validate_every = 0 ")
-        .replace("patience = 200", &format!("patience = {patience}"));
+        .replace("patience = 200", &format!("patience = {patience}"))
+        .replace("min_episodes = 300", "min_episodes = 0");
     assert!(
-        text.contains("validate_every = 0 "),
-        "pour.toml names validate_every"
+        text.contains("validate_every = 0 ") && text.contains("min_episodes = 0"),
+        "pour.toml names validate_every and min_episodes"
     );
     std::fs::write(&path, text).unwrap();
     path
@@ -63,7 +64,7 @@ fn a_distributed_learner_validates_snapshots_and_keeps_the_best() {
     let text = std::fs::read_to_string(&path)
         .unwrap()
         .replace("validate_every = 10 ", "validate_every = 2 ")
-        .replace("validation_episodes = 20", "validation_episodes = 1");
+        .replace("validation_episodes = 40", "validation_episodes = 1");
     assert!(text.contains("validate_every = 2 ") && text.contains("validation_episodes = 1"));
     std::fs::write(&path, text).unwrap();
     let out = start_ok(&run_dir, &path, &["--actors", "1", "--duration", "25"]);

@@ -342,12 +342,13 @@ impl Trainer {
     }
 
     /// What a validation must beat to become the best, for a validator that stops once it
-    /// cannot (`train.validation_cutoff`): the best's objects per episode not in the box and
-    /// its mean reward.
+    /// cannot (`train.validation_cutoff`) or once its screen is worse
+    /// (`train.validation_screen`): the best's objects per episode not in the box and its
+    /// mean reward.
     pub fn validation_beat(&self) -> Option<[f64; 2]> {
-        self.config
-            .train
-            .validation_cutoff
+        let t = &self.config.train;
+        let screen = t.validation_screen > 0 && t.validation_screen < t.validation_episodes;
+        (t.validation_cutoff || screen)
             .then_some(self.state.best_validation)
             .flatten()
     }
@@ -627,8 +628,13 @@ impl Trainer {
     /// validations. In serial runs the second condition holds whenever the first does: a best
     /// from the validation before episode k·every is followed, by episode k·every + patience − 1,
     /// by the validations before episodes (k + j)·every for every j·every ≤ patience − 1.
+    ///
+    /// Never before `train.min_episodes` episodes in all (resumed sessions included).
     fn patience_spent(&self) -> bool {
         let t = &self.config.train;
+        if self.state.episodes < t.min_episodes {
+            return false;
+        }
         let episodes = self.state.episodes_since_best >= t.patience;
         if self.validates() && self.clock == ValidationClock::Episodes {
             let needed = t.patience.saturating_sub(1) / t.validate_every;

@@ -53,6 +53,8 @@ fn config() -> RunConfig {
     c.train.weights_every = 2;
     c.train.score_window = 2;
     c.train.patience = 2;
+    // Early stopping from the first episode (the default waits for 300).
+    c.train.min_episodes = 0;
     c.replay.prioritized = true;
     // Early stopping and `checkpoints/best` on the training reward (the thesis's rule).
     c.train.validate_every = 0;
@@ -295,21 +297,68 @@ fn a_validation_cut_short_is_never_the_best() {
 }
 
 #[test]
-fn without_the_cutoff_validations_are_told_no_best() {
+fn without_the_cutoff_and_the_screen_validations_are_told_no_best() {
+    // (screen, episodes): a screen of 0, or as long as the validation, is none.
+    for (screen, told) in [(0, false), (40, false), (20, true)] {
+        let dir = tempfile::tempdir().unwrap();
+        let mut c = config();
+        c.train.validate_every = 2;
+        c.train.validation_cutoff = false;
+        c.train.validation_episodes = 40;
+        c.train.validation_screen = screen;
+        let mut t = Trainer::open(&c, dir.path()).unwrap();
+        let mut sink = Collect::default();
+        t.publish_next(&mut sink).unwrap();
+        let mut src = source(&c, 3);
+        while t.learn(&mut src, &mut sink).unwrap() {}
+        let mut v = Scripted::new(vec![(2.0, 0.0, 100.0), (1.0, 0.0, 100.0)]);
+        t.validate(&mut v).unwrap();
+        t.validate(&mut v).unwrap();
+        assert_eq!(t.state().best_validation, Some([1.0, 100.0]));
+        let second = told.then_some([2.0, 100.0]);
+        assert_eq!(v.1, [None, second], "screen {screen}");
+    }
+}
+
+#[test]
+fn early_stopping_waits_for_the_minimum_episodes() {
+    // The sequence of `validation_decides_the_best_checkpoint_and_early_stopping` (best at
+    // the 3rd validation, patience spent at episode 10), with at least 14 episodes: the run
+    // goes on to episode 14, where patience is still spent.
     let dir = tempfile::tempdir().unwrap();
     let mut c = config();
     c.train.validate_every = 2;
-    c.train.validation_cutoff = false;
+    c.train.patience = 5;
+    c.train.min_episodes = 14;
     let mut t = Trainer::open(&c, dir.path()).unwrap();
     let mut sink = Collect::default();
     t.publish_next(&mut sink).unwrap();
     let mut src = source(&c, 3);
     while t.learn(&mut src, &mut sink).unwrap() {}
-    let mut v = Scripted::new(vec![(2.0, 0.0, 100.0), (1.0, 0.0, 100.0)]);
-    t.validate(&mut v).unwrap();
-    t.validate(&mut v).unwrap();
-    assert_eq!(t.state().best_validation, Some([1.0, 100.0]));
-    assert_eq!(v.1, [None, None]);
+    let mut v = Scripted::new(vec![
+        (2.0, 0.0, 100.0),
+        (0.0, 30.0, -200.0),
+        (1.0, 0.0, 300.0),
+        (1.5, 0.0, 250.0),
+        (3.0, 0.0, 0.0),
+        (3.0, 0.0, 0.0),
+        (3.0, 0.0, 0.0),
+    ]);
+    let mut stops = Vec::new();
+    for e in 0..20 {
+        if t.validation_due() {
+            t.validate(&mut v).unwrap();
+        }
+        let stop = t.end_episode(&episode(e as f32)).unwrap();
+        stops.push(stop);
+        if stop.is_some() {
+            break;
+        }
+        t.learn(&mut source(&c, 1), &mut sink).unwrap();
+    }
+    assert_eq!(stops.len(), 14);
+    assert_eq!(stops[13], Some(Ending::EarlyStopping));
+    assert_eq!(t.state().best_validation, Some([1.0, 300.0]));
 }
 
 #[test]

@@ -20,8 +20,9 @@ pub struct ValidateArgs {
     #[arg(long)]
     json: bool,
     /// Stop once the validation cannot beat a best validation with this many objects per
-    /// episode outside the box (outliers plus those left in the cup): the summary then covers
-    /// the episodes run, fewer than `planned`.
+    /// episode outside the box (outliers plus those left in the cup), with the run's
+    /// `train.validation_cutoff`, or once its screen (`train.validation_screen`) is worse: the
+    /// summary then covers the episodes run, fewer than `planned`.
     #[arg(long)]
     beat: Option<f64>,
     /// That best's mean reward, which breaks a tie on objects outside the box (without it, a
@@ -46,7 +47,8 @@ pub fn run(a: ValidateArgs) -> Result<()> {
         t.validation_episodes.max(1),
         t.validation_seed,
         t.validation_piles,
-    )?;
+    )?
+    .screened(t.validation_screen, t.validation_cutoff);
     let weights = Weights {
         version: policy.version(),
         algo: policy.config().algo,

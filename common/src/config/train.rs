@@ -31,6 +31,11 @@ pub struct TrainConfig {
     /// better one (19 for 200 and 10), the validations a serial run has in that span: a
     /// distributed run's evaluator may fall behind its actors.
     pub patience: u64,
+    /// Early stopping never ends a run before this many episodes (ours: 300; 0: from the
+    /// start). With patience alone, a lucky validation 20–30 episodes into a run was the best
+    /// for 200 episodes and ended it at ~220 episodes with an early policy (seeds 5 and 6 of
+    /// 2026-12-21, docs/results.md "Selection and stopping"). Ours: the benchmark's 300.
+    pub min_episodes: u64,
     /// Episodes averaged into the early-stopping score (mean training reward); ours: 100. (With
     /// 20 the score is so noisy that a lucky early window stops runs after 350–400 episodes.)
     pub score_window: usize,
@@ -51,8 +56,18 @@ pub struct TrainConfig {
     /// validations (ours: 30; 0: none). Until 2026-12-20 distributed runs validated by time
     /// too; a faster learner then made validations sparser per episode.
     pub validate_every_s: f64,
-    /// Episodes per validation (ours: 20, four piles of each training amount with `largest`).
+    /// Episodes per validation (ours: 40, eight piles of each training amount with
+    /// `largest`; it was 20, whose mean ranked noise: docs/results.md "Selection and
+    /// stopping"). The best is the fewest objects outside the box over all of them.
     pub validation_episodes: u32,
+    /// The screen (ours: 20; 0: none): a validation plays these first episodes first, and
+    /// goes on to the others only if their mean objects outside the box do not exceed the
+    /// best's mean over a whole validation. A policy has to hold its screen's level over all
+    /// `validation_episodes` to become the best; one already worse on the screen costs no
+    /// more. Unlike the cutoff, the screen can reject a policy that would have won on the
+    /// whole validation (one worse on its first 20 than on the rest). A screen as long as the
+    /// validation, or longer, is none.
+    pub validation_screen: u32,
     /// Seed of the first validation episode (ours: 2,000,000; the benchmark's testing episodes
     /// use 1,000,000 + i and training episodes a splitmix hash of (seed, actor, episode)).
     pub validation_seed: u64,
@@ -98,10 +113,12 @@ impl Default for TrainConfig {
         Self {
             max_episodes: 1000,
             patience: 200,
+            min_episodes: 300,
             score_window: 100,
             validate_every: 10,
             validate_every_s: 30.0,
-            validation_episodes: 20,
+            validation_episodes: 40,
+            validation_screen: 20,
             validation_seed: 2_000_000,
             validation_piles: ValidationPiles::Largest,
             validation_cutoff: true,

@@ -27,6 +27,13 @@ pub struct BenchLearningArgs {
     /// Config file for training.
     #[arg(long)]
     config: Option<PathBuf>,
+    /// Seeds per group, 0 to N − 1 (default: the protocol's 5 or 3).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+    seeds: Option<u64>,
+    /// Also evaluate each run's `checkpoints/latest` (the policy training ended with) beside
+    /// `checkpoints/best`, on the same episodes.
+    #[arg(long)]
+    eval_latest: bool,
     /// Only print the table of what `--out` already holds (a finished or cut-off run).
     #[arg(long)]
     report: bool,
@@ -48,13 +55,19 @@ pub fn run(a: BenchLearningArgs) -> Result<bool> {
             eval_episodes: a.eval_episodes,
             episodes: a.episodes,
             config: a.config,
+            eval_latest: a.eval_latest,
         },
         a.groups,
+        a.seeds,
     )
 }
 
 /// `supervisor bench-learning`.
-fn bench_learning(opts: pour_deploy::bench::Options, groups: Option<Vec<usize>>) -> Result<bool> {
+fn bench_learning(
+    opts: pour_deploy::bench::Options,
+    groups: Option<Vec<usize>>,
+    seeds: Option<u64>,
+) -> Result<bool> {
     use pour_deploy::bench;
     let mut jobs = bench::protocol();
     if let Some(g) = groups {
@@ -75,6 +88,9 @@ fn bench_learning(opts: pour_deploy::bench::Options, groups: Option<Vec<usize>>)
             );
         }
         jobs.retain(|j| g.iter().any(|i| names[*i] == j.group));
+    }
+    if let Some(n) = seeds {
+        jobs = bench::with_seeds(jobs, n);
     }
     let outcomes = bench::run(jobs, &opts)?;
     let table = bench::table(&outcomes);
