@@ -544,10 +544,15 @@ mod tests {
         assert_eq!(cut.results, whole.results[..2]);
         assert!(cut.cut_short());
         // A screen as long as the validation is none.
-        let mut unscreened =
-            ValidationRunner::new(&agent, env_config_kappa(), 4, 2_000_000, ValidationPiles::Drawn)
-                .unwrap()
-                .screened(4, false);
+        let mut unscreened = ValidationRunner::new(
+            &agent,
+            env_config_kappa(),
+            4,
+            2_000_000,
+            ValidationPiles::Drawn,
+        )
+        .unwrap()
+        .screened(4, false);
         let all = unscreened.run(&weights, Some([0.0, 0.0])).unwrap();
         assert_eq!(all.results, whole.results);
     }

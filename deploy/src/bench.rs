@@ -230,7 +230,13 @@ fn run_job(exe_dir: &Path, job: &Job, opts: &Options) -> Result<Outcome> {
     let eval = evaluate(exe_dir, job, opts, &ckpt, &dir.join("eval"))?;
     let eval_s = t1.elapsed().as_secs_f64();
     let eval_latest = if opts.eval_latest && has_best {
-        Some(evaluate(exe_dir, job, opts, &latest, &dir.join("eval-latest"))?)
+        Some(evaluate(
+            exe_dir,
+            job,
+            opts,
+            &latest,
+            &dir.join("eval-latest"),
+        )?)
     } else {
         None
     };
@@ -420,7 +426,11 @@ pub fn table(outcomes: &[Outcome]) -> String {
     out += "\n| agent | seed | training episodes | env steps | updates | stopped by | training wall s | eval wall s | testing μ | AS | `latest` μ, AS |\n|---|---|---|---|---|---|---|---|---|---|---|\n";
     for o in outcomes {
         let latest = o.eval_latest.as_ref().map_or("–".into(), |l| {
-            format!("{:.2}, {}", f(l, "mean_outliers"), l["acceptable_successes"])
+            format!(
+                "{:.2}, {}",
+                f(l, "mean_outliers"),
+                l["acceptable_successes"]
+            )
         });
         out += &format!(
             "| {} | {} | {} | {} | {} | {} | {:.0} | {:.0} | {:.2} | {} | {latest} |\n",
@@ -528,7 +538,8 @@ mod tests {
         let mut o = outcome(0, 0.2, 0.99);
         o.eval["acceptable_successes"] = 195.into();
         assert!(table(std::slice::from_ref(&o)).contains("| 0.20 | 195 | – |"));
-        o.eval_latest = Some(serde_json::json!({"mean_outliers": 1.05, "acceptable_successes": 159}));
+        o.eval_latest =
+            Some(serde_json::json!({"mean_outliers": 1.05, "acceptable_successes": 159}));
         let t = table(&[o]);
         assert!(t.contains("| 0.20 | 195 | 1.05, 159 |"), "{t}");
     }

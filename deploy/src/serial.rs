@@ -71,14 +71,16 @@ struct SerialValidator(pour_actor::eval::ValidationRunner);
 impl SerialValidator {
     fn new(config: &RunConfig) -> Result<SerialValidator> {
         let t = &config.train;
-        Ok(SerialValidator(pour_actor::eval::ValidationRunner::new(
-            &config.agent,
-            config.env_config(),
-            t.validation_episodes,
-            t.validation_seed,
-            t.validation_piles,
-        )?
-        .screened(t.validation_screen, t.validation_cutoff)))
+        Ok(SerialValidator(
+            pour_actor::eval::ValidationRunner::new(
+                &config.agent,
+                config.env_config(),
+                t.validation_episodes,
+                t.validation_seed,
+                t.validation_piles,
+            )?
+            .screened(t.validation_screen, t.validation_cutoff),
+        ))
     }
 }
 
