@@ -511,15 +511,11 @@ mod tests {
     /// screen works with the cutoff off, and a run without a best plays everything.
     #[test]
     fn a_screened_validation_stops_after_a_screen_worse_than_the_best() {
-        use pour_common::ObsMode;
         let agent = pour_agent::AgentConfig {
-            obs: ObsMode::NonvisualKappa,
+            obs: pour_common::ObsMode::NonvisualKappa,
             ..pour_agent::AgentConfig::default()
         };
-        let env = EnvConfig {
-            obs: ObsMode::NonvisualKappa,
-            ..EnvConfig::default()
-        };
+        let env = env_config_kappa();
         let policy = Policy::new(&agent).unwrap();
         // The drifting policy of the test above, which spills.
         let weights = pour_common::Weights {

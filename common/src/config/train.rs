@@ -34,7 +34,9 @@ pub struct TrainConfig {
     /// Early stopping never ends a run before this many episodes (ours: 300; 0: from the
     /// start). With patience alone, a lucky validation 20–30 episodes into a run was the best
     /// for 200 episodes and ended it at ~220 episodes with an early policy (seeds 5 and 6 of
-    /// 2026-12-21, docs/results.md "Selection and stopping"). Ours: the benchmark's 300.
+    /// 2026-12-21, docs/results.md "Selection and stopping"; they still keep those policies,
+    /// which also hold over 40 validation episodes, but train to the end). Ours: the
+    /// benchmark's 300.
     pub min_episodes: u64,
     /// Episodes averaged into the early-stopping score (mean training reward); ours: 100. (With
     /// 20 the score is so noisy that a lucky early window stops runs after 350–400 episodes.)
@@ -42,8 +44,8 @@ pub struct TrainConfig {
     /// Greedy validation: episodes between validations in serial and distributed training (0:
     /// no validation; then `checkpoints/best` and early stopping use the training reward as the
     /// thesis does). Distributed runs count the episodes their actors finished, and an
-    /// evaluator process validates a snapshot beside the learner. Ours: 10, with 20 episodes of
-    /// the largest objects (25 used to be the default with 10 drawn episodes; the largest-object
+    /// evaluator process validates a snapshot beside the learner. Ours: 10, with 40 episodes of
+    /// the largest objects behind a 20-episode screen (25 used to be the default with 10 drawn episodes; the largest-object
     /// validation every 10 keeps better policies in serial and distributed runs:
     /// docs/results.md, "Validation on the largest training objects"). Each validation runs the
     /// current policy without exploration on the same `validation_episodes` episodes of the
