@@ -123,7 +123,7 @@ impl RunConfig {
     /// with no reward scaling, OU exploration from a zero state every episode, no warm-up, no
     /// exploring starts, the output layers initialised like the others, Double-DQN's target
     /// copied every 2 updates with no bias for the still action, and `checkpoints/best`
-    /// and early stopping on the training reward (no validation). The environment is the
+    /// and early stopping on the training reward (no validation, from the first episode). The environment is the
     /// task's (`[env]` defaults, the same for every preset).
     pub fn thesis() -> RunConfig {
         let ours = AgentConfig::default();
@@ -141,6 +141,8 @@ impl RunConfig {
         c.replay.timeouts_terminal = true;
         c.train.validate_every = 0;
         c.train.validate_every_s = 0.0;
+        // The thesis's early stopping may end a run at any episode.
+        c.train.min_episodes = 0;
         c
     }
 
@@ -202,7 +204,7 @@ mod tests {
         assert_eq!(t.agent.reward_scale, 1.0);
         assert_eq!((t.agent.td3.actor_lr, t.agent.td3.tau), (2.5e-5, 0.01));
         assert_eq!((t.explore.warmup_steps, t.explore.random_starts), (0, 0.0));
-        assert_eq!(t.train.validate_every, 0);
+        assert_eq!((t.train.validate_every, t.train.min_episodes), (0, 0));
         assert_eq!(
             (t.agent.ddqn.target_update_every, t.agent.ddqn.still_bias),
             (2, 0.0)
