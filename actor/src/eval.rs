@@ -466,15 +466,7 @@ mod tests {
         };
         let mut runner =
             ValidationRunner::new(&agent, env, 4, 2_000_000, ValidationPiles::Drawn).unwrap();
-        // Every weight 0.3: the actor's output saturates, a constant full-speed drift away
-        // from the nominal start, which spills.
-        let policy = Policy::new(&agent).unwrap();
-        let weights = pour_common::Weights {
-            version: 1,
-            algo: agent.algo,
-            obs: agent.obs,
-            data: vec![0.3; policy.flat().len()],
-        };
+        let weights = drifting_weights(&agent);
         let whole = runner.run(&weights, None).unwrap();
         assert_eq!((whole.results.len(), whole.planned), (4, 4));
         assert!(!whole.cut_short());
@@ -516,14 +508,7 @@ mod tests {
             ..pour_agent::AgentConfig::default()
         };
         let env = env_config_kappa();
-        let policy = Policy::new(&agent).unwrap();
-        // The drifting policy of the test above, which spills.
-        let weights = pour_common::Weights {
-            version: 1,
-            algo: agent.algo,
-            obs: agent.obs,
-            data: vec![0.3; policy.flat().len()],
-        };
+        let weights = drifting_weights(&agent);
         let mut runner = ValidationRunner::new(&agent, env, 4, 2_000_000, ValidationPiles::Drawn)
             .unwrap()
             .screened(2, false);
@@ -551,6 +536,18 @@ mod tests {
         .screened(4, false);
         let all = unscreened.run(&weights, Some([0.0, 0.0])).unwrap();
         assert_eq!(all.results, whole.results);
+    }
+
+    /// Every weight 0.3: the actor's output saturates, a constant full-speed drift away from
+    /// the nominal start, which spills.
+    fn drifting_weights(agent: &pour_agent::AgentConfig) -> pour_common::Weights {
+        let policy = Policy::new(agent).unwrap();
+        pour_common::Weights {
+            version: 1,
+            algo: agent.algo,
+            obs: agent.obs,
+            data: vec![0.3; policy.flat().len()],
+        }
     }
 
     fn env_config_kappa() -> EnvConfig {

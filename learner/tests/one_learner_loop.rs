@@ -206,9 +206,15 @@ impl Validator for Scripted {
 /// A trainer in `dir` that validates every 2 episodes with patience 5, its first weights
 /// published.
 fn validating_trainer(dir: &Path) -> (RunConfig, Trainer, Collect) {
+    validating_trainer_from(dir, 0)
+}
+
+/// [`validating_trainer`] whose early stopping waits for `min_episodes`.
+fn validating_trainer_from(dir: &Path, min_episodes: u64) -> (RunConfig, Trainer, Collect) {
     let mut c = config();
     c.train.validate_every = 2;
     c.train.patience = 5;
+    c.train.min_episodes = min_episodes;
     let mut t = Trainer::open(&c, dir).unwrap();
     let mut sink = Collect::default();
     t.publish_next(&mut sink).unwrap();
@@ -326,13 +332,7 @@ fn early_stopping_waits_for_the_minimum_episodes() {
     // the 3rd validation, patience spent at episode 10), with at least 14 episodes: the run
     // goes on to episode 14, where patience is still spent.
     let dir = tempfile::tempdir().unwrap();
-    let mut c = config();
-    c.train.validate_every = 2;
-    c.train.patience = 5;
-    c.train.min_episodes = 14;
-    let mut t = Trainer::open(&c, dir.path()).unwrap();
-    let mut sink = Collect::default();
-    t.publish_next(&mut sink).unwrap();
+    let (c, mut t, mut sink) = validating_trainer_from(dir.path(), 14);
     let mut src = source(&c, 3);
     while t.learn(&mut src, &mut sink).unwrap() {}
     let mut v = Scripted::new(vec![
