@@ -38,6 +38,7 @@ impl View {
 }
 
 /// One RGB frame.
+#[derive(Debug, Clone, PartialEq)]
 pub struct Frame {
     width: usize,
     height: usize,
@@ -229,26 +230,139 @@ pub fn frame(scene: &Scene, view: &View) -> Frame {
     f
 }
 
-/// Writes frames side by side (a 4 px gap) as one PNG.
-pub fn write_strip(frames: &[Frame], out: impl Write) -> Result<(), png::EncodingError> {
-    let gap = 4;
+/// Gap between frames put together, px.
+const GAP: usize = 4;
+
+impl Frame {
+    /// A white frame.
+    fn blank(width: usize, height: usize) -> Frame {
+        Frame {
+            width,
+            height,
+            rgb: vec![255u8; width * height * 3],
+        }
+    }
+
+    /// Its size in pixels (width, height).
+    pub fn size(&self) -> (usize, usize) {
+        (self.width, self.height)
+    }
+
+    /// The RGB of pixel (x, y) (x to the right, y down).
+    pub fn pixel(&self, x: usize, y: usize) -> [u8; 3] {
+        let i = (y * self.width + x) * 3;
+        [self.rgb[i], self.rgb[i + 1], self.rgb[i + 2]]
+    }
+
+    fn put(&mut self, x: usize, y: usize, colour: [u8; 3]) {
+        if x < self.width && y < self.height {
+            let i = (y * self.width + x) * 3;
+            self.rgb[i..i + 3].copy_from_slice(&colour);
+        }
+    }
+
+    /// Copies `f` in with its top-left corner at (x0, y0), clipped.
+    fn blit(&mut self, f: &Frame, x0: usize, y0: usize) {
+        for y in 0..f.height.min(self.height.saturating_sub(y0)) {
+            for x in 0..f.width.min(self.width.saturating_sub(x0)) {
+                self.put(x0 + x, y0 + y, f.pixel(x, y));
+            }
+        }
+    }
+
+    /// Outlines the rectangle y ∈ `ys`, z ∈ `zs` of the plane (world, m) as the side view
+    /// `view` shows it.
+    pub fn outline(&mut self, view: &View, ys: [f32; 2], zs: [f32; 2], colour: [u8; 3]) {
+        let px = |y: f32| ((y - view.y[0]) * view.scale).round() as i64;
+        let pz = |z: f32| ((view.z[1] - z) * view.scale).round() as i64;
+        let (x0, x1, y0, y1) = (px(ys[0]), px(ys[1]), pz(zs[1]), pz(zs[0]));
+        let mut dot = |x: i64, y: i64| {
+            if x >= 0 && y >= 0 {
+                self.put(x as usize, y as usize, colour);
+            }
+        };
+        for x in x0..=x1 {
+            dot(x, y0);
+            dot(x, y1);
+        }
+        for y in y0..=y1 {
+            dot(x0, y);
+            dot(x1, y);
+        }
+    }
+}
+
+/// A grey picture of `values` (row-major `w × h`, 0 white … 1 black: a depth image shows what
+/// is near the camera dark), each value `zoom × zoom` pixels.
+pub fn grey(values: &[f32], w: usize, h: usize, zoom: usize) -> Frame {
+    let zoom = zoom.max(1);
+    let mut f = Frame::blank(w * zoom, h * zoom);
+    for (i, v) in values.iter().take(w * h).enumerate() {
+        let g = (v.clamp(0.0, 1.0) * 255.0).round() as u8;
+        let (r, c) = (i / w, i % w);
+        for dy in 0..zoom {
+            for dx in 0..zoom {
+                f.put(c * zoom + dx, r * zoom + dy, [g, g, g]);
+            }
+        }
+    }
+    f
+}
+
+/// Bars of `values` (0 … 1), each `bar` px wide and up to `height` px tall, on a grey frame
+/// with 1 px between bars: Cam2's sections as the agent reads them.
+pub fn bars(values: &[f32], bar: usize, height: usize) -> Frame {
+    let mut f = Frame::blank(values.len() * (bar + 1) + 1, height);
+    for (k, v) in values.iter().enumerate() {
+        let filled = (v.clamp(0.0, 1.0) * height as f32).round() as usize;
+        for y in 0..height {
+            let colour = if height - y <= filled {
+                [230, 120, 40]
+            } else {
+                [225, 225, 225]
+            };
+            for x in 0..bar {
+                f.put(1 + k * (bar + 1) + x, y, colour);
+            }
+        }
+    }
+    f
+}
+
+/// Frames one above the other (a 4 px gap), left-aligned, white around them.
+pub fn column(frames: &[Frame]) -> Frame {
+    let width = frames.iter().map(|f| f.width).max().unwrap_or(1);
+    let height = frames.iter().map(|f| f.height + GAP).sum::<usize>().max(1);
+    let mut out = Frame::blank(width, height);
+    let mut y0 = 0;
+    for f in frames {
+        out.blit(f, 0, y0);
+        y0 += f.height + GAP;
+    }
+    out
+}
+
+/// Frames side by side (a 4 px gap), top-aligned, white around them.
+pub fn row(frames: &[Frame]) -> Frame {
     let height = frames.iter().map(|f| f.height).max().unwrap_or(1);
-    let width = frames.iter().map(|f| f.width + gap).sum::<usize>().max(1);
-    let mut rgb = vec![255u8; width * height * 3];
+    let width = frames.iter().map(|f| f.width + GAP).sum::<usize>().max(1);
+    let mut out = Frame::blank(width, height);
     let mut x0 = 0;
     for f in frames {
-        for y in 0..f.height {
-            let src = &f.rgb[y * f.width * 3..(y + 1) * f.width * 3];
-            let dst = (y * width + x0) * 3;
-            rgb[dst..dst + src.len()].copy_from_slice(src);
-        }
-        x0 += f.width + gap;
+        out.blit(f, x0, 0);
+        x0 += f.width + GAP;
     }
-    let mut encoder = png::Encoder::new(out, width as u32, height as u32);
+    out
+}
+
+/// Writes frames side by side (a 4 px gap) as one PNG.
+pub fn write_strip(frames: &[Frame], out: impl Write) -> Result<(), png::EncodingError> {
+    let strip = row(frames);
+    let mut encoder = png::Encoder::new(out, strip.width as u32, strip.height as u32);
     encoder.set_color(png::ColorType::Rgb);
     encoder.set_depth(png::BitDepth::Eight);
     let mut writer = encoder.write_header()?;
-    writer.write_image_data(&rgb)?;
+    writer.write_image_data(&strip.rgb)?;
     writer.finish()
 }
 
@@ -261,5 +375,28 @@ mod tests {
         let h = convex_hull(&[(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0), (0.5, 0.5)]);
         assert_eq!(h.len(), 4);
         assert!(!h.contains(&(0.5, 0.5)));
+    }
+
+    #[test]
+    fn pictures_put_values_where_they_belong() {
+        // 2×1 values, zoom 3: the left block white, the right black.
+        let g = grey(&[0.0, 1.0], 2, 1, 3);
+        assert_eq!(g.size(), (6, 3));
+        assert_eq!(g.pixel(2, 2), [0, 0, 0]);
+        assert_eq!(g.pixel(3, 0), [255, 255, 255]);
+        // A half bar fills the lower half of its column only.
+        let b = bars(&[0.0, 0.5], 4, 10);
+        assert_eq!(b.size(), (11, 10));
+        let (x_second, x_first) = (1 + 5 + 1, 2);
+        assert_ne!(b.pixel(x_second, 9), b.pixel(x_second, 0));
+        assert_eq!(b.pixel(x_first, 9), b.pixel(x_first, 0));
+        // Stacking and lining up keep each part whole, with the gap between.
+        let c = column(&[g.clone(), b.clone()]);
+        assert_eq!(c.size(), (11, 3 + GAP + 10 + GAP));
+        assert_eq!(c.pixel(2, 2), [0, 0, 0]);
+        assert_eq!(c.pixel(x_second, 3 + GAP + 9), b.pixel(x_second, 9));
+        let r = row(&[g.clone(), b]);
+        assert_eq!(r.size(), (6 + GAP + 11 + GAP, 10));
+        assert_eq!(r.pixel(6 + GAP + x_second, 9), [230, 120, 40]);
     }
 }

@@ -54,7 +54,8 @@ impl Job {
 
 /// The issue's protocol, headline first: TD3 non-visual κ, DDPG and Double-DQN over 5 seeds;
 /// TD3 structural, TD3 non-visual without κ, TD3 κ on cylinders and on spheres, and TD3 with
-/// the thesis's numbers over 3 seeds each.
+/// the thesis's numbers over 3 seeds each; then the visual agents (TD3 on Cam2, Cam1 and
+/// Cam1+Cam2, DDPG and Double-DQN on Cam2), 3 seeds each.
 pub fn protocol() -> Vec<Job> {
     let mut jobs = Vec::new();
     let mut add = |group: &str, algo, obs, seeds: u64, shapes: Option<&str>, thesis: bool| {
@@ -113,6 +114,12 @@ pub fn protocol() -> Vec<Job> {
         None,
         true,
     );
+    // The thesis's visual agents (issue 34), 3 seeds each.
+    add("TD3 Cam2", Algo::Td3, ObsMode::Cam2, 3, None, false);
+    add("TD3 Cam1", Algo::Td3, ObsMode::Cam1, 3, None, false);
+    add("TD3 Cam1+Cam2", Algo::Td3, ObsMode::Cam1Cam2, 3, None, false);
+    add("DDPG Cam2", Algo::Ddpg, ObsMode::Cam2, 3, None, false);
+    add("DDQN Cam2", Algo::Ddqn, ObsMode::Cam2, 3, None, false);
     jobs
 }
 
@@ -522,7 +529,7 @@ mod tests {
     #[test]
     fn more_seeds_keep_each_group_once_in_order() {
         let jobs = with_seeds(protocol(), 10);
-        assert_eq!(jobs.len(), 8 * 10);
+        assert_eq!(jobs.len(), 13 * 10);
         let first: Vec<&Job> = jobs.iter().take(10).collect();
         assert!(first.iter().all(|j| j.group == "TD3 non-visual κ"));
         assert_eq!(

@@ -496,6 +496,32 @@ fn wall_segments(
 
 /// One object's collider: the pile's shape and size, its mass, ice friction with the `Min`
 /// combine rule.
+#[cfg(test)]
+impl Scene {
+    /// The default scene placed for a cup starting at `start` (world), the cup upright with
+    /// its centre at `cup`, and one axis-aligned cube of side `side` with its centre at `at`,
+    /// nothing stepped: the cameras' tests place an object where a reading can be worked out
+    /// by hand.
+    pub(crate) fn with_one_cube(start: Vector, cup: Vector, at: Vector, side: f32) -> Scene {
+        let mut scene = Scene::new(
+            SceneConfig::default(),
+            1.0 / 60.0,
+            start,
+            Pose::from_translation(cup),
+        );
+        let pile = Pile {
+            amount: 1,
+            side,
+            shape: Shape::Cuboid,
+        };
+        let body = RigidBodyBuilder::dynamic().pose(Pose::from_translation(at));
+        let collider = object_collider(&scene.config, &pile);
+        let handle = scene.world.add_dynamic(body, collider);
+        scene.objects.push(handle);
+        scene
+    }
+}
+
 fn object_collider(c: &SceneConfig, pile: &Pile) -> ColliderBuilder {
     let a = pile.side;
     let r = pile.shape.radius(a);

@@ -237,6 +237,43 @@ mod tests {
     }
 
     #[test]
+    fn a_cube_in_the_cup_reads_its_top_at_the_pixels_worked_out_by_hand() {
+        // The cup upright with its centre at (0, 0.3, 0.4); a 25 mm cube on the cup's axis, its
+        // centre at the cup's centre, and a second scene with it 30 mm along +x.
+        let (cup, side) = (Vector::new(0.0, 0.3, 0.4), 0.025);
+        let c = Cam1Config::default();
+        let s = SceneConfig::default();
+        // The camera is on the axis, `above_rim` over the rim (the rim is half the cup's
+        // height over its centre), looking down; the cube's top is half a side over its centre.
+        let top = s.cup_height / 2.0 + c.above_rim - side / 2.0;
+        let t = c.half_fov.tan();
+        let ray_len = |row: usize, col: usize| pixel_ray(&c, row, col).length();
+        let scene = Scene::with_one_cube(cup, cup, cup, side);
+        let img = depth_image(&scene, &c);
+        let centre = img[64 * RAW + 64];
+        let want = top * ray_len(64, 64) / c.far;
+        assert!((centre - want).abs() < 1e-5, "{centre} vs {want}");
+        // The top face spans ±12.5 mm at that depth (437.5 mm): ±12.5 / 437.5 / tan(fov/2) · 64
+        // = ±8 pixels about the centre; 12 pixels out the ray misses it and sees the empty cup.
+        let empty = empty_cup(&s, &c);
+        let half_px = side / 2.0 / top / t * (RAW as f32 / 2.0);
+        assert!((half_px - 8.0).abs() < 1e-3, "{half_px}");
+        assert!((img[64 * RAW + 64 + 7] - want).abs() < 1e-3);
+        assert_eq!(img[64 * RAW + 64 + 12], empty[64 * RAW + 64 + 12]);
+        // Moved 30 mm along the camera's x (world x, the cup upright), the cube shows in the
+        // column whose ray crosses x = 30 mm at the top's depth, to the right of the centre.
+        let scene = Scene::with_one_cube(cup, cup, cup + Vector::new(0.03, 0.0, 0.0), side);
+        let img = depth_image(&scene, &c);
+        let col = ((0.03 / top / t + 1.0) / 2.0 * RAW as f32).floor() as usize;
+        assert_eq!(col, 64 + 19, "worked out: (0.03 / {top} / {t} + 1) · 64 = 83.2");
+        let want = top * ray_len(64, col) / c.far;
+        assert!((img[64 * RAW + col] - want).abs() < 1e-5);
+        assert_eq!(img[64 * RAW + 64], empty[64 * RAW + 64], "the centre sees the bottom");
+        // Row 64 is just below the axis (v < 0): the cube, centred on y = 0, covers it and row 63.
+        assert!((img[63 * RAW + col] - top * ray_len(63, col) / c.far).abs() < 1e-5);
+    }
+
+    #[test]
     fn pooling_averages_blocks() {
         let mut img = vec![0.0; RAW * RAW];
         for r in 0..8 {

@@ -75,6 +75,39 @@ pub fn sections(scene: &Scene, c: &Cam2Config) -> [f32; SECTIONS] {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rapier3d::prelude::Vector;
+
+    #[test]
+    fn a_cube_in_the_band_reads_in_the_section_worked_out_by_hand() {
+        let c = Cam2Config::default();
+        // The cup well away from the band, upright, on the plane the box is placed from.
+        let cup = Vector::new(0.0, 0.3, 0.6);
+        let probe = Scene::with_one_cube(cup, cup, cup, 0.025);
+        let b = probe.box_base;
+        let s = &probe.config;
+        // The band's centre is 12.5 cm over the box's centre; its sections are 525 mm / 7 =
+        // 75 mm wide, section 3 centred on the box. A 25 mm cube one section width (75 mm) to
+        // the box's +y, at the band's height, is in section 4 and covers a third of it.
+        let band_z = b.z + s.box_height / 2.0 + 0.125;
+        let at = Vector::new(b.x, b.y + 0.075, band_z);
+        let scene = Scene::with_one_cube(cup, cup, at, 0.025);
+        let got = sections(&scene, &c);
+        let mut want = [0.0; SECTIONS];
+        want[4] = 0.025 / 0.075;
+        assert!(
+            got.iter().zip(want).all(|(g, w)| (g - w).abs() < 1e-4),
+            "{got:?} vs {want:?}"
+        );
+        // The band is 525 · 32 / 256 = 65.6 mm tall: 50 mm above its centre the cube (from 37.5
+        // mm above it) is over it; 30 mm above, it reaches into it and is seen whole.
+        let scene = Scene::with_one_cube(cup, cup, at + Vector::new(0.0, 0.0, 0.05), 0.025);
+        assert_eq!(sections(&scene, &c), [0.0; SECTIONS]);
+        let scene = Scene::with_one_cube(cup, cup, at + Vector::new(0.0, 0.0, 0.03), 0.025);
+        assert!((sections(&scene, &c)[4] - want[4]).abs() < 1e-4);
+        // Inside the cup (the cup moved there, the box not) it is hidden by the wall.
+        let scene = Scene::with_one_cube(cup, at, at, 0.025);
+        assert_eq!(sections(&scene, &c), [0.0; SECTIONS], "in the cup: not seen");
+    }
 
     #[test]
     fn hand_placed_boxes_land_in_their_sections() {
