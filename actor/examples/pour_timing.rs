@@ -10,8 +10,8 @@
 //! `cargo run --release -p pour-actor --example pour_timing -- [EPISODES] [OMEGA]`
 use pour_actor::baseline::scripted;
 use pour_actor::env::PourEnv;
-use pour_common::config::{EnvConfig, Setting};
 use pour_common::ObsMode;
+use pour_common::config::{EnvConfig, Setting};
 
 fn main() -> anyhow::Result<()> {
     let mut args = std::env::args().skip(1);
@@ -28,7 +28,9 @@ fn main() -> anyhow::Result<()> {
     let mut env = PourEnv::new(config)?;
     let cam2 = env.config().obs.layout().cam2_offset();
     let sections = pour_common::layout::CAM2_SECTIONS;
-    println!("seed,objects,steps,in_cup_at_last_decision,left_after_last_decision,in_box,outliers,cam2_seen_steps");
+    println!(
+        "seed,objects,steps,in_cup_at_last_decision,left_after_last_decision,in_box,outliers,cam2_seen_steps"
+    );
     let (mut total, mut late) = (0u64, 0u64);
     for k in 0..episodes {
         let seed = 1_000_000 + k;

@@ -126,3 +126,54 @@ fn every_mode_writes_its_layout() {
         assert_eq!(seen[1], l.cam2 > 0, "{mode}: Cam2 saw the pour");
     }
 }
+
+#[test]
+fn a_step_exposure_sees_the_stream_the_instant_image_misses() {
+    use pour_actor::baseline::scripted;
+    use pour_common::config::{Cam2Exposure, Setting};
+    // The scripted ceiling's pour (the grid's best cell) of four testing episodes, observed by
+    // Cam2 as the thesis does (the band when the step ends) and over the whole step.
+    let run = |exposure: Cam2Exposure, seed: u64| {
+        let mut config = EnvConfig {
+            obs: ObsMode::Cam2,
+            setting: Setting::Testing,
+            ..EnvConfig::default()
+        };
+        config.cam2.exposure = exposure;
+        let mut env = PourEnv::new(config).unwrap();
+        let mut policy = scripted(Some([-0.067, 0.417]));
+        let mut obs = env.reset(seed).unwrap();
+        let off = ObsMode::Cam2.layout().cam2_offset();
+        let (mut readings, mut instants) = (Vec::new(), Vec::new());
+        loop {
+            let s = env.step(policy(&obs, env.cup())).unwrap();
+            obs = s.observation;
+            readings.push(obs[off..off + cam2::SECTIONS].to_vec());
+            instants.push(cam2::sections(env.scene().unwrap(), &env.config().cam2).to_vec());
+            if s.terminated || s.truncated {
+                return (readings, instants, s.info.counts);
+            }
+        }
+    };
+    let seen = |r: &[Vec<f32>]| r.iter().filter(|s| s.iter().any(|v| *v > 0.0)).count();
+    let (mut instant_seen, mut step_seen) = (0, 0);
+    for seed in 1_000_000..1_000_004 {
+        let (instant, _, counts_i) = run(Cam2Exposure::Instant, seed);
+        let (step, now, counts_s) = run(Cam2Exposure::Step, seed);
+        // Only what is observed changes: the same pour, step for step.
+        assert_eq!(counts_i, counts_s);
+        assert_eq!(instant.len(), step.len());
+        for ((e, n), i) in step.iter().zip(&now).zip(&instant) {
+            assert_eq!(n, i, "the instant image is the thesis's reading");
+            // The exposure holds the step's last physics step, so it is never below it.
+            assert!(e.iter().zip(n).all(|(e, n)| e >= n), "{e:?} < {n:?}");
+        }
+        instant_seen += seen(&instant);
+        step_seen += seen(&step);
+    }
+    assert!(
+        step_seen > instant_seen && instant_seen > 0,
+        "steps with the stream seen: instant {instant_seen}, exposure {step_seen}"
+    );
+    eprintln!("steps with the stream seen: instant {instant_seen}, exposure {step_seen}");
+}

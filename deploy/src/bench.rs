@@ -117,7 +117,14 @@ pub fn protocol() -> Vec<Job> {
     // The thesis's visual agents (issue 34), 3 seeds each.
     add("TD3 Cam2", Algo::Td3, ObsMode::Cam2, 3, None, false);
     add("TD3 Cam1", Algo::Td3, ObsMode::Cam1, 3, None, false);
-    add("TD3 Cam1+Cam2", Algo::Td3, ObsMode::Cam1Cam2, 3, None, false);
+    add(
+        "TD3 Cam1+Cam2",
+        Algo::Td3,
+        ObsMode::Cam1Cam2,
+        3,
+        None,
+        false,
+    );
     add("DDPG Cam2", Algo::Ddpg, ObsMode::Cam2, 3, None, false);
     add("DDQN Cam2", Algo::Ddqn, ObsMode::Cam2, 3, None, false);
     jobs
@@ -430,17 +437,25 @@ pub fn table(outcomes: &[Outcome]) -> String {
             );
         }
     }
-    out += "\n| agent | seed | training episodes | env steps | updates | stopped by | training wall s | eval wall s | testing μ | AS | `latest` μ, AS |\n|---|---|---|---|---|---|---|---|---|---|---|\n";
+    // The objects in the box beside the outliers: an agent that keeps its pile in the cup has
+    // few outliers and pours nothing.
+    let in_box = |v: &Value| {
+        v["in_box_fraction"]
+            .as_f64()
+            .map_or("–".into(), |b| format!("{:.1}", 100.0 * b))
+    };
+    out += "\n| agent | seed | training episodes | env steps | updates | stopped by | training wall s | eval wall s | testing μ | AS | in box % | `latest` μ, AS, in box % |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     for o in outcomes {
         let latest = o.eval_latest.as_ref().map_or("–".into(), |l| {
             format!(
-                "{:.2}, {}",
+                "{:.2}, {}, {}",
                 f(l, "mean_outliers"),
-                l["acceptable_successes"]
+                l["acceptable_successes"],
+                in_box(l)
             )
         });
         out += &format!(
-            "| {} | {} | {} | {} | {} | {} | {:.0} | {:.0} | {:.2} | {} | {latest} |\n",
+            "| {} | {} | {} | {} | {} | {} | {:.0} | {:.0} | {:.2} | {} | {} | {latest} |\n",
             o.job.group,
             o.job.seed,
             o.train["episodes"],
@@ -455,6 +470,7 @@ pub fn table(outcomes: &[Outcome]) -> String {
             o.eval_s,
             f(&o.eval, "mean_outliers"),
             o.eval["acceptable_successes"],
+            in_box(&o.eval),
         );
     }
     out
@@ -544,11 +560,12 @@ mod tests {
     fn the_latest_checkpoint_has_its_column() {
         let mut o = outcome(0, 0.2, 0.99);
         o.eval["acceptable_successes"] = 195.into();
-        assert!(table(std::slice::from_ref(&o)).contains("| 0.20 | 195 | – |"));
-        o.eval_latest =
-            Some(serde_json::json!({"mean_outliers": 1.05, "acceptable_successes": 159}));
+        assert!(table(std::slice::from_ref(&o)).contains("| 0.20 | 195 | 99.0 | – |"));
+        o.eval_latest = Some(serde_json::json!({
+            "mean_outliers": 0.05, "acceptable_successes": 199, "in_box_fraction": 0.062
+        }));
         let t = table(&[o]);
-        assert!(t.contains("| 0.20 | 195 | 1.05, 159 |"), "{t}");
+        assert!(t.contains("| 0.20 | 195 | 99.0 | 0.05, 199, 6.2 |"), "{t}");
     }
 
     #[test]

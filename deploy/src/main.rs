@@ -5,8 +5,8 @@ use clap::{Parser, Subcommand};
 
 mod cli;
 use cli::{
-    bench_learning, bench_scaling, bench_transport, bridge, curves, dump, join, resources,
-    selfcheck, start, status, stop,
+    bench_learning, bench_scaling, bench_transport, bridge, curves, dump, join, profiles,
+    resources, selfcheck, start, status, stop,
 };
 
 /// Starts a pour run (replay, learner and N actors over iceoryx2 shared memory), shows its
@@ -46,6 +46,9 @@ enum Command {
     /// Draw learning curves (training and validation outliers and reward per episode) of one
     /// or more runs into a PNG.
     Curves(curves::CurvesArgs),
+    /// Draw pour profiles (θ, ω and the objects in the cup against simulated time) of
+    /// `actor eval --trace` files into a PNG.
+    Profiles(profiles::ProfilesArgs),
     /// A run's memory over time (sampled every 10 s): each process's growth after a warm-up
     /// and `resources.png`.
     Resources(resources::ResourcesArgs),
@@ -68,6 +71,7 @@ fn main() -> ExitCode {
         Command::BenchTransport(a) => bench_transport::run(a),
         Command::Selfcheck(a) => selfcheck::run(a),
         Command::Curves(a) => curves::run(a),
+        Command::Profiles(a) => profiles::run(a),
         Command::Resources(a) => resources::run(a),
     };
     match result {

@@ -41,7 +41,12 @@ pub struct EvalArgs {
     /// Episodes to record with --record.
     #[arg(long, default_value_t = 3)]
     record_episodes: u32,
-    /// With --record, every episode runs on one thread (the recorder takes the scenes in
+    /// Write every step of every episode to this CSV: episode, step, t_s (simulated), theta_deg,
+    /// omega (rad/s), dy, dz (m), the objects in the cup, in the box and outside, and the sum of
+    /// Cam2's sections (empty for modes without Cam2): the pour's profile.
+    #[arg(long, value_name = "FILE.csv")]
+    trace: Option<PathBuf>,
+    /// With --record or --trace, every episode runs on one thread (they take the steps in
     /// order): --jobs is then 1 by default, and more is refused.
     #[command(flatten)]
     jobs: Jobs,
@@ -61,10 +66,12 @@ pub fn run(a: EvalArgs) -> Result<()> {
         json,
         record,
         record_episodes,
+        trace,
         jobs,
     } = a;
-    if record.is_some() && jobs.jobs.is_some_and(|j| j.get() > 1) {
-        bail!("--record runs on one thread: give --jobs 1 or leave --jobs out");
+    let in_order = record.is_some() || trace.is_some();
+    if in_order && jobs.jobs.is_some_and(|j| j.get() > 1) {
+        bail!("--record and --trace run on one thread: give --jobs 1 or leave --jobs out");
     }
     // A live run's directory is its owner's: a recording written into it would mix with the
     // run's own files.
@@ -84,7 +91,11 @@ pub fn run(a: EvalArgs) -> Result<()> {
         Some(p) => Some(SceneRecorder::create(p)?),
         None => None,
     };
-    let mut record_error = None;
+    let mut record_error: Option<anyhow::Error> = None;
+    let mut tracer = match &trace {
+        Some(p) => Some(Tracer::create(p)?),
+        None => None,
+    };
     let step_s = f64::from(EnvConfig::default().step_seconds());
     if episodes == 0 {
         bail!("--episodes must be at least 1");
@@ -115,6 +126,12 @@ pub fn run(a: EvalArgs) -> Result<()> {
                 episode as f64 * EPISODE_SPACING_S + step as f64 * step_s,
             )
         {
+            record_error = Some(e.into());
+        }
+        if let Some(t) = tracer.as_mut()
+            && record_error.is_none()
+            && let Err(e) = t.step(episode, step, step as f64 * step_s, env)
+        {
             record_error = Some(e);
         }
     };
@@ -138,7 +155,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
             );
         }
     };
-    let results = if record.is_some() {
+    let results = if in_order {
         evaluate_observed(policy, config, episodes, seed, &mut progress, observe)?
     } else {
         // Each worker loads its own copy of the checkpoint.
@@ -148,6 +165,10 @@ pub fn run(a: EvalArgs) -> Result<()> {
     };
     if let Some(e) = record_error {
         return Err(e.into());
+    }
+    if let Some(t) = tracer {
+        let (path, rows) = t.finish()?;
+        eprintln!("traced {rows} steps to {}", path.display());
     }
     if let Some(rec) = recorder {
         let frames = rec.frames;
@@ -173,4 +194,69 @@ pub fn run(a: EvalArgs) -> Result<()> {
         print!("{}", thesis_table(&setting, &[(name, s)]));
     }
     Ok(())
+}
+
+/// `--trace`: every step of the evaluation as one CSV row.
+struct Tracer {
+    path: PathBuf,
+    out: std::io::BufWriter<std::fs::File>,
+    rows: u64,
+}
+
+impl Tracer {
+    fn create(path: &std::path::Path) -> Result<Tracer> {
+        use std::io::Write;
+        let file =
+            std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
+        let mut out = std::io::BufWriter::new(file);
+        writeln!(
+            out,
+            "episode,step,t_s,theta_deg,omega,dy,dz,in_cup,in_box,outliers,cam2_sum"
+        )?;
+        Ok(Tracer {
+            path: path.to_owned(),
+            out,
+            rows: 0,
+        })
+    }
+
+    /// The row of `env` after step `step` of `episode` (step 0: after the reset).
+    fn step(&mut self, episode: usize, step: u32, t: f64, env: &PourEnv) -> Result<()> {
+        use pour_common::ObsField;
+        use std::io::Write;
+        let Some(scene) = env.scene() else {
+            return Ok(());
+        };
+        let layout = env.config().obs.layout();
+        let obs = env.observe();
+        let field = |f: ObsField| layout.offset(f).map(|i| obs[i]);
+        let n = scene.count();
+        let cam2 = layout.offset(ObsField::Cam2).map_or(String::new(), |i| {
+            let sum: f32 = obs[i..i + ObsField::Cam2.dim()].iter().sum();
+            format!("{sum:.4}")
+        });
+        let value = |v: Option<f32>| v.map_or(String::new(), |v| format!("{v:.5}"));
+        writeln!(
+            self.out,
+            "{episode},{step},{t:.4},{},{},{},{},{},{},{},{cam2}",
+            value(field(ObsField::Theta).map(f32::to_degrees)),
+            value(field(ObsField::Omega)),
+            value(field(ObsField::Dy)),
+            value(field(ObsField::Dz)),
+            n.in_cup,
+            n.in_box,
+            n.outliers,
+        )
+        .with_context(|| format!("writing {}", self.path.display()))?;
+        self.rows += 1;
+        Ok(())
+    }
+
+    fn finish(mut self) -> Result<(PathBuf, u64)> {
+        use std::io::Write;
+        self.out
+            .flush()
+            .with_context(|| format!("writing {}", self.path.display()))?;
+        Ok((self.path, self.rows))
+    }
 }

@@ -24,9 +24,10 @@ use super::observation::{self, ObsSource};
 use super::reach::Reach;
 use super::reward::{Movement, Rewards, Settlement};
 use super::scene::{Scene, SceneGeometry};
+use super::sensors::cam2;
 use super::settings::Pile;
 use super::step::{self, Phase, Step, StepInfo, cup_pose};
-use pour_common::config::EnvConfig;
+use pour_common::config::{Cam2Exposure, EnvConfig};
 
 /// Errors of the environment.
 #[derive(Debug, thiserror::Error)]
@@ -53,6 +54,9 @@ pub struct PourEnv {
     omega: f32,
     steps: u32,
     pile: Option<Pile>,
+    /// Cam2's sections over the last step (`Cam2Exposure::Step`): each one's largest value
+    /// over its physics steps; None: Cam2 reads the band as it is now.
+    cam2_exposure: Option<[f32; cam2::SECTIONS]>,
     done: bool,
     square: [[f32; 2]; 2],
     reach: Option<Reach>,
@@ -114,6 +118,7 @@ impl PourEnv {
             omega: 0.0,
             steps: 0,
             pile: None,
+            cam2_exposure: None,
             done: true,
             target,
             box_base,
@@ -294,6 +299,7 @@ impl PourEnv {
         self.omega = omega.unwrap_or(c.omega_initial);
         self.steps = 0;
         self.done = false;
+        self.cam2_exposure = None;
         Ok(self.observe())
     }
 
@@ -318,6 +324,21 @@ impl PourEnv {
         let visual = self.visual();
         let c = &self.config;
         let dt = 1.0 / c.frame_rate;
+        // A step exposure of Cam2 keeps each section's largest value over the step's physics
+        // steps (the observer sees each); only modes that observe Cam2 pay for it.
+        let exposing = c.cam2.exposure == Cam2Exposure::Step
+            && c.obs.fields().contains(&pour_common::ObsField::Cam2);
+        let mut exposure = [0.0f32; cam2::SECTIONS];
+        let cam2_config = c.cam2;
+        let mut observe = |scene: &Scene| {
+            if exposing {
+                for (e, v) in exposure.iter_mut().zip(cam2::sections(scene, &cam2_config)) {
+                    *e = e.max(v);
+                }
+            }
+            observe(scene);
+        };
+        let observe: &mut dyn FnMut(&Scene) = &mut observe;
         let before = self.arm.plane_pose(&self.q);
 
         let aim = step::aim(
@@ -386,6 +407,7 @@ impl PourEnv {
             phase = Phase::Final;
             self.done = true;
         }
+        self.cam2_exposure = exposing.then_some(exposure);
         let info = StepInfo {
             counts: counts_out,
             beta: aim.beta,
@@ -433,6 +455,7 @@ impl PourEnv {
                 kappa_scale: c.kappa_scale,
                 cam1: &c.cam1,
                 cam2: &c.cam2,
+                cam2_exposure: self.cam2_exposure.as_ref(),
             },
         )
     }

@@ -27,6 +27,9 @@ pub(super) struct ObsSource<'a> {
     pub cam1: &'a super::sensors::cam1::Cam1Config,
     /// Cam2's placement.
     pub cam2: &'a super::sensors::cam2::Cam2Config,
+    /// Cam2's reading over the last step, when its exposure is a step's (else Cam2 reads the
+    /// scene now).
+    pub cam2_exposure: Option<&'a [f32; super::sensors::cam2::SECTIONS]>,
 }
 
 /// The observation of `mode`: each of the mode's fields in layout order.
@@ -49,9 +52,10 @@ pub(super) fn observe(mode: ObsMode, src: &ObsSource<'_>) -> Vec<f32> {
                     sensors::cam1::POOLED * sensors::cam1::POOLED,
                 )),
             },
-            ObsField::Cam2 => match src.scene {
-                Some(s) => obs.extend_from_slice(&sensors::cam2::sections(s, src.cam2)),
-                None => obs.extend([0.0; sensors::cam2::SECTIONS]),
+            ObsField::Cam2 => match (src.cam2_exposure, src.scene) {
+                (Some(e), _) => obs.extend_from_slice(e),
+                (None, Some(s)) => obs.extend_from_slice(&sensors::cam2::sections(s, src.cam2)),
+                (None, None) => obs.extend([0.0; sensors::cam2::SECTIONS]),
             },
             ObsField::Kappa => obs.push(src.pile.map_or(0.0, |p| p.kappa()) * src.kappa_scale),
         }

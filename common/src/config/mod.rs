@@ -24,8 +24,8 @@ mod train;
 
 pub use agent::{AgentConfig, DdpgConfig, DdqnConfig, NetConfig, Td3Config};
 pub use env::{
-    ArmParams, Cam1Config, Cam2Config, DEFAULT_TOOL_LENGTH, EnvConfig, RewardConfig, SceneConfig,
-    Setting, Shape, TESTING_AMOUNTS, TESTING_SIDES, TRAINING_AMOUNTS, TRAINING_SIDES,
+    ArmParams, Cam1Config, Cam2Config, Cam2Exposure, DEFAULT_TOOL_LENGTH, EnvConfig, RewardConfig,
+    SceneConfig, Setting, Shape, TESTING_AMOUNTS, TESTING_SIDES, TRAINING_AMOUNTS, TRAINING_SIDES,
 };
 pub use explore::{EpsilonDecay, ExploreConfig, NoiseConfig};
 pub use replay::{LimiterConfig, LogConfig, ReplayConfig};

@@ -11,6 +11,7 @@ pub mod bridge;
 pub mod curves;
 pub mod dump;
 pub mod join;
+pub mod profiles;
 pub mod resources;
 pub mod selfcheck;
 pub mod start;

@@ -289,28 +289,36 @@ fn draw_chart(c: &mut Canvas, chart: &Chart, top: i64, width: i64, height: i64) 
             .filter(|(x, y)| x.is_finite() && y.is_finite())
             .map(|&(x, y)| (sx(x), sy(y)))
             .collect();
+        let legend = !s.label.is_empty();
         match s.style {
             Style::Line => {
                 for w in pts.windows(2) {
                     c.line(w[0], w[1], s.color, false);
                 }
-                c.line(
-                    (right as f64 + 10.0, legend_y as f64 + 6.0),
-                    (right as f64 + 26.0, legend_y as f64 + 6.0),
-                    s.color,
-                    false,
-                );
+                if legend {
+                    c.line(
+                        (right as f64 + 10.0, legend_y as f64 + 6.0),
+                        (right as f64 + 26.0, legend_y as f64 + 6.0),
+                        s.color,
+                        false,
+                    );
+                }
             }
             Style::Squares | Style::HollowSquares => {
                 let hollow = s.style == Style::HollowSquares;
                 for &(x, y) in &pts {
                     c.square(x as i64, y as i64, s.color, hollow);
                 }
-                c.square(right + 18, legend_y + 6, s.color, hollow);
+                if legend {
+                    c.square(right + 18, legend_y + 6, s.color, hollow);
+                }
             }
         }
-        c.text(right + 30, legend_y, &s.label, black);
-        legend_y += 14;
+        // A series without a label (one of several of the same colour) has no legend entry.
+        if legend {
+            c.text(right + 30, legend_y, &s.label, black);
+            legend_y += 14;
+        }
     }
 }
 
@@ -451,6 +459,120 @@ pub fn learning_curves(
     write_png(path, &charts, 1100, 380)
 }
 
+/// One step of an `actor eval --trace` CSV: simulated time (s), θ (degrees), ω (rad/s) and the
+/// objects still in the cup.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TraceStep {
+    /// Episode index.
+    pub episode: usize,
+    /// Simulated time since the reset, s.
+    pub t: f64,
+    /// Cup angle, degrees (negative: pouring).
+    pub theta_deg: f64,
+    /// Rotation speed, rad/s.
+    pub omega: f64,
+    /// Objects in the cup.
+    pub in_cup: f64,
+}
+
+/// Reads an `actor eval --trace` CSV (its header names the columns).
+pub fn read_trace(path: &Path) -> Result<Vec<TraceStep>> {
+    let text = fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| *h == name)
+            .with_context(|| format!("{} has no column {name:?}", path.display()))
+    };
+    let (e, t, th, om, cup) = (
+        col("episode")?,
+        col("t_s")?,
+        col("theta_deg")?,
+        col("omega")?,
+        col("in_cup")?,
+    );
+    let mut out = Vec::new();
+    for (n, line) in lines.enumerate().filter(|(_, l)| !l.is_empty()) {
+        let f: Vec<&str> = line.split(',').collect();
+        let num = |i: usize| -> Result<f64> {
+            f.get(i).and_then(|v| v.parse().ok()).with_context(|| {
+                format!(
+                    "{} line {}: column {i} is not a number",
+                    path.display(),
+                    n + 2
+                )
+            })
+        };
+        out.push(TraceStep {
+            episode: num(e)? as usize,
+            t: num(t)?,
+            theta_deg: num(th)?,
+            omega: num(om)?,
+            in_cup: num(cup)?,
+        });
+    }
+    Ok(out)
+}
+
+/// Draws pour profiles: θ, ω and the objects in the cup against simulated time, for the first
+/// `episodes` episodes of each trace (label, steps), one colour per trace.
+pub fn pour_profiles(
+    path: &Path,
+    title: &str,
+    traces: &[(String, Vec<TraceStep>)],
+    episodes: usize,
+) -> Result<()> {
+    let mut charts = vec![
+        Chart {
+            title: format!("{title}: cup angle θ (degrees)"),
+            x_label: "simulated time (s)".into(),
+            ..Chart::default()
+        },
+        Chart {
+            title: format!("{title}: rotation speed ω (rad/s)"),
+            x_label: "simulated time (s)".into(),
+            ..Chart::default()
+        },
+        Chart {
+            title: format!("{title}: objects in the cup"),
+            x_label: "simulated time (s)".into(),
+            ..Chart::default()
+        },
+    ];
+    for (i, (label, steps)) in traces.iter().enumerate() {
+        let color = PALETTE[i % PALETTE.len()];
+        for ep in 0..episodes {
+            let of = |f: fn(&TraceStep) -> f64| -> Vec<(f64, f64)> {
+                steps
+                    .iter()
+                    .filter(|s| s.episode == ep)
+                    .map(|s| (s.t, f(s)))
+                    .collect()
+            };
+            let label = if ep == 0 {
+                label.clone()
+            } else {
+                String::new()
+            };
+            for (chart, f) in charts.iter_mut().zip([
+                (|s: &TraceStep| s.theta_deg) as fn(&TraceStep) -> f64,
+                |s: &TraceStep| s.omega,
+                |s: &TraceStep| s.in_cup,
+            ]) {
+                chart.series.push(Series {
+                    label: label.clone(),
+                    points: of(f),
+                    color,
+                    style: Style::Line,
+                });
+            }
+        }
+    }
+    write_png(path, &charts, 900, 300)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -524,6 +646,44 @@ mod tests {
             })
         });
         assert!(hollow, "no hollow square drawn");
+        fs::remove_dir_all(&dir).unwrap();
+    }
+    #[test]
+    fn a_trace_becomes_profiles_and_a_bad_one_names_its_line() {
+        let dir = std::env::temp_dir().join(format!("pour-trace-{}", std::process::id()));
+        fs::create_dir_all(&dir).unwrap();
+        let csv = dir.join("trace.csv");
+        let mut text = String::from(
+            "episode,step,t_s,theta_deg,omega,dy,dz,in_cup,in_box,outliers,cam2_sum\n",
+        );
+        for ep in 0..2 {
+            for step in 0..30 {
+                let t = step as f64 / 6.0;
+                text += &format!(
+                    "{ep},{step},{t},{},-0.4,0.1,0.2,{},0,0,\n",
+                    -22.9 * t,
+                    (30 - step).min(20)
+                );
+            }
+        }
+        fs::write(&csv, &text).unwrap();
+        let steps = read_trace(&csv).unwrap();
+        assert_eq!(steps.len(), 60);
+        assert_eq!(steps[31].episode, 1);
+        assert!((steps[31].t - 1.0 / 6.0).abs() < 1e-9 && steps[31].in_cup == 20.0);
+        let png = dir.join("profiles.png");
+        pour_profiles(&png, "test", &[("a".into(), steps)], 2).unwrap();
+        let bytes = fs::read(&png).unwrap();
+        assert_eq!(&bytes[1..4], b"PNG");
+        // 3 charts of 300 px, 900 px wide.
+        let (w, h) = (
+            u32::from_be_bytes(bytes[16..20].try_into().unwrap()),
+            u32::from_be_bytes(bytes[20..24].try_into().unwrap()),
+        );
+        assert_eq!((w, h), (900, 900));
+        fs::write(&csv, text.replace("0,5,0.8333", "0,5,x")).unwrap();
+        let e = read_trace(&csv).unwrap_err().to_string();
+        assert!(e.contains("line 7"), "{e}");
         fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -265,10 +265,18 @@ mod tests {
         let scene = Scene::with_one_cube(cup, cup, cup + Vector::new(0.03, 0.0, 0.0), side);
         let img = depth_image(&scene, &c);
         let col = ((0.03 / top / t + 1.0) / 2.0 * RAW as f32).floor() as usize;
-        assert_eq!(col, 64 + 19, "worked out: (0.03 / {top} / {t} + 1) · 64 = 83.2");
+        assert_eq!(
+            col,
+            64 + 19,
+            "worked out: (0.03 / {top} / {t} + 1) · 64 = 83.2"
+        );
         let want = top * ray_len(64, col) / c.far;
         assert!((img[64 * RAW + col] - want).abs() < 1e-5);
-        assert_eq!(img[64 * RAW + 64], empty[64 * RAW + 64], "the centre sees the bottom");
+        assert_eq!(
+            img[64 * RAW + 64],
+            empty[64 * RAW + 64],
+            "the centre sees the bottom"
+        );
         // Row 64 is just below the axis (v < 0): the cube, centred on y = 0, covers it and row 63.
         assert!((img[63 * RAW + col] - top * ray_len(63, col) / c.far).abs() < 1e-5);
     }

@@ -106,7 +106,11 @@ mod tests {
         assert!((sections(&scene, &c)[4] - want[4]).abs() < 1e-4);
         // Inside the cup (the cup moved there, the box not) it is hidden by the wall.
         let scene = Scene::with_one_cube(cup, at, at, 0.025);
-        assert_eq!(sections(&scene, &c), [0.0; SECTIONS], "in the cup: not seen");
+        assert_eq!(
+            sections(&scene, &c),
+            [0.0; SECTIONS],
+            "in the cup: not seen"
+        );
     }
 
     #[test]

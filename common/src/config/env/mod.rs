@@ -18,7 +18,7 @@ pub use objects::{
 };
 pub use reward::RewardConfig;
 pub use scene::SceneConfig;
-pub use sensors::{Cam1Config, Cam2Config};
+pub use sensors::{Cam1Config, Cam2Config, Cam2Exposure};
 
 /// The UR5's rated joint speed, rad/s (UR CB3 manual: 180°/s, rated 3.14 rad/s; not π).
 #[expect(

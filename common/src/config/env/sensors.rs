@@ -35,6 +35,22 @@ pub struct Cam2Config {
     pub width: f32,
     /// Image size in pixels (256×32); the band's height is `width · 32 / 256`.
     pub pixels: [u32; 2],
+    /// What one observation's sections cover in time (thesis: one image per step).
+    pub exposure: Cam2Exposure,
+}
+
+/// What one Cam2 observation covers in time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Cam2Exposure {
+    /// The band as it is when the step ends (the thesis: one image per step).
+    #[default]
+    Instant,
+    /// Each section's largest value over every physics step of the agent's step (a 1/6 s
+    /// exposure; deviation). An object falls through the 66 mm band in ~30 ms, a fifth of a
+    /// step, so an instant image sees a scripted pour's stream in 1–5 of its 31 observations
+    /// (`cargo run --release -p pour-actor --example pour_timing`).
+    Step,
 }
 
 impl Default for Cam2Config {
@@ -43,6 +59,7 @@ impl Default for Cam2Config {
             height_above_box: 0.125,
             width: 7.0 * 3.0 * 0.025,
             pixels: [256, 32],
+            exposure: Cam2Exposure::Instant,
         }
     }
 }
