@@ -526,12 +526,12 @@ pub fn pour_profiles(
 ) -> Result<()> {
     let mut charts = vec![
         Chart {
-            title: format!("{title}: cup angle θ (degrees)"),
+            title: format!("{title}: cup angle theta (degrees)"),
             x_label: "simulated time (s)".into(),
             ..Chart::default()
         },
         Chart {
-            title: format!("{title}: rotation speed ω (rad/s)"),
+            title: format!("{title}: rotation speed omega (rad/s)"),
             x_label: "simulated time (s)".into(),
             ..Chart::default()
         },
