@@ -164,7 +164,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
         evaluate(load, config, episodes, seed, jobs.get(), &mut progress)?
     };
     if let Some(e) = record_error {
-        return Err(e.into());
+        return Err(e);
     }
     if let Some(t) = tracer {
         let (path, rows) = t.finish()?;
