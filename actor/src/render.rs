@@ -331,26 +331,33 @@ pub fn bars(values: &[f32], bar: usize, height: usize) -> Frame {
 
 /// Frames one above the other (a 4 px gap), left-aligned, white around them.
 pub fn column(frames: &[Frame]) -> Frame {
-    let width = frames.iter().map(|f| f.width).max().unwrap_or(1);
-    let height = frames.iter().map(|f| f.height + GAP).sum::<usize>().max(1);
-    let mut out = Frame::blank(width, height);
-    let mut y0 = 0;
-    for f in frames {
-        out.blit(f, 0, y0);
-        y0 += f.height + GAP;
-    }
-    out
+    lay_out(frames, true)
 }
 
 /// Frames side by side (a 4 px gap), top-aligned, white around them.
 pub fn row(frames: &[Frame]) -> Frame {
-    let height = frames.iter().map(|f| f.height).max().unwrap_or(1);
-    let width = frames.iter().map(|f| f.width + GAP).sum::<usize>().max(1);
-    let mut out = Frame::blank(width, height);
-    let mut x0 = 0;
+    lay_out(frames, false)
+}
+
+/// [`column`] (`down`) or [`row`]: the frames one after the other along one axis, a gap apart.
+fn lay_out(frames: &[Frame], down: bool) -> Frame {
+    let along = |f: &Frame| if down { f.height } else { f.width };
+    let across = |f: &Frame| if down { f.width } else { f.height };
+    let length = frames.iter().map(|f| along(f) + GAP).sum::<usize>().max(1);
+    let breadth = frames.iter().map(across).max().unwrap_or(1);
+    let mut out = if down {
+        Frame::blank(breadth, length)
+    } else {
+        Frame::blank(length, breadth)
+    };
+    let mut at = 0;
     for f in frames {
-        out.blit(f, x0, 0);
-        x0 += f.width + GAP;
+        if down {
+            out.blit(f, 0, at);
+        } else {
+            out.blit(f, at, 0);
+        }
+        at += along(f) + GAP;
     }
     out
 }
