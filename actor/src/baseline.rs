@@ -83,6 +83,99 @@ pub fn scripted(at: Option<[f32; 2]>) -> impl FnMut(&[f32], [f32; 2]) -> Action 
     }
 }
 
+/// The scripted baseline of the amount task (issue 35), with the agent's sensor: go to the
+/// ready position `at` (y, z, world, m) as [`scripted`] does, turning at the initial ω until
+/// the tilt reaches `slow_from` (rad, > 0: the pile stays in the cup until about 95°), then at
+/// the fixed `omega` (rad/s, < 0); once
+/// the objects it counts reach R − `lead`, turn back at full speed (+`domega_max` rad/s every
+/// step) until the cup is upright, which ends the episode. It counts the box's load sensor
+/// (`poured` false) or everything that has left the cup, the box's and what is in flight
+/// (`poured` true: the pile's first cup load minus the cup's load now). `lead` stands for the
+/// objects still sliding (and, counting the box, in flight) when the turn begins;
+/// [`AmountLeads`] gives one per object size. Reads R and the loads from the observation
+/// (`ObsField::Request`, `Load`, `CupLoad`).
+pub fn amount_scripted(
+    at: [f32; 2],
+    lead: u32,
+    omega: f32,
+    slow_from: f32,
+    poured: bool,
+    env: &PourEnv,
+) -> impl FnMut(&[f32], [f32; 2]) -> Action + use<> {
+    let c = env.config();
+    let layout = c.obs.layout();
+    let (request_at, load_at, cup_at) = (
+        layout.offset(pour_common::ObsField::Request),
+        layout.offset(pour_common::ObsField::Load),
+        layout.offset(pour_common::ObsField::CupLoad),
+    );
+    let mut pile: Option<f32> = None;
+    let (scale, domega_max, omega0) = (c.amount.count_scale, c.delta_omega_max(), c.omega_initial);
+    let mut go = scripted(Some(at));
+    let mut stopping = false;
+    move |obs, cup| {
+        let read = |i: Option<usize>| i.and_then(|i| obs.get(i)).map_or(0.0, |v| v * scale);
+        let (request, load, in_cup) = (
+            read(request_at).round(),
+            read(load_at).round(),
+            read(cup_at).round(),
+        );
+        let counted = if poured {
+            *pile.get_or_insert(in_cup) - in_cup
+        } else {
+            load
+        };
+        stopping |= counted + lead as f32 >= request;
+        let mut a = go(obs, cup);
+        let (theta, now) = (obs.first().copied().unwrap_or(0.0), obs.get(1).copied().unwrap_or(omega));
+        let speed = if theta > -slow_from { omega0 } else { omega };
+        let want = if stopping { domega_max } else { speed - now };
+        a.domega = want.clamp(-domega_max, domega_max);
+        a
+    }
+}
+
+/// The amount baseline's lead per object size: the training sides' leads, a pile taking the
+/// lead of the training side nearest its own.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AmountLeads(pub Vec<(f32, u32)>);
+
+impl AmountLeads {
+    /// The lead for a pile of objects of `side` m.
+    pub fn for_side(&self, side: f32) -> u32 {
+        self.0
+            .iter()
+            .min_by(|a, b| (a.0 - side).abs().total_cmp(&(b.0 - side).abs()))
+            .map_or(0, |l| l.1)
+    }
+}
+
+/// Runs the amount baseline from `at` on `seeds` (one environment per thread from `make_env`,
+/// which must be of the amount task), each pile with its size's lead.
+pub fn run_amount_pours<E: From<EnvError> + Send>(
+    seeds: &[u64],
+    at: [f32; 2],
+    omega: f32,
+    slow_from: f32,
+    poured: bool,
+    leads: &AmountLeads,
+    jobs: NonZeroUsize,
+    make_env: impl Fn() -> Result<PourEnv, E> + Sync,
+    progress: impl FnMut(usize, &Episode),
+) -> Result<Vec<Episode>, E> {
+    parallel_map(
+        seeds.len(),
+        jobs,
+        make_env,
+        |env, k| {
+            let lead = leads.for_side(env.pile_of(seeds[k]).side);
+            let policy = amount_scripted(at, lead, omega, slow_from, poured, env);
+            Ok(run_episode(env, seeds[k], policy)?)
+        },
+        progress,
+    )
+}
+
 /// Summary of many episodes, in the thesis's terms.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Summary {
@@ -107,6 +200,47 @@ pub struct Summary {
     /// the box nor outliers, so such episodes can count as successes without pouring: read
     /// the successes beside this column.
     pub kept_in_cup: usize,
+    /// The amount task's figures, when the episodes had requests.
+    pub amount: Option<AmountSummary>,
+}
+
+/// How close the box's count came to the request (the amount task).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct AmountSummary {
+    /// Mean |in box − R|, objects.
+    pub mean_abs_error: f64,
+    /// Share of the episodes with exactly R in the box.
+    pub exact: f64,
+    /// Share of the episodes within one object of R.
+    pub within_one: f64,
+    /// Mean |in box − R| / R.
+    pub mean_relative_error: f64,
+    /// Mean in box − R (positive: too many).
+    pub mean_signed_error: f64,
+}
+
+impl AmountSummary {
+    /// The figures of the episodes with a request (`None` when none had one).
+    pub fn of(results: &[Episode]) -> Option<AmountSummary> {
+        let asked: Vec<(f64, f64)> = results
+            .iter()
+            .filter_map(|r| r.request.map(|q| (f64::from(r.in_box), f64::from(q))))
+            .collect();
+        if asked.is_empty() {
+            return None;
+        }
+        let n = asked.len() as f64;
+        let share = |f: &dyn Fn(f64) -> bool| {
+            asked.iter().filter(|(b, q)| f((b - q).abs())).count() as f64 / n
+        };
+        Some(AmountSummary {
+            mean_abs_error: asked.iter().map(|(b, q)| (b - q).abs()).sum::<f64>() / n,
+            exact: share(&|e| e == 0.0),
+            within_one: share(&|e| e <= 1.0),
+            mean_relative_error: asked.iter().map(|(b, q)| (b - q).abs() / q).sum::<f64>() / n,
+            mean_signed_error: asked.iter().map(|(b, q)| b - q).sum::<f64>() / n,
+        })
+    }
 }
 
 impl Summary {
@@ -137,6 +271,7 @@ impl Summary {
                 .iter()
                 .filter(|r| (r.in_cup as f64) >= 0.05 * r.objects as f64)
                 .count(),
+            amount: AmountSummary::of(results),
         }
     }
 }

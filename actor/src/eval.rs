@@ -173,7 +173,7 @@ impl ValidationRunner {
                 self.seeds[i],
                 &mut |_, _, _| {},
             )?;
-            self.lost[i] += u64::from(r.outliers + r.in_cup);
+            self.lost[i] += u64::from(r.lost());
             played[i] = Some(r);
             run.results.push(r);
             if self.cutoff && beat.is_some_and(|b| self.cannot_beat(&run, &played, b)) {
@@ -247,10 +247,25 @@ impl ValidationRun {
         self.in_cup_sum() / self.results.len().max(1) as f64
     }
 
-    /// Objects per episode that did not end in the box, over the episodes run: mean outliers
-    /// plus mean left in the cup, computed as the learner ranks validations.
+    /// Mean of what [`Episode::off_target`] counts: objects left in the cup, or the amount
+    /// task's |in box − R|.
+    pub fn mean_off_target(&self) -> f64 {
+        self.off_target_sum() / self.results.len().max(1) as f64
+    }
+
+    /// The amount task's mean |in box − R| (`None` when the episodes had no request).
+    pub fn mean_abs_error(&self) -> Option<f64> {
+        self.results
+            .iter()
+            .any(|r| r.request.is_some())
+            .then(|| self.mean_off_target())
+    }
+
+    /// Objects per episode that did not end where they were asked for ([`Episode::lost`]),
+    /// over the episodes run: mean outliers plus [`ValidationRun::mean_off_target`], computed
+    /// as the learner ranks validations.
     pub fn not_in_box(&self) -> f64 {
-        self.summary().mean_outliers + self.mean_in_cup()
+        self.summary().mean_outliers + self.mean_off_target()
     }
 
     /// Objects outside the box per episode *played*: the screen's test (equal to
@@ -259,7 +274,7 @@ impl ValidationRun {
         let lost = self
             .results
             .iter()
-            .map(|r| f64::from(r.outliers + r.in_cup))
+            .map(|r| f64::from(r.lost()))
             .sum::<f64>();
         lost / self.results.len().max(1) as f64
     }
@@ -280,7 +295,7 @@ impl ValidationRun {
     pub fn lower_bound(&self) -> f64 {
         let n = self.planned.max(1) as f64;
         let outliers = self.results.iter().map(|r| r.outliers as f64).sum::<f64>();
-        outliers / n + self.in_cup_sum() / n
+        outliers / n + self.off_target_sum() / n
     }
 
     /// Whether the run stopped before its planned episodes.
@@ -290,6 +305,13 @@ impl ValidationRun {
 
     fn in_cup_sum(&self) -> f64 {
         self.results.iter().map(|r| r.in_cup as f64).sum::<f64>()
+    }
+
+    fn off_target_sum(&self) -> f64 {
+        self.results
+            .iter()
+            .map(|r| r.off_target() as f64)
+            .sum::<f64>()
     }
 }
 
@@ -607,6 +629,7 @@ mod tests {
             mean_reward: -12.0,
             in_box_fraction: 0.95,
             kept_in_cup: 7,
+            amount: None,
         };
         let t = thesis_table("testing", &[("TD3".into(), s), ("DDPG".into(), s)]);
         let lines: Vec<&str> = t.lines().collect();

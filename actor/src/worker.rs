@@ -105,7 +105,9 @@ impl Chooser {
                         *x = (*x + n).clamp(-*b, *b);
                     }
                 }
-                Ok((Action::continuous(&a), a))
+                // The agent's bounds clip it already; Δω's may be the amount task's.
+                let domega_max = bounds.get(2).copied().unwrap_or(0.0);
+                Ok((Action::continuous_within(&a, domega_max), a))
             }
             Decision::Discrete { index, q } => {
                 let i = if warm {

@@ -55,6 +55,9 @@ pub struct Episode {
     /// the non-visual models, which do not steer it). NaN when unknown.
     #[serde(default = "nan1", with = "nan_as_null")]
     pub end_omega: f32,
+    /// The amount task's request R (`None`, and no key in the log, for pouring everything).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub request: Option<u32>,
 }
 
 impl Episode {
@@ -67,9 +70,23 @@ impl Episode {
         self
     }
 
-    /// Objects not in the box: the outliers and those left in the cup.
+    /// Objects not where they were asked for, what validation ranks policies by: pouring
+    /// everything, the outliers and those left in the cup; pouring a request R, the box's
+    /// error |in box − R| plus the outliers.
     pub fn lost(&self) -> u32 {
-        self.outliers + self.in_cup
+        self.outliers + self.off_target()
+    }
+
+    /// What [`Episode::lost`] counts besides the outliers: the objects left in the cup, or,
+    /// pouring a request, the box's error |in box − R|.
+    pub fn off_target(&self) -> u32 {
+        self.abs_error().unwrap_or(self.in_cup)
+    }
+
+    /// The amount task's error |in box − R|, objects (`None` without a request).
+    pub fn abs_error(&self) -> Option<u32> {
+        self.request
+            .map(|r| (i64::from(self.in_box) - i64::from(r)).unsigned_abs() as u32)
     }
 }
 

@@ -32,6 +32,14 @@ pub enum ObsField {
     Cam2,
     /// κ, the pile's surface-to-volume ratio, scaled (`EnvConfig::kappa_scale`).
     Kappa,
+    /// The requested amount R, objects ÷ `[env.amount] count_scale` (the amount task).
+    Request,
+    /// The box's load sensor: objects in the box ÷ `[env.amount] count_scale` (the amount
+    /// task).
+    Load,
+    /// The cup's load (the wrist's force sensor): objects in the cup ÷ `[env.amount]
+    /// count_scale` (the amount task). With the box's, it tells what is in flight.
+    CupLoad,
 }
 
 /// The non-visual state every mode starts with: θ, ω, Δy, Δz, s.
@@ -64,6 +72,12 @@ impl ObsField {
         )
     }
 
+    /// Whether the field is one of the amount task's counts (R, the box's and the cup's loads),
+    /// which the state branch reads after the state.
+    pub const fn is_task(self) -> bool {
+        matches!(self, ObsField::Request | ObsField::Load | ObsField::CupLoad)
+    }
+
     /// The field's name (and the name of its value, for one-value fields).
     pub const fn name(self) -> &'static str {
         match self {
@@ -75,6 +89,9 @@ impl ObsField {
             ObsField::Cam1 => "cam1",
             ObsField::Cam2 => "cam2",
             ObsField::Kappa => "kappa",
+            ObsField::Request => "request",
+            ObsField::Load => "load",
+            ObsField::CupLoad => "cup_load",
         }
     }
 
@@ -126,6 +143,8 @@ impl ObsMode {
             ObsMode::Cam2 => state_then!(Cam2),
             ObsMode::Cam1Cam2 => state_then!(Cam1, Cam2),
             ObsMode::Structural => state_then!(Cam2, Kappa),
+            // The task's two counts join the state branch (they come before the cameras and κ).
+            ObsMode::Amount => state_then!(Request, Load, CupLoad, Kappa),
         }
     }
 
@@ -192,10 +211,11 @@ pub const fn max_action_dim() -> usize {
 }
 
 /// Where each part of a mode's observation sits, as the networks split it: the non-visual state
-/// first, then Cam1's pooled depths, Cam2's sections, κ, each where [`ObsMode::fields`] puts it.
+/// (with the amount task's R and load) first, then Cam1's pooled depths, Cam2's sections, κ, each where [`ObsMode::fields`] puts it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ObsLayout {
-    /// Length of the non-visual state (always [`STATE_DIM`]).
+    /// Length of the state branch's input: [`STATE_DIM`], plus 3 in the amount task (R and the
+    /// two loads).
     pub state: usize,
     /// Cam1 values (0 or [`CAM1_DIM`]).
     pub cam1: usize,
@@ -246,7 +266,9 @@ mod tests {
     #[test]
     fn layouts_have_the_documented_dimensions() {
         let dims: Vec<usize> = ObsMode::ALL.iter().map(|m| m.layout().dim()).collect();
-        assert_eq!(dims, [5, 6, 261, 12, 268, 13]);
+        assert_eq!(dims, [5, 6, 261, 12, 268, 13, 9]);
+        let a = ObsMode::Amount.layout();
+        assert_eq!((a.state, a.offset(ObsField::Request), a.kappa_offset()), (8, Some(5), 8));
         let l = ObsMode::Structural.layout();
         assert_eq!((l.cam2_offset(), l.kappa_offset()), (5, 12));
         assert_eq!(ObsMode::Cam1Cam2.layout().cam2_offset(), 261);
@@ -264,7 +286,18 @@ mod tests {
             let l = mode.layout();
             assert_eq!(&fields[..STATE_FIELDS.len()], &STATE_FIELDS, "{mode}");
             assert!(fields[STATE_FIELDS.len()..].iter().all(|f| !f.is_state()));
-            assert_eq!(l.state, STATE_DIM, "{mode}");
+            let task = fields
+                .iter()
+                .filter(|f| f.is_task())
+                .count();
+            assert_eq!(l.state, STATE_DIM + task, "{mode}");
+            // The task's fields follow the state at once: the state branch reads a prefix.
+            assert!(
+                fields[STATE_FIELDS.len()..STATE_FIELDS.len() + task]
+                    .iter()
+                    .all(|f| f.is_task()),
+                "{mode}"
+            );
             assert_eq!(l.dim(), mode.obs_dim());
             assert_eq!(
                 l.dim(),

@@ -31,6 +31,10 @@ pub enum ObsMode {
     Cam1Cam2,
     /// The structural encoding: Cam2 plus κ.
     Structural,
+    /// The requested-amount task (issue 35): the non-visual state, the request R, the box's and
+    /// the cup's load sensors (in objects, scaled), and κ; the agent steers Δω too
+    /// (`[env.amount]`).
+    Amount,
 }
 
 /// A name that is not one of the known values.
@@ -87,10 +91,12 @@ named_enum!(ObsMode, "observation mode", [
     Cam2 => "cam2",
     Cam1Cam2 => "cam1-cam2",
     Structural => "structural",
+    Amount => "amount",
 ]);
 
 impl ObsMode {
-    /// Whether the mode sees a camera, and so also controls Δω (thesis §3.3 vs §3.4).
+    /// Whether the mode also controls Δω: the camera modes (thesis §3.3 vs §3.4) and the
+    /// requested-amount task, which must turn the cup back to stop a flow.
     pub const fn visual(self) -> bool {
         !matches!(self, ObsMode::Nonvisual | ObsMode::NonvisualKappa)
     }

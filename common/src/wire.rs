@@ -238,7 +238,7 @@ impl TransitionRecord {
 /// `#[repr(C)]` shape of [`crate::Episode`], converted by [`EpisodeRecord::new`] and
 /// [`EpisodeRecord::episode`].
 #[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("pour::EpisodeRecord.v3")]
+#[type_name("pour::EpisodeRecord.v4")]
 #[repr(C)]
 pub struct EpisodeRecord {
     /// The actor.
@@ -271,8 +271,8 @@ pub struct EpisodeRecord {
     pub end: [f32; 2],
     /// ω at the end, rad/s.
     pub end_omega: f32,
-    /// Explicit padding.
-    pub _pad: u32,
+    /// The amount task's request R; 0: none (a request is at least 1).
+    pub request: u32,
 }
 
 // No implicit padding (the bridge sends the record as its bytes).
@@ -297,7 +297,7 @@ impl EpisodeRecord {
             truncated: u32::from(e.truncated),
             end: e.end,
             end_omega: e.end_omega,
-            _pad: 0,
+            request: e.request.unwrap_or(0),
         }
     }
 
@@ -336,6 +336,7 @@ impl EpisodeRecord {
             policy_version: self.policy_version,
             end: self.end,
             end_omega: self.end_omega,
+            request: (self.request > 0).then_some(self.request),
         })
     }
 }
@@ -453,6 +454,7 @@ mod tests {
             policy_version: 8,
             end: [0.05, -0.2],
             end_omega: -0.4,
+            request: Some(12),
         };
         let r = EpisodeRecord::new(&e);
         assert_eq!(r.episode().unwrap(), e);
@@ -460,6 +462,7 @@ mod tests {
         let train = crate::Episode {
             setting: Setting::Training,
             truncated: false,
+            request: None,
             ..e
         };
         assert_eq!(EpisodeRecord::new(&train).episode().unwrap(), train);

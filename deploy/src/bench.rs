@@ -127,6 +127,9 @@ pub fn protocol() -> Vec<Job> {
     );
     add("DDPG Cam2", Algo::Ddpg, ObsMode::Cam2, 3, None, false);
     add("DDQN Cam2", Algo::Ddqn, ObsMode::Cam2, 3, None, false);
+    // The requested amount (issue 35), 3 seeds each.
+    add("TD3 amount", Algo::Td3, ObsMode::Amount, 3, None, false);
+    add("DDPG amount", Algo::Ddpg, ObsMode::Amount, 3, None, false);
     jobs
 }
 
@@ -192,6 +195,9 @@ fn last_json_line(text: &str) -> Result<Value> {
 fn job_config(dir: &Path, job: &Job, opts: &Options) -> Result<PathBuf> {
     let mut config = if job.thesis {
         RunConfig::thesis()
+    } else if job.obs == ObsMode::Amount && opts.config.is_none() {
+        // The amount task's preset (`deploy/amount.toml`).
+        RunConfig::amount()
     } else if let Some(c) = &opts.config {
         RunConfig::load(c).with_context(|| format!("reading {}", c.display()))?
     } else {
@@ -199,6 +205,10 @@ fn job_config(dir: &Path, job: &Job, opts: &Options) -> Result<PathBuf> {
     };
     if let Some(s) = &job.shapes {
         config.env.shapes = Shape::parse_list(s).map_err(anyhow::Error::msg)?;
+    }
+    if job.obs == ObsMode::Amount {
+        // The amount task's agent steers Δω as far as the task allows (`RunConfig::validate`).
+        config.agent.omega_bound = config.env.amount.delta_omega_max;
     }
     let path = dir.join("bench-config.toml");
     fs::write(&path, config.to_toml())?;
@@ -388,11 +398,15 @@ pub fn load(out: &Path) -> Result<Vec<Outcome>> {
 /// that never pours has no outliers, so ranking by outliers alone called such a seed the best
 /// (a Double-DQN seed that kept all 200 piles, 2026-12-20). For agents that keep nothing the
 /// order is the outliers' (the episodes are paired, so every seed has the same objects).
-/// Results written before the in-box column rank by outliers alone.
+/// Results written before the in-box column rank by outliers alone. Amount agents rank by
+/// their mean |in box − R| (the outliers breaking ties).
 fn rank(a: &Outcome, b: &Outcome) -> std::cmp::Ordering {
     let key = |o: &Outcome| {
         (
-            o.eval["in_box_fraction"].as_f64().map_or(0.0, |v| 1.0 - v),
+            o.eval["mean_abs_error"]
+                .as_f64()
+                .or_else(|| o.eval["in_box_fraction"].as_f64().map(|v| 1.0 - v))
+                .unwrap_or(0.0),
             o.eval["mean_outliers"].as_f64().unwrap_or(f64::NAN),
         )
     };
@@ -411,15 +425,20 @@ pub fn table(outcomes: &[Outcome]) -> String {
     }
     let f = |v: &Value, k: &str| v[k].as_f64().unwrap_or(f64::NAN);
     let mut out = String::from(
-        "| agent (testing setting, 200 episodes) | seeds | μ | σ | TS (0 outliers) | AS (< 5 %) | mean reward | in box % | kept in cup |\n|---|---|---|---|---|---|---|---|---|\n",
+        "| agent (testing setting, 200 episodes) | seeds | μ | σ | TS (0 outliers) | AS (< 5 %) | mean reward | in box % | kept in cup | amount: mean abs error, within ±1 % |\n|---|---|---|---|---|---|---|---|---|---|\n",
     );
+    let amount = |v: &Value| {
+        v["mean_abs_error"].as_f64().map_or("–".into(), |e| {
+            format!("{e:.2}, {:.1}", 100.0 * v["within_one"].as_f64().unwrap_or(f64::NAN))
+        })
+    };
     for g in &groups {
         let mut rows: Vec<&Outcome> = outcomes.iter().filter(|o| &o.job.group == g).collect();
         rows.sort_by(|a, b| rank(a, b));
         let median = rows[(rows.len() - 1) / 2];
         for (label, o) in [("median", median), ("best", rows[0])] {
             out += &format!(
-                "| {g}, {label} seed ({}) | {} | {:.2} | {:.2} | {} | {} | {:.1} | {} | {} |\n",
+                "| {g}, {label} seed ({}) | {} | {:.2} | {:.2} | {} | {} | {:.1} | {} | {} | {} |\n",
                 o.job.seed,
                 rows.len(),
                 f(&o.eval, "mean_outliers"),
@@ -434,6 +453,7 @@ pub fn table(outcomes: &[Outcome]) -> String {
                 o.eval["kept_in_cup"]
                     .as_u64()
                     .map_or("–".into(), |v| v.to_string()),
+                amount(&o.eval),
             );
         }
     }
@@ -545,7 +565,7 @@ mod tests {
     #[test]
     fn more_seeds_keep_each_group_once_in_order() {
         let jobs = with_seeds(protocol(), 10);
-        assert_eq!(jobs.len(), 13 * 10);
+        assert_eq!(jobs.len(), 15 * 10);
         let first: Vec<&Job> = jobs.iter().take(10).collect();
         assert!(first.iter().all(|j| j.group == "TD3 non-visual κ"));
         assert_eq!(

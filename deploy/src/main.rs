@@ -5,7 +5,7 @@ use clap::{Parser, Subcommand};
 
 mod cli;
 use cli::{
-    bench_learning, bench_scaling, bench_transport, bridge, curves, dump, join, profiles,
+    amount_plot, bench_learning, bench_scaling, bench_transport, bridge, curves, dump, join, profiles,
     resources, selfcheck, start, status, stop,
 };
 
@@ -49,6 +49,9 @@ enum Command {
     /// Draw pour profiles (θ, ω and the objects in the cup against simulated time) of
     /// `actor eval --trace` files into a PNG.
     Profiles(profiles::ProfilesArgs),
+    /// Draw the amount task's error (objects in the box − R) against the request R, per object
+    /// size, of `actor eval --json` outputs into a PNG.
+    AmountPlot(amount_plot::AmountPlotArgs),
     /// A run's memory over time (sampled every 10 s): each process's growth after a warm-up
     /// and `resources.png`.
     Resources(resources::ResourcesArgs),
@@ -72,6 +75,7 @@ fn main() -> ExitCode {
         Command::Selfcheck(a) => selfcheck::run(a),
         Command::Curves(a) => curves::run(a),
         Command::Profiles(a) => profiles::run(a),
+        Command::AmountPlot(a) => amount_plot::run(a),
         Command::Resources(a) => resources::run(a),
     };
     match result {

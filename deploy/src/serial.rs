@@ -97,6 +97,7 @@ impl Validator for SerialValidator {
             planned: run.planned as u32,
             mean_outliers: s.mean_outliers,
             mean_in_cup: run.mean_in_cup(),
+            mean_abs_error: run.mean_abs_error(),
             mean_reward: s.mean_reward,
             acceptable: s.acceptable_successes as u32,
             policy_version: weights.version,

@@ -348,7 +348,7 @@ impl EpisodeTarget {
             truncated: 0,
             end: [0.05, -0.2],
             end_omega: -0.4,
-            _pad: 0,
+            request: 12,
         };
         EpisodeTarget {
             seeds: vec![pod_bytes(&r)],

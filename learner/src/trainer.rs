@@ -70,6 +70,8 @@ pub struct Validation {
     pub mean_outliers: f64,
     /// Mean objects left in the cup at the end of an episode.
     pub mean_in_cup: f64,
+    /// The amount task's mean |in box − R| (`None` pouring everything).
+    pub mean_abs_error: Option<f64>,
     /// Mean episode reward.
     pub mean_reward: f64,
     /// Episodes with outliers under 5 % of the objects.
@@ -79,11 +81,12 @@ pub struct Validation {
 }
 
 impl Validation {
-    /// Objects per episode that did not end in the box: the outliers and those left in the cup.
-    /// Validation ranks policies by it rather than by outliers alone, because a cup that never
-    /// pours (a timeout) has no outliers.
+    /// Objects per episode that did not end in the box: the outliers and those left in the cup
+    /// (in the amount task, the outliers and the box's error |in box − R|: objects not where
+    /// they were asked for). Validation ranks policies by it rather than by outliers alone,
+    /// because a cup that never pours (a timeout) has no outliers.
     pub fn not_in_box(&self) -> f64 {
-        self.mean_outliers + self.mean_in_cup
+        self.mean_outliers + self.mean_abs_error.unwrap_or(self.mean_in_cup)
     }
 
     /// Whether `self` beats the best so far, `best` = (objects not in the box, reward): fewer

@@ -236,6 +236,7 @@ fn parse_summary(out: &str) -> Result<Validation, ValidatorError> {
         planned: v["planned"].as_f64().map_or(episodes, |p| p as u32),
         mean_outliers: num("mean_outliers")?,
         mean_in_cup: num("mean_in_cup")?,
+        mean_abs_error: v["mean_abs_error"].as_f64(),
         mean_reward: num("mean_reward")?,
         acceptable: num("acceptable_successes")? as u32,
         policy_version: num("policy_version")? as u64,

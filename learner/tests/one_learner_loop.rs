@@ -196,6 +196,7 @@ impl Validator for Scripted {
             planned: 10,
             mean_outliers,
             mean_in_cup,
+            mean_abs_error: None,
             mean_reward,
             acceptable: 0,
             policy_version: w.version,

@@ -5,15 +5,38 @@ use anyhow::{Result, bail};
 use clap::Args;
 use pour_actor::baseline::{self, Pour, Summary};
 
-use super::{Jobs, Square, env_with, summary_json};
+use super::{Jobs, Square, config_with, env_with, summary_json};
 
 /// What `baseline` is given.
 #[derive(Args)]
 pub struct BaselineArgs {
-    /// `stay` (pour where the arm starts), `at` (pour from the ready position `--at`) or
-    /// `grid` (map the square).
+    /// `stay` (pour where the arm starts), `at` (pour from the ready position `--at`),
+    /// `grid` (map the square) or `amount` (the amount task's scripted baseline: pour from
+    /// `--at`, turn back once the box holds R − lead).
     #[arg(long)]
     policy: String,
+    /// `amount`'s lead per training object size (25, 19, 16 mm), objects, comma separated: the
+    /// count at which the cup turns back is R − lead (a testing pile takes the nearest
+    /// training size's); one number for every size.
+    #[arg(long, value_delimiter = ',', default_value = "0")]
+    lead: Vec<u32>,
+    /// `amount`: ask every episode for this many objects (default: each episode's draw).
+    #[arg(long)]
+    request: Option<u32>,
+    /// `amount`: the fixed ω it tilts at once past `--slow-from`, rad/s (negative: toward the
+    /// box); before, the initial ω (−0.4).
+    #[arg(long, default_value_t = -0.4, allow_hyphen_values = true)]
+    omega: f32,
+    /// `amount`: the objects' friction (default: the amount task's preset, 0.3; ice: 0.06).
+    #[arg(long)]
+    object_friction: Option<f32>,
+    /// `amount`: what it counts toward R − lead: `poured` (everything that has left the cup:
+    /// the cup's load sensor) or `box` (the box's load sensor alone).
+    #[arg(long, default_value = "poured")]
+    count: String,
+    /// `amount`: the tilt, degrees, from which it turns at `--omega`.
+    #[arg(long, default_value_t = 0.0)]
+    slow_from: f32,
     /// The ready position for `--policy at`: cup centre (y, z), world, m.
     #[arg(long, num_args = 2, value_names = ["Y", "Z"], allow_hyphen_values = true)]
     at: Option<Vec<f32>>,
@@ -51,16 +74,96 @@ pub fn run(a: BaselineArgs) -> Result<()> {
         seed,
         json,
         jobs,
+        lead,
+        request,
+        omega,
+        slow_from,
+        object_friction,
+        count,
     } = a;
     let env = env_with(&setting, &square)?;
     let make_env = || env_with(&setting, &square);
     if episodes == 0 {
         bail!("--episodes must be at least 1");
     }
-    if (policy == "at") != at.is_some() {
-        bail!("--at Y Z goes with --policy at, and only with it");
+    if (policy == "at" || policy == "amount") != at.is_some() {
+        bail!("--at Y Z goes with --policy at or amount, and only with them");
+    }
+    if policy != "amount" && (request.is_some() || lead != [0]) {
+        bail!("--lead and --request go with --policy amount");
     }
     match policy.as_str() {
+        "amount" => {
+            let at = at.map(|p| [p[0], p[1]]).expect("checked above");
+            let sides = pour_common::config::TRAINING_SIDES;
+            let leads = match lead.len() {
+                1 => sides.iter().map(|&s| (s, lead[0])).collect(),
+                n if n == sides.len() => sides.iter().copied().zip(lead.iter().copied()).collect(),
+                n => bail!(
+                    "--lead takes one number or {} (one per training size: 25, 19, 16 mm), not {n}",
+                    sides.len()
+                ),
+            };
+            let leads = baseline::AmountLeads(leads);
+            let mut config = config_with(&setting, &square)?;
+            // The amount task's preset environment (`deploy/amount.toml`) on this setting.
+            let preset = pour_common::RunConfig::amount().env;
+            config.obs = pour_common::ObsMode::Amount;
+            config.amount = preset.amount;
+            config.scene.object_friction =
+                object_friction.unwrap_or(preset.scene.object_friction);
+            if !(config.scene.object_friction >= 0.0 && config.scene.object_friction.is_finite()) {
+                bail!("--object-friction must be a finite number ≥ 0");
+            }
+            if request == Some(0) {
+                bail!("--request must be at least 1 object");
+            }
+            config.amount.request = request.unwrap_or(0);
+            let seeds: Vec<u64> = (0..episodes as u64).map(|i| seed + i).collect();
+            let make_env = || -> Result<pour_actor::env::PourEnv> {
+                Ok(pour_actor::env::PourEnv::new(config.clone())?)
+            };
+            if !(omega < 0.0 && omega >= -pour_common::config::EnvConfig::default().speed_limit) {
+                bail!("--omega must lie in [-3.14, 0) rad/s, not {omega}");
+            }
+            let poured = match count.as_str() {
+                "poured" => true,
+                "box" => false,
+                other => bail!("--count must be poured or box, not {other:?}"),
+            };
+            let results = baseline::run_amount_pours(&seeds, at, omega, slow_from.to_radians(), poured, &leads, jobs.get(), make_env, |i, r| {
+                eprintln!(
+                    "episode {:>3}: asked {:>2}, {:>2} in the box, {:>2} outside, {} steps",
+                    i + 1,
+                    r.request.unwrap_or(0),
+                    r.in_box,
+                    r.outliers,
+                    r.steps
+                );
+            })?;
+            let s = Summary::of(&results);
+            print_summary(&policy, &s);
+            if let Some(a) = s.amount {
+                println!(
+                    "requested amount: mean |error| {:.2}, exact {:.1} %, within ±1 {:.1} %, mean error {:+.2}",
+                    a.mean_abs_error,
+                    100.0 * a.exact,
+                    100.0 * a.within_one,
+                    a.mean_signed_error
+                );
+            }
+            if json {
+                for r in &results {
+                    println!(
+                        "{}",
+                        serde_json::json!({"seed": r.seed, "objects": r.objects, "side": r.side,
+                            "request": r.request, "in_box": r.in_box, "outliers": r.outliers,
+                            "in_cup": r.in_cup, "steps": r.steps})
+                    );
+                }
+                println!("{}", summary_json(&s));
+            }
+        }
         "stay" | "at" => {
             let at = at.map(|p| [p[0], p[1]]);
             let pours: Vec<Pour> = (0..episodes as u64)

@@ -21,7 +21,8 @@ pub struct EvalArgs {
     /// training or testing (testing uses the unseen amounts and sizes).
     #[arg(long, default_value = "testing")]
     setting: String,
-    /// Object shapes, comma separated: cuboid,cylinder,sphere.
+    /// Object shapes, comma separated: cuboid,cylinder,sphere (default: the checkpoint's, from
+    /// its run.toml).
     #[arg(long)]
     shapes: Option<String>,
     /// Episodes to run.
@@ -46,6 +47,15 @@ pub struct EvalArgs {
     /// Cam2's sections (empty for modes without Cam2): the pour's profile.
     #[arg(long, value_name = "FILE.csv")]
     trace: Option<PathBuf>,
+    /// The task to evaluate: `everything` (pour the whole pile, the thesis's) or `amount`
+    /// (pour each episode's request; the checkpoint must be an amount agent). Default: the
+    /// checkpoint's.
+    #[arg(long)]
+    task: Option<String>,
+    /// Ask every episode for this many objects (the amount task: "pour 12"); default: each
+    /// episode's drawn request.
+    #[arg(long)]
+    request: Option<u32>,
     /// With --record or --trace, every episode runs on one thread (they take the steps in
     /// order): --jobs is then 1 by default, and more is refused.
     #[command(flatten)]
@@ -67,6 +77,8 @@ pub fn run(a: EvalArgs) -> Result<()> {
         record,
         record_episodes,
         trace,
+        task,
+        request,
         jobs,
     } = a;
     let in_order = record.is_some() || trace.is_some();
@@ -104,17 +116,86 @@ pub fn run(a: EvalArgs) -> Result<()> {
         .with_context(|| format!("loading the checkpoint {}", checkpoint.display()))?;
     let agent = policy.config().clone();
     let setting_v: Setting = setting.parse().map_err(anyhow::Error::msg)?;
+    // The checkpoint's own environment (its `run.toml`'s `[env]`: friction, cameras, the amount
+    // task's constants, shapes), the setting and the shapes as the command line says; a
+    // checkpoint without one gets the defaults.
+    let run_toml = checkpoint.join("run.toml");
+    let base = if run_toml.exists() {
+        pour_common::RunConfig::load(&run_toml)
+            .with_context(|| format!("reading the run config of {}", checkpoint.display()))?
+            .env
+    } else {
+        eprintln!(
+            "note: {} has no run.toml: evaluating in the default environment",
+            checkpoint.display()
+        );
+        EnvConfig::default()
+    };
     let shapes_v = match shapes.as_deref() {
         Some(s) => Shape::parse_list(s).map_err(anyhow::Error::msg)?,
-        None => vec![Shape::Cuboid],
+        None => base.shapes.clone(),
     };
     let shape_names: Vec<&str> = shapes_v.iter().map(|s| s.name()).collect();
-    let config = EnvConfig {
+    let amount_agent = agent.obs == pour_common::ObsMode::Amount;
+    match task.as_deref() {
+        None => {}
+        Some("amount") if !amount_agent => bail!(
+            "--task amount needs an agent trained on the amount task (--obs amount); {} is a {} {} agent that pours everything",
+            checkpoint.display(),
+            agent.algo,
+            agent.obs
+        ),
+        Some("everything") if amount_agent => bail!(
+            "{} is an amount agent: it pours requests, not everything (leave --task out or give --task amount)",
+            checkpoint.display()
+        ),
+        Some("amount" | "everything") => {}
+        Some(other) => bail!("--task must be everything or amount, not {other:?}"),
+    }
+    if request.is_some() && !amount_agent {
+        bail!(
+            "--request needs an agent trained on the amount task (--obs amount); {} is a {} {} agent",
+            checkpoint.display(),
+            agent.algo,
+            agent.obs
+        );
+    }
+    if request == Some(0) {
+        bail!("--request must be at least 1 object");
+    }
+    let mut config = EnvConfig {
+        setting: setting_v,
+        shapes: shapes_v.clone(),
+        obs: agent.obs,
+        ..base
+    };
+    let plain = EnvConfig {
         setting: setting_v,
         shapes: shapes_v.clone(),
         obs: agent.obs,
         ..EnvConfig::default()
     };
+    if config != plain {
+        eprintln!(
+            "note: evaluating in the checkpoint's environment ({}), which differs from the default",
+            run_toml.display()
+        );
+    }
+    if let Some(r) = request {
+        let fewest = *setting_v.amounts().iter().min().expect("amounts are non-empty");
+        if r > fewest {
+            bail!(
+                "--request {r}: the {setting} setting's piles hold {} objects; ask for at most {fewest}",
+                setting_v
+                    .amounts()
+                    .iter()
+                    .map(|a| a.to_string())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            );
+        }
+        config.amount.request = r;
+    }
     tch::set_num_threads(1);
     let start = Instant::now();
     let observe = |episode: usize, step: u32, env: &PourEnv| {
@@ -142,6 +223,11 @@ pub fn run(a: EvalArgs) -> Result<()> {
             "truncated": r.truncated, "end_dy": r.end[0], "end_dz": r.end[1],
             "end_omega": r.end_omega,
         });
+        let mut line = line;
+        if let Some(q) = r.request {
+            line["request"] = q.into();
+            line["error"] = (i64::from(r.in_box) - i64::from(q)).into();
+        }
         if json {
             println!("{line}");
         }
@@ -187,11 +273,23 @@ pub fn run(a: EvalArgs) -> Result<()> {
         v["setting"] = setting.as_str().into();
         v["shapes"] = shape_names.into();
         v["seed"] = seed.into();
+        v["task"] = if amount_agent { "amount" } else { "everything" }.into();
+        v["request"] = request.into();
         v["checkpoint"] = checkpoint.display().to_string().into();
         println!("{v}");
     } else {
         let name = format!("{} {}", agent.algo.name().to_uppercase(), agent.obs);
         print!("{}", thesis_table(&setting, &[(name, s)]));
+        if let Some(a) = s.amount {
+            println!(
+                "requested amount: mean |error| {:.2} objects ({:.1} % of the request), exact {:.1} %, within ±1 {:.1} %, mean error {:+.2}",
+                a.mean_abs_error,
+                100.0 * a.mean_relative_error,
+                100.0 * a.exact,
+                100.0 * a.within_one,
+                a.mean_signed_error
+            );
+        }
     }
     Ok(())
 }

@@ -141,6 +141,11 @@ fn env_for(setting: &str) -> Result<PourEnv> {
 }
 
 fn env_with(setting: &str, square: &Square) -> Result<PourEnv> {
+    Ok(PourEnv::new(config_with(setting, square)?)?)
+}
+
+/// The default environment config on `setting` with the command line's square and grasp.
+fn config_with(setting: &str, square: &Square) -> Result<EnvConfig> {
     let setting: Setting = setting.parse().map_err(anyhow::Error::msg)?;
     let mut config = EnvConfig {
         setting,
@@ -156,11 +161,11 @@ fn env_with(setting: &str, square: &Square) -> Result<PourEnv> {
         config.square_half = [h[0], h[1]];
     }
     square.grasp.apply(&mut config)?;
-    Ok(PourEnv::new(config)?)
+    Ok(config)
 }
 
 fn summary_json(s: &Summary) -> serde_json::Value {
-    serde_json::json!({
+    let mut v = serde_json::json!({
         "episodes": s.episodes,
         "mean_outliers": s.mean_outliers,
         "std_outliers": s.std_outliers,
@@ -170,5 +175,13 @@ fn summary_json(s: &Summary) -> serde_json::Value {
         "mean_reward": s.mean_reward,
         "in_box_fraction": s.in_box_fraction,
         "kept_in_cup": s.kept_in_cup,
-    })
+    });
+    if let Some(a) = &s.amount {
+        v["mean_abs_error"] = a.mean_abs_error.into();
+        v["exact"] = a.exact.into();
+        v["within_one"] = a.within_one.into();
+        v["mean_relative_error"] = a.mean_relative_error.into();
+        v["mean_signed_error"] = a.mean_signed_error.into();
+    }
+    v
 }

@@ -78,6 +78,7 @@ pub fn run(a: ValidateArgs) -> Result<()> {
                 "planned": run.planned,
                 "mean_outliers": s.mean_outliers,
                 "mean_in_cup": in_cup,
+                "mean_abs_error": run.mean_abs_error(),
                 "mean_reward": s.mean_reward,
                 "acceptable_successes": s.acceptable_successes,
                 "policy_version": policy.version(),

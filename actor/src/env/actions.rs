@@ -2,8 +2,9 @@
 
 /// Bound of the continuous per-step displacements Δy, Δz, m (thesis §3.1: [-0.1, 0.1]).
 pub const MAX_DISPLACEMENT: f32 = 0.1;
-/// Bound of the continuous per-step change of angular velocity Δω, rad/s (thesis §3.1).
-pub const MAX_DELTA_OMEGA: f32 = 0.1;
+/// Bound of the continuous per-step change of angular velocity Δω, rad/s (thesis §3.1; the
+/// amount task's is `[env.amount] delta_omega_max`: [`Action::continuous_within`]).
+pub const MAX_DELTA_OMEGA: f32 = pour_common::config::THESIS_DELTA_OMEGA_MAX;
 
 /// One action, already in physical units.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -20,6 +21,12 @@ impl Action {
     /// A continuous action from the policy's output, clipped to the thesis's bounds. `v` holds
     /// (Δy, Δz) or (Δy, Δz, Δω); NaN components become 0 (never move on garbage).
     pub fn continuous(v: &[f32]) -> Action {
+        Action::continuous_within(v, MAX_DELTA_OMEGA)
+    }
+
+    /// [`Action::continuous`] with Δω clipped to ±`domega_max` rad/s instead (the amount
+    /// task's bound, [`pour_common::config::EnvConfig::delta_omega_max`]).
+    pub fn continuous_within(v: &[f32], domega_max: f32) -> Action {
         let clip = |x: Option<&f32>, bound: f32| match x {
             Some(x) if x.is_finite() => x.clamp(-bound, bound),
             _ => 0.0,
@@ -27,7 +34,7 @@ impl Action {
         Action {
             dy: clip(v.first(), MAX_DISPLACEMENT),
             dz: clip(v.get(1), MAX_DISPLACEMENT),
-            domega: clip(v.get(2), MAX_DELTA_OMEGA),
+            domega: clip(v.get(2), domega_max),
         }
     }
 }

@@ -19,6 +19,7 @@ use rand::{Rng, SeedableRng};
 use rapier3d::prelude::*;
 
 use super::actions::Action;
+use super::amount::{self, AmountEnd};
 use super::arm::{self, ArmConfig, PlanePose};
 use super::observation::{self, ObsSource};
 use super::reach::Reach;
@@ -27,7 +28,8 @@ use super::scene::{Scene, SceneGeometry};
 use super::sensors::cam2;
 use super::settings::Pile;
 use super::step::{self, Phase, Step, StepInfo, cup_pose};
-use pour_common::config::{Cam2Exposure, EnvConfig};
+use pour_common::ObsMode;
+use pour_common::config::{AmountCredit, Cam2Exposure, EnvConfig};
 
 /// Errors of the environment.
 #[derive(Debug, thiserror::Error)]
@@ -41,6 +43,14 @@ pub enum EnvError {
     /// A configuration value is out of its range.
     #[error("invalid environment config: {0}")]
     Config(String),
+    /// A requested amount the pile cannot give (the amount task).
+    #[error("cannot pour {request} of a pile of {objects} objects: ask for 1 to {objects}")]
+    Request {
+        /// What was asked for.
+        request: u32,
+        /// Objects in the pile.
+        objects: u32,
+    },
 }
 
 /// The pouring environment.
@@ -57,6 +67,9 @@ pub struct PourEnv {
     /// Cam2's sections over the last step (`Cam2Exposure::Step`): each one's largest value
     /// over its physics steps; None: Cam2 reads the band as it is now.
     cam2_exposure: Option<[f32; cam2::SECTIONS]>,
+    /// The amount task's episode: its request, the box's count after the last step and whether
+    /// the pour has begun (`None` in the other modes).
+    amount: Option<AmountState>,
     done: bool,
     square: [[f32; 2]; 2],
     reach: Option<Reach>,
@@ -119,6 +132,7 @@ impl PourEnv {
             steps: 0,
             pile: None,
             cam2_exposure: None,
+            amount: None,
             done: true,
             target,
             box_base,
@@ -205,6 +219,11 @@ impl PourEnv {
     /// cup and lets them settle. Everything random comes from `seed`.
     pub fn reset(&mut self, seed: u64) -> Result<Vec<f32>, EnvError> {
         self.reset_inner(seed, None, None, None)
+    }
+
+    /// The amount task's request of the running (or last) episode (`None` in other modes).
+    pub fn request(&self) -> Option<u32> {
+        self.amount.map(|a| a.request)
     }
 
     /// Like [`PourEnv::reset`], but the cup starts upright with its centre at `start` (y, z,
@@ -300,6 +319,27 @@ impl PourEnv {
         self.steps = 0;
         self.done = false;
         self.cam2_exposure = None;
+        self.amount = None;
+        if c.obs == ObsMode::Amount {
+            let request = match c.amount.request {
+                0 => amount::request_for(&c.amount, seed, pile.amount),
+                r if r > pile.amount => {
+                    self.done = true;
+                    return Err(EnvError::Request {
+                        request: r,
+                        objects: pile.amount,
+                    });
+                }
+                r => r,
+            };
+            let counts = self.scene.as_ref().expect("set above").count();
+            self.amount = Some(AmountState {
+                request,
+                load: counts.in_box,
+                paid: 0,
+                turned: false,
+            });
+        }
         Ok(self.observe())
     }
 
@@ -386,7 +426,21 @@ impl PourEnv {
         );
 
         let counts = scene.count();
-        let terminated = (after.theta as f32) < -c.done_angle || counts.in_cup == 0;
+        let terminated = match self.amount.as_mut() {
+            // The amount task ends once the cup is back upright after pouring (or empty).
+            Some(a) => {
+                let counted = match c.amount.credit {
+                    AmountCredit::Box => counts.in_box,
+                    AmountCredit::Poured => counts.total() - counts.in_cup,
+                };
+                reward += amount::load_reward(&c.amount, a.request, a.paid, counted);
+                a.paid = counted;
+                a.load = counts.in_box;
+                a.turned |= amount::turned(&c.amount, after.theta as f32);
+                amount::ends_upright(&c.amount, a.turned, after.theta as f32) || counts.in_cup == 0
+            }
+            None => (after.theta as f32) < -c.done_angle || counts.in_cup == 0,
+        };
         let truncated = !terminated && self.steps >= c.max_steps;
         let mut counts_out = counts;
         let mut phase = if after.theta < 0.0 {
@@ -398,12 +452,26 @@ impl PourEnv {
             // Hold the cup still until every object, poured or still sliding out, is at rest.
             frames += step::settle(scene, c, &self.arm, &self.q, observe);
             counts_out = scene.count();
-            reward += c.rewards.settlement(&Settlement {
-                inside: counts_out.in_box,
-                outliers: counts_out.outliers,
-                total: counts_out.total(),
-                timed_out: truncated,
-            });
+            reward += match self.amount.as_mut() {
+                Some(a) => {
+                    let end = AmountEnd {
+                        request: a.request,
+                        in_box: counts_out.in_box,
+                        paid: a.paid,
+                        outliers: counts_out.outliers,
+                        total: counts_out.total(),
+                        timed_out: truncated,
+                    };
+                    a.load = counts_out.in_box;
+                    amount::settlement(&c.amount, &c.rewards, &end)
+                }
+                None => c.rewards.settlement(&Settlement {
+                    inside: counts_out.in_box,
+                    outliers: counts_out.outliers,
+                    total: counts_out.total(),
+                    timed_out: truncated,
+                }),
+            };
             phase = Phase::Final;
             self.done = true;
         }
@@ -419,6 +487,7 @@ impl PourEnv {
             physics_steps: (scene.world.steps() - physics_before) as u32,
             cup: [after.y as f32, after.z as f32],
             pile: self.pile,
+            request: self.amount.map(|a| a.request),
         };
         Ok(Step {
             observation: self.observe(),
@@ -456,9 +525,24 @@ impl PourEnv {
                 cam1: &c.cam1,
                 cam2: &c.cam2,
                 cam2_exposure: self.cam2_exposure.as_ref(),
+                amount: self.amount.map(|a| (a.request, a.load)),
+                count_scale: c.amount.count_scale,
             },
         )
     }
+}
+
+/// The amount task's state of an episode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct AmountState {
+    /// The request R.
+    request: u32,
+    /// The box's count (the load sensor's reading) after the last step.
+    load: u32,
+    /// The count the step rewards paid up to (`[env.amount] credit`).
+    paid: u32,
+    /// Whether the cup has turned past `turned_deg` in this episode.
+    turned: bool,
 }
 
 /// The region the cup may go to (see [`super::reach`]) for this config and square: the wrist

@@ -3,13 +3,14 @@
 //!
 //! Rooms: [`physics`] (the rapier world), [`scene`] (cup, box, floor, objects), [`arm`] (UR5
 //! kinematics), [`settings`] (object sets and shapes, κ), [`actions`] (continuous bounds and the
-//! discrete tables), [`reward`] (the thesis's reward terms), [`reach`] (where the cup may go
+//! discrete tables), [`reward`] (the thesis's reward terms), [`amount`] (the requested-amount task), [`reach`] (where the cup may go
 //! without touching the scene), [`sensors`] (Cam1, Cam2), and the MDP that ties them together:
 //! its config (every number of the environment: `[env]` of the one run config,
 //! [`pour_common::config::EnvConfig`]), [`observation`] (written in the layout of
 //! `pour_common::layout`), [`step`] (a step's phases and physics substeps) and [`episode`]
 //! ([`PourEnv`]: reset and step).
 pub mod actions;
+pub mod amount;
 pub mod arm;
 pub mod episode;
 pub mod motion;

@@ -30,6 +30,11 @@ pub(super) struct ObsSource<'a> {
     /// Cam2's reading over the last step, when its exposure is a step's (else Cam2 reads the
     /// scene now).
     pub cam2_exposure: Option<&'a [f32; super::sensors::cam2::SECTIONS]>,
+    /// The amount task's request and the box's count, objects (`None` in other modes, and
+    /// before the first reset: both read 0; the cup's count is the scene's).
+    pub amount: Option<(u32, u32)>,
+    /// Divides the two counts (`[env.amount] count_scale`).
+    pub count_scale: f32,
 }
 
 /// The observation of `mode`: each of the mode's fields in layout order.
@@ -58,6 +63,16 @@ pub(super) fn observe(mode: ObsMode, src: &ObsSource<'_>) -> Vec<f32> {
                 (None, None) => obs.extend([0.0; sensors::cam2::SECTIONS]),
             },
             ObsField::Kappa => obs.push(src.pile.map_or(0.0, |p| p.kappa()) * src.kappa_scale),
+            ObsField::Request => {
+                obs.push(src.amount.map_or(0.0, |(r, _)| r as f32) / src.count_scale)
+            }
+            ObsField::Load => obs.push(src.amount.map_or(0.0, |(_, l)| l as f32) / src.count_scale),
+            ObsField::CupLoad => obs.push(
+                src.scene
+                    .filter(|_| src.amount.is_some())
+                    .map_or(0.0, |s| s.count().in_cup as f32)
+                    / src.count_scale,
+            ),
         }
         // The sensors' sizes are the layout's constants; a mismatch is a bug, not bad input.
         assert_eq!(

@@ -57,6 +57,8 @@ pub struct StepInfo {
     pub cup: [f32; 2],
     /// The episode's pile.
     pub pile: Option<Pile>,
+    /// The amount task's request R (`None` in the other modes).
+    pub request: Option<u32>,
 }
 
 /// One step's outcome.
@@ -97,6 +99,7 @@ impl Step {
                 self.observation.get(3).copied().unwrap_or(f32::NAN),
             ],
             end_omega: self.observation.get(1).copied().unwrap_or(f32::NAN),
+            request: self.info.request,
             ..Episode::default()
         }
     }
@@ -135,7 +138,8 @@ pub(super) fn aim(
         }
         v.clamp(range[0], range[1])
     };
-    let domega = if visual { action.domega } else { 0.0 };
+    let bound = c.delta_omega_max();
+    let domega = if visual { action.domega.clamp(-bound, bound) } else { 0.0 };
     *omega = (*omega + domega).clamp(-c.speed_limit, c.speed_limit);
     let theta = before.theta as f32;
     // The tilt this step ends at if the arm arrives at once (the most it can turn).

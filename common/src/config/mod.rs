@@ -24,8 +24,8 @@ mod train;
 
 pub use agent::{AgentConfig, DdpgConfig, DdqnConfig, NetConfig, Td3Config};
 pub use env::{
-    ArmParams, Cam1Config, Cam2Config, Cam2Exposure, DEFAULT_TOOL_LENGTH, EnvConfig, RewardConfig,
-    SceneConfig, Setting, Shape, TESTING_AMOUNTS, TESTING_SIDES, TRAINING_AMOUNTS, TRAINING_SIDES,
+    AmountConfig, AmountCredit, ArmParams, Cam1Config, Cam2Config, Cam2Exposure, DEFAULT_TOOL_LENGTH, EnvConfig, RewardConfig,
+    SceneConfig, Setting, Shape, TESTING_AMOUNTS, TESTING_SIDES, TRAINING_AMOUNTS, TRAINING_SIDES, THESIS_DELTA_OMEGA_MAX,
 };
 pub use explore::{EpsilonDecay, ExploreConfig, NoiseConfig};
 pub use replay::{LimiterConfig, LogConfig, ReplayConfig};
@@ -146,6 +146,19 @@ impl RunConfig {
         c
     }
 
+    /// The requested-amount task's preset (`deploy/amount.toml`, issue 35): the defaults with
+    /// the agent on the observation mode `amount`, steering Δω up to the task's
+    /// `delta_omega_max`, and objects of friction 0.3 (**deviation**, this task only: ice's
+    /// 0.06 pile leaves the cup as one avalanche past ~90°, 16 of 30 objects within one step,
+    /// which no request can stop; at 0.3 it trickles out 1–4 objects a step).
+    pub fn amount() -> RunConfig {
+        let mut c = RunConfig::default();
+        c.agent.obs = crate::ObsMode::Amount;
+        c.agent.omega_bound = c.env.amount.delta_omega_max;
+        c.env.scene.object_friction = 0.3;
+        c
+    }
+
     /// The thesis's public code's values where they differ from its text (REFERENCE.md §2).
     pub fn thesis_code(algo: crate::Algo, obs: crate::ObsMode) -> RunConfig {
         let agent = AgentConfig::thesis_code(algo, obs);
@@ -165,6 +178,18 @@ impl RunConfig {
         self.log.validate()?;
         self.train.validate(self.agent.batch_size)?;
         self.env.validate()?;
+        let amount = self.env.amount.delta_omega_max;
+        if self.agent.obs == crate::ObsMode::Amount && self.agent.omega_bound != amount {
+            return Err(ConfigError::invalid(
+                "agent",
+                format!(
+                    "the amount task's agent steers Δω as far as the task allows: set [agent] \
+                     omega_bound = {amount} (= [env.amount] delta_omega_max; it is {}), or start \
+                     from deploy/amount.toml",
+                    self.agent.omega_bound
+                ),
+            ));
+        }
         Ok(())
     }
 
@@ -193,6 +218,20 @@ mod tests {
         assert_eq!(shipped, RunConfig::default());
         let back: RunConfig = toml::from_str(&shipped.to_toml()).unwrap();
         assert_eq!(back, shipped);
+    }
+
+    #[test]
+    fn the_shipped_amount_config_is_the_default_on_the_amount_task() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/amount.toml");
+        let shipped = RunConfig::load(&path).unwrap();
+        let want = RunConfig::amount();
+        assert_eq!(shipped, want);
+        assert_eq!(want.env.scene.object_friction, 0.3);
+        // The default agent's Δω bound on the amount task is refused, with what to do.
+        let mut slow = want.clone();
+        slow.agent.omega_bound = 0.1;
+        let err = slow.validate().unwrap_err().to_string();
+        assert!(err.contains("omega_bound = 1") && err.contains("amount.toml"), "{err}");
     }
 
     #[test]

@@ -22,7 +22,7 @@ pub struct BenchLearningArgs {
     /// Only these groups, by index in the protocol's order (0: TD3 non-visual κ ×5,
     /// 1: DDPG ×5, 2: DDQN ×5, 3: TD3 structural ×3, 4: TD3 non-visual without κ ×3,
     /// 5: TD3 κ on cylinders ×3, 6: on spheres ×3, 7: TD3 with the thesis preset ×3; the visual
-    /// agents, 3 each: 8: TD3 Cam2, 9: TD3 Cam1, 10: TD3 Cam1+Cam2, 11: DDPG Cam2, 12: DDQN Cam2).
+    /// agents, 3 each: 8: TD3 Cam2, 9: TD3 Cam1, 10: TD3 Cam1+Cam2, 11: DDPG Cam2, 12: DDQN Cam2; the requested amount, 3 each: 13: TD3, 14: DDPG).
     #[arg(long, value_delimiter = ',')]
     groups: Option<Vec<usize>>,
     /// Config file for training.

@@ -4,6 +4,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use clap::Args;
 
+pub mod amount_plot;
 pub mod bench_learning;
 pub mod bench_scaling;
 pub mod bench_transport;

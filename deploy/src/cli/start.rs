@@ -230,10 +230,13 @@ pub fn serial(a: &StartArgs) -> Result<bool> {
                 p.mean_outliers_recent,
                 p.mean_reward_recent,
                 p.validation.map_or(String::new(), |v| format!(
-                    " | validation (v{}): outliers {:.2}, left in cup {:.2}, reward {:.1}{}",
+                    " | validation (v{}): outliers {:.2}, {}, reward {:.1}{}",
                     v.policy_version,
                     v.mean_outliers,
-                    v.mean_in_cup,
+                    match v.mean_abs_error {
+                        Some(e) => format!("|in box − request| {e:.2}"),
+                        None => format!("left in cup {:.2}", v.mean_in_cup),
+                    },
                     v.mean_reward,
                     if v.cut_short() {
                         format!(

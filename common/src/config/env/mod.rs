@@ -6,12 +6,14 @@ use serde::{Deserialize, Serialize};
 use super::ConfigError;
 use crate::ObsMode;
 
+mod amount;
 mod arm;
 mod objects;
 mod reward;
 mod scene;
 mod sensors;
 
+pub use amount::{AmountConfig, AmountCredit};
 pub use arm::{ArmParams, DEFAULT_TOOL_LENGTH};
 pub use objects::{
     Setting, Shape, TESTING_AMOUNTS, TESTING_SIDES, TRAINING_AMOUNTS, TRAINING_SIDES,
@@ -19,6 +21,9 @@ pub use objects::{
 pub use reward::RewardConfig;
 pub use scene::SceneConfig;
 pub use sensors::{Cam1Config, Cam2Config, Cam2Exposure};
+
+/// Bound of the per-step change of angular velocity Δω of the visual modes, rad/s (thesis §3.1).
+pub const THESIS_DELTA_OMEGA_MAX: f32 = 0.1;
 
 /// The UR5's rated joint speed, rad/s (UR CB3 manual: 180°/s, rated 3.14 rad/s; not π).
 #[expect(
@@ -41,6 +46,8 @@ pub struct EnvConfig {
     pub cam1: Cam1Config,
     /// The side camera (Cam2).
     pub cam2: Cam2Config,
+    /// The requested-amount task's constants (the observation mode `amount` only).
+    pub amount: AmountConfig,
     /// Which object set episodes draw from.
     pub setting: Setting,
     /// Which shapes episodes draw from (one per episode).
@@ -167,6 +174,7 @@ impl Default for EnvConfig {
             rewards: RewardConfig::default(),
             cam1: Cam1Config::default(),
             cam2: Cam2Config::default(),
+            amount: AmountConfig::default(),
             setting: Setting::Training,
             shapes: vec![Shape::Cuboid],
             obs: ObsMode::NonvisualKappa,
@@ -230,6 +238,16 @@ impl EnvConfig {
         if self.square_half.iter().any(|h| h.is_nan() || *h <= 0.0) {
             return bad("square_half must be positive");
         }
-        Ok(())
+        self.amount.validate()
+    }
+
+    /// Largest |Δω| an action may ask for in one step, rad/s: the amount task's
+    /// (`amount.delta_omega_max`), else the thesis's 0.1 (§3.1).
+    pub fn delta_omega_max(&self) -> f32 {
+        if self.obs == ObsMode::Amount {
+            self.amount.delta_omega_max
+        } else {
+            THESIS_DELTA_OMEGA_MAX
+        }
     }
 }
