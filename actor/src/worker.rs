@@ -100,9 +100,14 @@ impl Chooser {
                         *x = self.rng.random_range(-*b..=*b);
                     }
                 } else {
+                    // The noise's σ and clip are in units of Δy's and Δz's bound; a component
+                    // with another bound (the amount task's Δω, 10× wider) gets noise scaled to
+                    // it. Where every bound is the same (every other mode) the factor is 1.0
+                    // exactly.
+                    let unit = config.action_bound;
                     let noise = self.exploration.noise(&mut self.rng, a.len());
                     for ((x, n), b) in a.iter_mut().zip(noise).zip(&bounds) {
-                        *x = (*x + n).clamp(-*b, *b);
+                        *x = (*x + n * (*b / unit)).clamp(-*b, *b);
                     }
                 }
                 // The agent's bounds clip it already; Δω's may be the amount task's.

@@ -577,6 +577,38 @@ mod tests {
     }
 
     #[test]
+    fn amount_agents_rank_by_their_error_and_show_it() {
+        // Seed 1 keeps its piles (no outliers, nothing in the box: its error is the request).
+        let mut rows = [outcome(0, 0.2, 0.5), outcome(1, 0.0, 0.0), outcome(2, 0.9, 0.6)];
+        for (o, (e, w)) in rows.iter_mut().zip([(3.0, 0.3), (20.0, 0.0), (1.5, 0.55)]) {
+            o.eval["mean_abs_error"] = e.into();
+            o.eval["within_one"] = w.into();
+        }
+        let t = table(&rows);
+        assert!(t.contains("| G, best seed (2) |"), "{t}");
+        assert!(t.contains("| G, median seed (0) |"), "{t}");
+        assert!(t.contains("| 1.50, 55.0 |"), "{t}");
+        // The amount task's preset trains the amount groups.
+        let amount = protocol()
+            .into_iter()
+            .find(|j| j.obs == ObsMode::Amount)
+            .unwrap();
+        let dir = std::env::temp_dir().join(format!("pour-bench-amount-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let opts = Options {
+            out: dir.clone(),
+            jobs: 1,
+            eval_episodes: 1,
+            episodes: None,
+            config: None,
+            eval_latest: false,
+        };
+        let path = job_config(&dir, &amount, &opts).unwrap();
+        assert_eq!(RunConfig::load(&path).unwrap(), RunConfig::amount());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
     fn the_latest_checkpoint_has_its_column() {
         let mut o = outcome(0, 0.2, 0.99);
         o.eval["acceptable_successes"] = 195.into();
