@@ -2,7 +2,8 @@
 //! tilt, ω, and the objects in the cup and in the box, for a pour from the grid's best cell
 //! that turns back once the box holds R − LEAD.
 //!
-//! `POUR_MU=0.3 cargo run` tries another friction.
+//! The objects are ice (μ 0.06) unless `POUR_MU` gives another friction (`POUR_MU=0.3`: the
+//! amount task's preset, `deploy/amount.toml`).
 //!
 //! `cargo run --release -p pour-actor --example amount_flow -- [SEED] [LEAD] [OMEGA] [SLOW_FROM_DEG]`
 use pour_actor::baseline::amount_scripted;
@@ -33,7 +34,14 @@ fn main() -> anyhow::Result<()> {
         pile.side * 1000.0,
         env.request().unwrap_or(0)
     );
-    let mut policy = amount_scripted([-0.067, 0.417], lead, omega, slow_from.to_radians(), false, &env);
+    let mut policy = amount_scripted(
+        [-0.067, 0.417],
+        lead,
+        omega,
+        slow_from.to_radians(),
+        false,
+        &env,
+    );
     loop {
         let s = env.step(policy(&obs, env.cup()))?;
         let c = s.info.counts;

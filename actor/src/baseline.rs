@@ -127,7 +127,10 @@ pub fn amount_scripted(
         };
         stopping |= counted + lead as f32 >= request;
         let mut a = go(obs, cup);
-        let (theta, now) = (obs.first().copied().unwrap_or(0.0), obs.get(1).copied().unwrap_or(omega));
+        let (theta, now) = (
+            obs.first().copied().unwrap_or(0.0),
+            obs.get(1).copied().unwrap_or(omega),
+        );
         let speed = if theta > -slow_from { omega0 } else { omega };
         let want = if stopping { domega_max } else { speed - now };
         a.domega = want.clamp(-domega_max, domega_max);

@@ -7,6 +7,7 @@
 //!   timeout terms;
 //! - a request the pile cannot give is refused with a clear error.
 use pour_actor::baseline;
+use pour_actor::env::reward::{Movement, Rewards};
 use pour_actor::env::{EnvError, PourEnv};
 use pour_common::config::{EnvConfig, RewardConfig};
 use pour_common::{ObsField, ObsMode};
@@ -18,8 +19,13 @@ fn amount_config() -> EnvConfig {
     }
 }
 
-/// The grid's best cell of the pour-everything task (`docs/results.md`).
-const AT: [f32; 2] = [-0.067, 0.417];
+/// The amount task's preset environment (`deploy/amount.toml`: objects of friction 0.3).
+fn preset() -> EnvConfig {
+    pour_common::RunConfig::amount().env_config()
+}
+
+/// The amount baseline's ready position (`docs/results.md`, "Requested amount").
+const AT: [f32; 2] = [0.0, 0.30];
 
 #[test]
 fn an_amount_episode_has_the_pile_of_the_same_seed_and_a_request_in_range() {
@@ -28,7 +34,11 @@ fn an_amount_episode_has_the_pile_of_the_same_seed_and_a_request_in_range() {
     for seed in [3, 11, 1_000_000] {
         let a = everything.reset(seed).unwrap();
         let b = amount.reset(seed).unwrap();
-        assert_eq!(everything.joints(), amount.joints(), "seed {seed}: the start");
+        assert_eq!(
+            everything.joints(),
+            amount.joints(),
+            "seed {seed}: the start"
+        );
         assert_eq!(everything.pile_of(seed), amount.pile_of(seed));
         // The state and κ are the same; R and the load sit between them.
         let layout = ObsMode::Amount.layout();
@@ -47,37 +57,39 @@ fn an_amount_episode_has_the_pile_of_the_same_seed_and_a_request_in_range() {
 
 #[test]
 fn a_scripted_pour_stops_near_the_request_and_its_rewards_add_up() {
-    let mut env = PourEnv::new(amount_config()).unwrap();
+    let mut env = PourEnv::new(preset()).unwrap();
     let c = env.config().clone();
     let r = RewardConfig::default();
     let seed = 5;
     let mut obs = env.reset(seed).unwrap();
     let request = env.request().unwrap();
-    let mut policy = baseline::amount_scripted(AT, 2, -0.4, 0.0, false, &env);
+    let mut policy = baseline::amount_scripted(AT, 3, -0.05, 85f32.to_radians(), true, &env);
     let (mut movement, mut total) = (0.0f32, 0.0f32);
-    let load_at = ObsMode::Amount.layout().offset(ObsField::Load).unwrap();
-    let mut loads = vec![0.0];
     let s = loop {
-        let s = env.step(policy(&obs, env.cup())).unwrap();
+        let action = policy(&obs, env.cup());
+        let before = env.cup();
+        let s = env.step(action).unwrap();
         total += s.reward;
-        loads.push(s.observation[load_at] * c.amount.count_scale);
-        // The step's reward without the load's: what the movement terms paid.
-        if !(s.terminated || s.truncated) {
-            let n = loads.len();
-            let load = pour_actor::env::amount::load_reward(
-                &c.amount,
-                request,
-                loads[n - 2].round() as u32,
-                loads[n - 1].round() as u32,
-            );
-            movement += s.reward - load;
-        }
+        // The movement terms of the step, worked out from what it did (the visual agents').
+        let after = s.info.cup;
+        movement += c.rewards.movement(
+            &Movement {
+                beta: s.info.beta,
+                displacement: (after[0] - before[0]).hypot(after[1] - before[1]),
+                delta_omega: action.domega,
+                omega: s.info.omega,
+            },
+            true,
+        );
         if s.terminated || s.truncated {
             break s;
         }
         obs = s.observation;
     };
-    eprintln!("{:?} theta {} steps {}", s.info.counts, s.info.theta, s.info.steps);
+    eprintln!(
+        "{:?} theta {} steps {}",
+        s.info.counts, s.info.theta, s.info.steps
+    );
     assert!(s.terminated, "ends upright, not by the timeout");
     assert!(s.info.theta > -c.amount.upright_deg.to_radians(), "upright");
     let e = s.episode(seed, total, c.setting);
@@ -86,8 +98,9 @@ fn a_scripted_pour_stops_near_the_request_and_its_rewards_add_up() {
     // The scripted pour stops: it pours neither nothing nor everything.
     assert!(e.in_box > 0 && e.in_cup > 0, "{e:?}");
     assert!(off <= 10, "{e:?}");
-    // Everything the episode paid: the movement terms, error·(R − |in box − R|), −20 per
-    // outlier, the bonus within one object (with outliers under 5 %).
+    // Everything the episode paid: the movement terms, error·(R − |in box − R|) (the step
+    // rewards and the settlement together), −20 per outlier, the bonus within one object (with
+    // outliers under 5 %).
     let bonus = if off <= 1 && (e.outliers as f32) < 0.05 * e.objects as f32 {
         c.amount.bonus
     } else {

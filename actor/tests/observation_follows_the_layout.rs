@@ -35,7 +35,9 @@ fn check(env: &PourEnv, obs: &[f32], omega: f32, pile: Option<Pile>, when: &str)
                 cam2::sections(s, &cam2::Cam2Config::default()).to_vec()
             }),
             ObsField::Kappa => vec![pile.map_or(0.0, |p| p.kappa()) * c.kappa_scale],
-            ObsField::Request => vec![env.request().map_or(0.0, |r| r as f32) / c.amount.count_scale],
+            ObsField::Request => {
+                vec![env.request().map_or(0.0, |r| r as f32) / c.amount.count_scale]
+            }
             ObsField::Load => vec![
                 env.scene()
                     .filter(|_| env.request().is_some())

@@ -1,4 +1,4 @@
-//! The trained policy in `models/td3-nonvisual-kappa` loads as `actor eval` loads it and acts:
+//! The trained policies in `models/td3-nonvisual-kappa` and `models/td3-amount` load as `actor eval` loads it and acts:
 //! within the bounds, and with the forward pass the README writes out for PyTorch (checked here
 //! by recomputing it from the safetensors with plain arithmetic).
 use std::path::Path;
@@ -6,10 +6,6 @@ use std::path::Path;
 use pour_agent::Decision;
 use pour_agent::checkpoint::load_policy;
 use tch::Tensor;
-
-fn dir() -> std::path::PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/td3-nonvisual-kappa")
-}
 
 type Named = std::collections::HashMap<String, Tensor>;
 
@@ -36,63 +32,98 @@ fn layer_norm(x: &[f32], g: &[f32], b: &[f32]) -> Vec<f32> {
         .collect()
 }
 
-#[test]
-fn the_shipped_policy_loads_acts_within_bounds_and_follows_the_documented_forward_pass() {
-    let policy = load_policy(&dir()).expect("models/td3-nonvisual-kappa loads");
-    assert_eq!(policy.config().obs, pour_common::ObsMode::NonvisualKappa);
+/// The README's forward pass for `obs` with the state branch reading its first `state` values
+/// and the κ branch the last, the outputs scaled by `bounds`.
+fn documented_forward(vs: &Named, obs: &[f32], state: usize, bounds: &[f32]) -> Vec<f32> {
+    let relu = |v: Vec<f32>| v.into_iter().map(|x| x.max(0.0)).collect::<Vec<_>>();
+    let h = linear(
+        &tensor(vs, "state.fc1.weight"),
+        &tensor(vs, "state.fc1.bias"),
+        &obs[..state],
+    );
+    let h = relu(layer_norm(
+        &h,
+        &tensor(vs, "state.ln1.weight"),
+        &tensor(vs, "state.ln1.bias"),
+    ));
+    let h = linear(
+        &tensor(vs, "state.fc2.weight"),
+        &tensor(vs, "state.fc2.bias"),
+        &h,
+    );
+    let h = relu(layer_norm(
+        &h,
+        &tensor(vs, "state.ln2.weight"),
+        &tensor(vs, "state.ln2.bias"),
+    ));
+    let pre = linear(&tensor(vs, "head.weight"), &tensor(vs, "head.bias"), &h);
+    let k = relu(linear(
+        &tensor(vs, "kappa1.weight"),
+        &tensor(vs, "kappa1.bias"),
+        &obs[state..],
+    ));
+    let k = linear(&tensor(vs, "kappa2.weight"), &tensor(vs, "kappa2.bias"), &k);
+    bounds
+        .iter()
+        .enumerate()
+        .map(|(i, b)| (pre[i] - k[i]).tanh() * b)
+        .collect()
+}
+
+fn check_model(name: &str, mode: pour_common::ObsMode, observations: &[Vec<f32>], bounds: &[f32]) {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../models")
+        .join(name);
+    let policy = load_policy(&dir).unwrap_or_else(|e| panic!("models/{name} loads: {e}"));
+    assert_eq!(policy.config().obs, mode);
     // The same file as plain named tensors, as PyTorch's safetensors loader sees it.
-    let vs: Named = Tensor::read_safetensors(dir().join("policy.safetensors"))
+    let vs: Named = Tensor::read_safetensors(dir.join("policy.safetensors"))
         .unwrap()
         .into_iter()
         .collect();
-    let relu = |v: Vec<f32>| v.into_iter().map(|x| x.max(0.0)).collect::<Vec<_>>();
-    // θ, ω, Δy, Δz, distance, κ: the start of an episode with 2 cm cubes (κ = 6/0.02/500).
-    for obs in [
-        [0.0f32, -0.4, -0.2, 0.45, 0.49, 0.6],
-        [-0.5, -0.4, -0.25, 0.3, 0.39, 0.4],
-    ] {
-        let Decision::Continuous(a) = policy.act(&obs).unwrap() else {
+    let state = mode.layout().state;
+    for obs in observations {
+        let Decision::Continuous(a) = policy.act(obs).unwrap() else {
             panic!("TD3 acts continuously")
         };
-        assert!(a.iter().all(|x| x.abs() <= 0.1 + 1e-6), "{a:?}");
-        let h = linear(
-            &tensor(&vs, "state.fc1.weight"),
-            &tensor(&vs, "state.fc1.bias"),
-            &obs[..5],
-        );
-        let h = relu(layer_norm(
-            &h,
-            &tensor(&vs, "state.ln1.weight"),
-            &tensor(&vs, "state.ln1.bias"),
-        ));
-        let h = linear(
-            &tensor(&vs, "state.fc2.weight"),
-            &tensor(&vs, "state.fc2.bias"),
-            &h,
-        );
-        let h = relu(layer_norm(
-            &h,
-            &tensor(&vs, "state.ln2.weight"),
-            &tensor(&vs, "state.ln2.bias"),
-        ));
-        let pre = linear(&tensor(&vs, "head.weight"), &tensor(&vs, "head.bias"), &h);
-        let k = relu(linear(
-            &tensor(&vs, "kappa1.weight"),
-            &tensor(&vs, "kappa1.bias"),
-            &obs[5..],
-        ));
-        let k = linear(
-            &tensor(&vs, "kappa2.weight"),
-            &tensor(&vs, "kappa2.bias"),
-            &k,
-        );
-        for i in 0..2 {
-            let want = (pre[i] - k[i]).tanh() * 0.1;
+        assert_eq!(a.len(), bounds.len());
+        let want = documented_forward(&vs, obs, state, bounds);
+        for i in 0..bounds.len() {
+            assert!(a[i].abs() <= bounds[i] + 1e-6, "{a:?}");
             assert!(
-                (a[i] - want).abs() < 1e-5,
-                "component {i}: {} vs {want}",
-                a[i]
+                (a[i] - want[i]).abs() < 1e-5 * bounds[i] / 0.1,
+                "{name} component {i}: {} vs {}",
+                a[i],
+                want[i]
             );
         }
     }
+}
+
+#[test]
+fn the_shipped_policy_loads_acts_within_bounds_and_follows_the_documented_forward_pass() {
+    // θ, ω, Δy, Δz, distance, κ: the start of an episode with 2 cm cubes (κ = 6/0.02/500).
+    check_model(
+        "td3-nonvisual-kappa",
+        pour_common::ObsMode::NonvisualKappa,
+        &[
+            vec![0.0f32, -0.4, -0.2, 0.45, 0.49, 0.6],
+            vec![-0.5, -0.4, -0.25, 0.3, 0.39, 0.4],
+        ],
+        &[0.1, 0.1],
+    );
+}
+
+#[test]
+fn the_shipped_amount_policy_follows_the_documented_forward_pass() {
+    // θ, ω, Δy, Δz, s, R/40, box/40, cup/40, κ/500: asked for 12 of 40, before and mid-pour.
+    check_model(
+        "td3-amount",
+        pour_common::ObsMode::Amount,
+        &[
+            vec![0.0f32, -0.4, -0.2, 0.45, 0.49, 0.3, 0.0, 1.0, 0.6],
+            vec![-1.6, -0.2, 0.0, 0.3, 0.3, 0.3, 0.2, 0.7, 0.48],
+        ],
+        &[0.1, 0.1, 1.0],
+    );
 }

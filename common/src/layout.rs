@@ -268,7 +268,10 @@ mod tests {
         let dims: Vec<usize> = ObsMode::ALL.iter().map(|m| m.layout().dim()).collect();
         assert_eq!(dims, [5, 6, 261, 12, 268, 13, 9]);
         let a = ObsMode::Amount.layout();
-        assert_eq!((a.state, a.offset(ObsField::Request), a.kappa_offset()), (8, Some(5), 8));
+        assert_eq!(
+            (a.state, a.offset(ObsField::Request), a.kappa_offset()),
+            (8, Some(5), 8)
+        );
         let l = ObsMode::Structural.layout();
         assert_eq!((l.cam2_offset(), l.kappa_offset()), (5, 12));
         assert_eq!(ObsMode::Cam1Cam2.layout().cam2_offset(), 261);
@@ -286,10 +289,7 @@ mod tests {
             let l = mode.layout();
             assert_eq!(&fields[..STATE_FIELDS.len()], &STATE_FIELDS, "{mode}");
             assert!(fields[STATE_FIELDS.len()..].iter().all(|f| !f.is_state()));
-            let task = fields
-                .iter()
-                .filter(|f| f.is_task())
-                .count();
+            let task = fields.iter().filter(|f| f.is_task()).count();
             assert_eq!(l.state, STATE_DIM + task, "{mode}");
             // The task's fields follow the state at once: the state branch reads a prefix.
             assert!(

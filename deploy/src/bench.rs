@@ -429,7 +429,10 @@ pub fn table(outcomes: &[Outcome]) -> String {
     );
     let amount = |v: &Value| {
         v["mean_abs_error"].as_f64().map_or("–".into(), |e| {
-            format!("{e:.2}, {:.1}", 100.0 * v["within_one"].as_f64().unwrap_or(f64::NAN))
+            format!(
+                "{e:.2}, {:.1}",
+                100.0 * v["within_one"].as_f64().unwrap_or(f64::NAN)
+            )
         })
     };
     for g in &groups {
@@ -579,7 +582,11 @@ mod tests {
     #[test]
     fn amount_agents_rank_by_their_error_and_show_it() {
         // Seed 1 keeps its piles (no outliers, nothing in the box: its error is the request).
-        let mut rows = [outcome(0, 0.2, 0.5), outcome(1, 0.0, 0.0), outcome(2, 0.9, 0.6)];
+        let mut rows = [
+            outcome(0, 0.2, 0.5),
+            outcome(1, 0.0, 0.0),
+            outcome(2, 0.9, 0.6),
+        ];
         for (o, (e, w)) in rows.iter_mut().zip([(3.0, 0.3), (20.0, 0.0), (1.5, 0.55)]) {
             o.eval["mean_abs_error"] = e.into();
             o.eval["within_one"] = w.into();

@@ -5,8 +5,8 @@ use clap::{Parser, Subcommand};
 
 mod cli;
 use cli::{
-    amount_plot, bench_learning, bench_scaling, bench_transport, bridge, curves, dump, join, profiles,
-    resources, selfcheck, start, status, stop,
+    amount_plot, bench_learning, bench_scaling, bench_transport, bridge, curves, dump, join,
+    profiles, resources, selfcheck, start, status, stop,
 };
 
 /// Starts a pour run (replay, learner and N actors over iceoryx2 shared memory), shows its

@@ -110,8 +110,7 @@ pub fn run(a: BaselineArgs) -> Result<()> {
             let preset = pour_common::RunConfig::amount().env;
             config.obs = pour_common::ObsMode::Amount;
             config.amount = preset.amount;
-            config.scene.object_friction =
-                object_friction.unwrap_or(preset.scene.object_friction);
+            config.scene.object_friction = object_friction.unwrap_or(preset.scene.object_friction);
             if !(config.scene.object_friction >= 0.0 && config.scene.object_friction.is_finite()) {
                 bail!("--object-friction must be a finite number ≥ 0");
             }
@@ -131,16 +130,26 @@ pub fn run(a: BaselineArgs) -> Result<()> {
                 "box" => false,
                 other => bail!("--count must be poured or box, not {other:?}"),
             };
-            let results = baseline::run_amount_pours(&seeds, at, omega, slow_from.to_radians(), poured, &leads, jobs.get(), make_env, |i, r| {
-                eprintln!(
-                    "episode {:>3}: asked {:>2}, {:>2} in the box, {:>2} outside, {} steps",
-                    i + 1,
-                    r.request.unwrap_or(0),
-                    r.in_box,
-                    r.outliers,
-                    r.steps
-                );
-            })?;
+            let results = baseline::run_amount_pours(
+                &seeds,
+                at,
+                omega,
+                slow_from.to_radians(),
+                poured,
+                &leads,
+                jobs.get(),
+                make_env,
+                |i, r| {
+                    eprintln!(
+                        "episode {:>3}: asked {:>2}, {:>2} in the box, {:>2} outside, {} steps",
+                        i + 1,
+                        r.request.unwrap_or(0),
+                        r.in_box,
+                        r.outliers,
+                        r.steps
+                    );
+                },
+            )?;
             let s = Summary::of(&results);
             print_summary(&policy, &s);
             if let Some(a) = s.amount {

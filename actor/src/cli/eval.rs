@@ -182,7 +182,11 @@ pub fn run(a: EvalArgs) -> Result<()> {
         );
     }
     if let Some(r) = request {
-        let fewest = *setting_v.amounts().iter().min().expect("amounts are non-empty");
+        let fewest = *setting_v
+            .amounts()
+            .iter()
+            .min()
+            .expect("amounts are non-empty");
         if r > fewest {
             bail!(
                 "--request {r}: the {setting} setting's piles hold {} objects; ask for at most {fewest}",

@@ -75,8 +75,7 @@ pub struct AmountEnd {
 /// `bonus_fraction` of the pile, −`timeout` for a timeout (the weights of `[env.rewards]` but
 /// `error` and `bonus`).
 pub fn settlement(c: &AmountConfig, r: &RewardConfig, e: &AmountEnd) -> f32 {
-    let mut reward = load_reward(c, e.request, e.paid, e.in_box)
-        - r.outlier * e.outliers as f32;
+    let mut reward = load_reward(c, e.request, e.paid, e.in_box) - r.outlier * e.outliers as f32;
     let off = (i64::from(e.in_box) - i64::from(e.request)).unsigned_abs();
     if off <= 1 && (e.outliers as f32) < r.bonus_fraction * e.total as f32 {
         reward += c.bonus;
@@ -104,7 +103,10 @@ mod tests {
         assert!(close(load_reward(&c, 12, 13, 15), -20.0));
         // Summed over any path, an episode earns error·(R − |in box − R|).
         let path = [0, 3, 9, 11, 14, 16];
-        let sum: f32 = path.windows(2).map(|w| load_reward(&c, 12, w[0], w[1])).sum();
+        let sum: f32 = path
+            .windows(2)
+            .map(|w| load_reward(&c, 12, w[0], w[1]))
+            .sum();
         assert!(close(sum, 10.0 * (12.0 - 4.0)));
     }
 

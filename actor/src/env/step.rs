@@ -139,7 +139,11 @@ pub(super) fn aim(
         v.clamp(range[0], range[1])
     };
     let bound = c.delta_omega_max();
-    let domega = if visual { action.domega.clamp(-bound, bound) } else { 0.0 };
+    let domega = if visual {
+        action.domega.clamp(-bound, bound)
+    } else {
+        0.0
+    };
     *omega = (*omega + domega).clamp(-c.speed_limit, c.speed_limit);
     let theta = before.theta as f32;
     // The tilt this step ends at if the arm arrives at once (the most it can turn).

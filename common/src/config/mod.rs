@@ -24,8 +24,9 @@ mod train;
 
 pub use agent::{AgentConfig, DdpgConfig, DdqnConfig, NetConfig, Td3Config};
 pub use env::{
-    AmountConfig, AmountCredit, ArmParams, Cam1Config, Cam2Config, Cam2Exposure, DEFAULT_TOOL_LENGTH, EnvConfig, RewardConfig,
-    SceneConfig, Setting, Shape, TESTING_AMOUNTS, TESTING_SIDES, TRAINING_AMOUNTS, TRAINING_SIDES, THESIS_DELTA_OMEGA_MAX,
+    AmountConfig, AmountCredit, ArmParams, Cam1Config, Cam2Config, Cam2Exposure,
+    DEFAULT_TOOL_LENGTH, EnvConfig, RewardConfig, SceneConfig, Setting, Shape, TESTING_AMOUNTS,
+    TESTING_SIDES, THESIS_DELTA_OMEGA_MAX, TRAINING_AMOUNTS, TRAINING_SIDES,
 };
 pub use explore::{EpsilonDecay, ExploreConfig, NoiseConfig};
 pub use replay::{LimiterConfig, LogConfig, ReplayConfig};
@@ -231,7 +232,10 @@ mod tests {
         let mut slow = want.clone();
         slow.agent.omega_bound = 0.1;
         let err = slow.validate().unwrap_err().to_string();
-        assert!(err.contains("omega_bound = 1") && err.contains("amount.toml"), "{err}");
+        assert!(
+            err.contains("omega_bound = 1") && err.contains("amount.toml"),
+            "{err}"
+        );
     }
 
     #[test]

@@ -37,9 +37,11 @@ pub fn run(a: AmountPlotArgs) -> Result<bool> {
         for line in text.lines().filter(|l| l.trim_start().starts_with('{')) {
             let v: serde_json::Value = serde_json::from_str(line)
                 .with_context(|| format!("{}: not JSON: {line}", path.display()))?;
-            if let (Some(r), Some(b), Some(s)) =
-                (v["request"].as_f64(), v["in_box"].as_f64(), v["side"].as_f64())
-            {
+            if let (Some(r), Some(b), Some(s)) = (
+                v["request"].as_f64(),
+                v["in_box"].as_f64(),
+                v["side"].as_f64(),
+            ) {
                 points.push(((s * 1000.0).round() as i64, r, b - r));
             }
         }
@@ -53,7 +55,10 @@ pub fn run(a: AmountPlotArgs) -> Result<bool> {
         sides.sort_unstable();
         sides.dedup();
         let title = a.labels.as_ref().map_or_else(
-            || path.file_stem().map_or(path.display().to_string(), |n| n.to_string_lossy().into()),
+            || {
+                path.file_stem()
+                    .map_or(path.display().to_string(), |n| n.to_string_lossy().into())
+            },
             |l| l[i].clone(),
         );
         let mean = points.iter().map(|p| p.2.abs()).sum::<f64>() / points.len() as f64;
@@ -74,7 +79,11 @@ pub fn run(a: AmountPlotArgs) -> Result<bool> {
                     style: Style::Squares,
                 })
                 .collect(),
-            rules: vec![(0.0, "exact".into()), (1.0, "+1".into()), (-1.0, "-1".into())],
+            rules: vec![
+                (0.0, "exact".into()),
+                (1.0, "+1".into()),
+                (-1.0, "-1".into()),
+            ],
         });
     }
     plot::write_png(&a.out, &charts, 900, 300)?;

@@ -101,9 +101,13 @@ impl AmountConfig {
         if !(self.delta_omega_max > 0.0 && self.delta_omega_max.is_finite()) {
             return bad("delta_omega_max must be positive");
         }
-        if !(self.upright_deg > 0.0 && self.upright_deg < self.turned_deg && self.turned_deg < 180.0)
+        if !(self.upright_deg > 0.0
+            && self.upright_deg < self.turned_deg
+            && self.turned_deg < 180.0)
         {
-            return bad("upright_deg and turned_deg must satisfy 0 < upright_deg < turned_deg < 180");
+            return bad(
+                "upright_deg and turned_deg must satisfy 0 < upright_deg < turned_deg < 180",
+            );
         }
         if !(self.error.is_finite() && self.bonus.is_finite()) {
             return bad("error and bonus must be finite");
