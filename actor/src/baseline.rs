@@ -153,15 +153,27 @@ impl AmountLeads {
     }
 }
 
-/// Runs the amount baseline from `at` on `seeds` (one environment per thread from `make_env`,
+/// The amount baseline's settings ([`amount_scripted`]): where it pours, how fast past which
+/// tilt, what it counts and its lead per size.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AmountScript {
+    /// The ready position (y, z), world, m.
+    pub at: [f32; 2],
+    /// The fixed ω past `slow_from`, rad/s.
+    pub omega: f32,
+    /// The tilt from which it turns at `omega`, rad.
+    pub slow_from: f32,
+    /// Whether it counts what has left the cup (else the box's load).
+    pub poured: bool,
+    /// The lead per object size.
+    pub leads: AmountLeads,
+}
+
+/// Runs the amount baseline `script` on `seeds` (one environment per thread from `make_env`,
 /// which must be of the amount task), each pile with its size's lead.
 pub fn run_amount_pours<E: From<EnvError> + Send>(
     seeds: &[u64],
-    at: [f32; 2],
-    omega: f32,
-    slow_from: f32,
-    poured: bool,
-    leads: &AmountLeads,
+    script: &AmountScript,
     jobs: NonZeroUsize,
     make_env: impl Fn() -> Result<PourEnv, E> + Sync,
     progress: impl FnMut(usize, &Episode),
@@ -171,8 +183,9 @@ pub fn run_amount_pours<E: From<EnvError> + Send>(
         jobs,
         make_env,
         |env, k| {
-            let lead = leads.for_side(env.pile_of(seeds[k]).side);
-            let policy = amount_scripted(at, lead, omega, slow_from, poured, env);
+            let s = script;
+            let lead = s.leads.for_side(env.pile_of(seeds[k]).side);
+            let policy = amount_scripted(s.at, lead, s.omega, s.slow_from, s.poured, env);
             Ok(run_episode(env, seeds[k], policy)?)
         },
         progress,

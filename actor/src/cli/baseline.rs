@@ -130,13 +130,16 @@ pub fn run(a: BaselineArgs) -> Result<()> {
                 "box" => false,
                 other => bail!("--count must be poured or box, not {other:?}"),
             };
-            let results = baseline::run_amount_pours(
-                &seeds,
+            let script = baseline::AmountScript {
                 at,
                 omega,
-                slow_from.to_radians(),
+                slow_from: slow_from.to_radians(),
                 poured,
-                &leads,
+                leads,
+            };
+            let results = baseline::run_amount_pours(
+                &seeds,
+                &script,
                 jobs.get(),
                 make_env,
                 |i, r| {

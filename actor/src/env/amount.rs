@@ -25,7 +25,7 @@ use pour_common::config::{AmountConfig, RewardConfig};
 
 /// The stream a request is drawn from: the episode's seed with this xor'd in, so that no other
 /// draw of the episode moves.
-const REQUEST_STREAM: u64 = 0x5245_5155_4553_54;
+const REQUEST_STREAM: u64 = 0x0052_4551_5545_5354;
 
 /// The request of the episode reset with `seed`, whose pile holds `objects`.
 pub fn request_for(c: &AmountConfig, seed: u64, objects: u32) -> u32 {
@@ -140,7 +140,7 @@ mod tests {
         let c = AmountConfig::default();
         let draws: Vec<u32> = (0..200).map(|s| request_for(&c, s, 40)).collect();
         assert!(draws.iter().all(|r| (8..=32).contains(r)));
-        assert!(draws.iter().any(|&r| r == 8) && draws.iter().any(|&r| r == 32));
+        assert!(draws.contains(&8) && draws.contains(&32));
         assert_eq!(request_for(&c, 7, 40), request_for(&c, 7, 40));
     }
 
