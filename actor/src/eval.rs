@@ -329,9 +329,13 @@ pub fn validation_seeds(
             .map(|i| first.wrapping_add(i))
             .collect(),
         ValidationPiles::Largest => {
-            let setting = env.config().setting;
-            let largest = setting.sides().iter().copied().fold(f32::MIN, f32::max);
-            let amounts = setting.amounts();
+            let largest = env
+                .config()
+                .sides()
+                .iter()
+                .copied()
+                .fold(f32::MIN, f32::max);
+            let amounts = env.config().amounts();
             let mut next = first;
             (0..episodes as usize)
                 .map(|i| {

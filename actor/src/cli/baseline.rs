@@ -5,7 +5,7 @@ use anyhow::{Result, bail};
 use clap::Args;
 use pour_actor::baseline::{self, Pour, Summary};
 
-use super::{Jobs, Square, config_with, env_with, summary_json};
+use super::{Jobs, Objects, Square, config_with, env_with, summary_json};
 
 /// What `baseline` is given.
 #[derive(Args)]
@@ -51,6 +51,8 @@ pub struct BaselineArgs {
     points: u32,
     #[command(flatten)]
     square: Square,
+    #[command(flatten)]
+    objects: Objects,
     /// First episode seed.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -71,6 +73,7 @@ pub fn run(a: BaselineArgs) -> Result<()> {
         episodes,
         points,
         square,
+        objects,
         seed,
         json,
         jobs,
@@ -81,8 +84,8 @@ pub fn run(a: BaselineArgs) -> Result<()> {
         object_friction,
         count,
     } = a;
-    let env = env_with(&setting, &square)?;
-    let make_env = || env_with(&setting, &square);
+    let env = env_with(&setting, &square, &objects)?;
+    let make_env = || env_with(&setting, &square, &objects);
     if episodes == 0 {
         bail!("--episodes must be at least 1");
     }
@@ -105,7 +108,7 @@ pub fn run(a: BaselineArgs) -> Result<()> {
                 ),
             };
             let leads = baseline::AmountLeads(leads);
-            let mut config = config_with(&setting, &square)?;
+            let mut config = config_with(&setting, &square, &objects)?;
             // The amount task's preset environment (`deploy/amount.toml`) on this setting.
             let preset = pour_common::RunConfig::amount().env;
             config.obs = pour_common::ObsMode::Amount;
@@ -137,12 +140,8 @@ pub fn run(a: BaselineArgs) -> Result<()> {
                 poured,
                 leads,
             };
-            let results = baseline::run_amount_pours(
-                &seeds,
-                &script,
-                jobs.get(),
-                make_env,
-                |i, r| {
+            let results =
+                baseline::run_amount_pours(&seeds, &script, jobs.get(), make_env, |i, r| {
                     eprintln!(
                         "episode {:>3}: asked {:>2}, {:>2} in the box, {:>2} outside, {} steps",
                         i + 1,
@@ -151,8 +150,7 @@ pub fn run(a: BaselineArgs) -> Result<()> {
                         r.outliers,
                         r.steps
                     );
-                },
-            )?;
+                })?;
             let s = Summary::of(&results);
             print_summary(&policy, &s);
             if let Some(a) = s.amount {

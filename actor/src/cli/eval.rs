@@ -10,7 +10,7 @@ use pour_actor::worker::WorkerError;
 use pour_common::Episode;
 use pour_common::config::EnvConfig;
 
-use super::{Jobs, summary_json};
+use super::{Jobs, Objects, summary_json};
 
 /// What `eval` is given.
 #[derive(Args)]
@@ -56,6 +56,8 @@ pub struct EvalArgs {
     /// episode's drawn request.
     #[arg(long)]
     request: Option<u32>,
+    #[command(flatten)]
+    objects: Objects,
     /// With --record or --trace, every episode runs on one thread (they take the steps in
     /// order): --jobs is then 1 by default, and more is refused.
     #[command(flatten)]
@@ -79,6 +81,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
         trace,
         task,
         request,
+        objects,
         jobs,
     } = a;
     let in_order = record.is_some() || trace.is_some();
@@ -181,16 +184,31 @@ pub fn run(a: EvalArgs) -> Result<()> {
             run_toml.display()
         );
     }
+    objects.apply(&mut config)?;
+    let (amounts_v, sides_v) = (config.amounts().to_vec(), config.sides().to_vec());
+    // What it evaluates, said once: the agent from the checkpoint, the objects and the scene.
+    eprintln!(
+        "evaluating {}'s {} {} agent on the {setting} setting: amounts {:?}, sides {:?} mm, shapes {}",
+        checkpoint.display(),
+        agent.algo,
+        agent.obs,
+        amounts_v,
+        sides_v
+            .iter()
+            .map(|s| (s * 1000.0).round())
+            .collect::<Vec<_>>(),
+        shape_names.join(",")
+    );
     if let Some(r) = request {
-        let fewest = *setting_v
+        let fewest = *config
             .amounts()
             .iter()
             .min()
             .expect("amounts are non-empty");
         if r > fewest {
             bail!(
-                "--request {r}: the {setting} setting's piles hold {} objects; ask for at most {fewest}",
-                setting_v
+                "--request {r}: the piles hold {} objects; ask for at most {fewest}",
+                config
                     .amounts()
                     .iter()
                     .map(|a| a.to_string())
@@ -278,6 +296,8 @@ pub fn run(a: EvalArgs) -> Result<()> {
         v["shapes"] = shape_names.into();
         v["seed"] = seed.into();
         v["task"] = if amount_agent { "amount" } else { "everything" }.into();
+        v["amounts"] = amounts_v.into();
+        v["sides"] = sides_v.into();
         v["request"] = request.into();
         v["checkpoint"] = checkpoint.display().to_string().into();
         println!("{v}");

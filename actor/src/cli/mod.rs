@@ -137,15 +137,44 @@ fn parse_jobs(s: &str) -> Result<NonZeroUsize, String> {
 }
 
 fn env_for(setting: &str) -> Result<PourEnv> {
-    env_with(setting, &Square::default())
+    env_with(setting, &Square::default(), &Objects::default())
 }
 
-fn env_with(setting: &str, square: &Square) -> Result<PourEnv> {
-    Ok(PourEnv::new(config_with(setting, square)?)?)
+/// Object amounts and sizes of one's own, in place of the setting's (`[env.objects]`).
+#[derive(Args, Debug, Default)]
+pub struct Objects {
+    /// Object amounts of your own, comma separated (each episode draws one), in place of the
+    /// setting's: `--amounts 40` or `--amounts 20,40,60`.
+    #[arg(long, value_delimiter = ',')]
+    amounts: Option<Vec<u32>>,
+    /// Cube sides of your own in metres, comma separated, in place of the setting's:
+    /// `--sides 0.022`.
+    #[arg(long, value_delimiter = ',')]
+    sides: Option<Vec<f32>>,
 }
 
-/// The default environment config on `setting` with the command line's square and grasp.
-fn config_with(setting: &str, square: &Square) -> Result<EnvConfig> {
+impl Objects {
+    /// Puts the lists given into `config` (`[env.objects]`) and checks them against the cup.
+    pub fn apply(&self, config: &mut EnvConfig) -> Result<()> {
+        if let Some(a) = &self.amounts {
+            config.objects.amounts = a.clone();
+        }
+        if let Some(s) = &self.sides {
+            config.objects.sides = s.clone();
+        }
+        config
+            .validate()
+            .map_err(|e| anyhow::anyhow!("--amounts/--sides: {e}"))
+    }
+}
+
+fn env_with(setting: &str, square: &Square, objects: &Objects) -> Result<PourEnv> {
+    Ok(PourEnv::new(config_with(setting, square, objects)?)?)
+}
+
+/// The default environment config on `setting` with the command line's square, grasp and
+/// objects.
+fn config_with(setting: &str, square: &Square, objects: &Objects) -> Result<EnvConfig> {
     let setting: Setting = setting.parse().map_err(anyhow::Error::msg)?;
     let mut config = EnvConfig {
         setting,
@@ -161,6 +190,7 @@ fn config_with(setting: &str, square: &Square) -> Result<EnvConfig> {
         config.square_half = [h[0], h[1]];
     }
     square.grasp.apply(&mut config)?;
+    objects.apply(&mut config)?;
     Ok(config)
 }
 

@@ -264,7 +264,12 @@ impl PourEnv {
     /// starting an episode: tools choose seeds by their piles.
     pub fn pile_of(&self, seed: u64) -> Pile {
         let c = &self.config;
-        Pile::draw(c.setting, &c.shapes, &mut StdRng::seed_from_u64(seed))
+        Pile::draw(
+            c.amounts(),
+            c.sides(),
+            &c.shapes,
+            &mut StdRng::seed_from_u64(seed),
+        )
     }
 
     fn reset_inner(
@@ -276,7 +281,7 @@ impl PourEnv {
     ) -> Result<Vec<f32>, EnvError> {
         let mut rng = StdRng::seed_from_u64(seed);
         let c = &self.config;
-        let mut pile = Pile::draw(c.setting, &c.shapes, &mut rng);
+        let mut pile = Pile::draw(c.amounts(), c.sides(), &c.shapes, &mut rng);
         if let Some(amount) = amount {
             pile.amount = amount;
         }

@@ -19,14 +19,13 @@ pub struct Pile {
 }
 
 impl Pile {
-    /// Draws the amount, the size and the shape uniformly.
-    pub fn draw(setting: Setting, shapes: &[Shape], rng: &mut impl Rng) -> Pile {
+    /// Draws the amount, the size and the shape uniformly from `amounts`, `sides` (a
+    /// setting's, or `[env.objects]`'s: [`pour_common::config::EnvConfig::amounts`]) and
+    /// `shapes`.
+    pub fn draw(amounts: &[u32], sides: &[f32], shapes: &[Shape], rng: &mut impl Rng) -> Pile {
         Pile {
-            amount: *setting
-                .amounts()
-                .choose(rng)
-                .expect("amounts are non-empty"),
-            side: *setting.sides().choose(rng).expect("sides are non-empty"),
+            amount: *amounts.choose(rng).expect("amounts are non-empty"),
+            side: *sides.choose(rng).expect("sides are non-empty"),
             shape: *shapes.choose(rng).unwrap_or(&Shape::Cuboid),
         }
     }
@@ -78,17 +77,70 @@ mod tests {
     fn piles_come_from_their_setting_and_repeat_for_a_seed() {
         let mut rng = rand::rngs::StdRng::seed_from_u64(3);
         for _ in 0..100 {
-            let p = Pile::draw(Setting::Testing, &[Shape::Cuboid], &mut rng);
+            let t = Setting::Testing;
+            let p = Pile::draw(t.amounts(), t.sides(), &[Shape::Cuboid], &mut rng);
             assert!(TESTING_AMOUNTS.contains(&p.amount) && TESTING_SIDES.contains(&p.side));
         }
         let draw = |seed| {
             Pile::draw(
-                Setting::Training,
+                Setting::Training.amounts(),
+                Setting::Training.sides(),
                 &Shape::ALL,
                 &mut rand::rngs::StdRng::seed_from_u64(seed),
             )
         };
         assert_eq!(draw(9), draw(9));
+    }
+
+    /// `[env.objects]` replaces the setting's lists; the default keeps them, draw for draw.
+    #[test]
+    fn objects_of_ones_own_replace_the_settings_and_bad_ones_are_refused() {
+        use pour_common::config::{EnvConfig, ObjectsConfig};
+        let own = EnvConfig {
+            objects: ObjectsConfig {
+                amounts: vec![40],
+                sides: vec![0.022],
+            },
+            ..EnvConfig::default()
+        };
+        own.validate().unwrap();
+        assert_eq!((own.amounts(), own.sides()), (&[40][..], &[0.022][..]));
+        let default = EnvConfig::default();
+        assert_eq!(default.amounts(), &TRAINING_AMOUNTS[..]);
+        let draw = |c: &EnvConfig| {
+            Pile::draw(
+                c.amounts(),
+                c.sides(),
+                &c.shapes,
+                &mut rand::rngs::StdRng::seed_from_u64(5),
+            )
+        };
+        assert_eq!(draw(&own).amount, 40);
+        assert_eq!(draw(&own).side, 0.022);
+        // Only the amounts given: the setting's sides stay.
+        let amounts_only = EnvConfig {
+            objects: ObjectsConfig {
+                amounts: vec![33],
+                sides: vec![],
+            },
+            ..EnvConfig::default()
+        };
+        assert!(TRAINING_SIDES.contains(&draw(&amounts_only).side));
+        let refused = |amounts: Vec<u32>, sides: Vec<f32>| {
+            EnvConfig {
+                objects: ObjectsConfig { amounts, sides },
+                ..EnvConfig::default()
+            }
+            .validate()
+            .unwrap_err()
+            .to_string()
+        };
+        assert!(refused(vec![0], vec![]).contains("1 to 200"));
+        // 22 mm given as 22 (millimetres, not metres), and a side the cup cannot hold.
+        assert!(refused(vec![], vec![22.0]).contains("metres"));
+        assert!(refused(vec![], vec![0.05]).contains("a third of the cup"));
+        // 200 cubes of 3 cm: more than half the cup's volume.
+        assert!(refused(vec![200], vec![0.03]).contains("do not fit in the cup"));
     }
 
     #[test]

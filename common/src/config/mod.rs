@@ -25,8 +25,8 @@ mod train;
 pub use agent::{AgentConfig, DdpgConfig, DdqnConfig, NetConfig, Td3Config};
 pub use env::{
     AmountConfig, AmountCredit, ArmParams, Cam1Config, Cam2Config, Cam2Exposure,
-    DEFAULT_TOOL_LENGTH, EnvConfig, RewardConfig, SceneConfig, Setting, Shape, TESTING_AMOUNTS,
-    TESTING_SIDES, THESIS_DELTA_OMEGA_MAX, TRAINING_AMOUNTS, TRAINING_SIDES,
+    DEFAULT_TOOL_LENGTH, EnvConfig, ObjectsConfig, RewardConfig, SceneConfig, Setting, Shape,
+    TESTING_AMOUNTS, TESTING_SIDES, THESIS_DELTA_OMEGA_MAX, TRAINING_AMOUNTS, TRAINING_SIDES,
 };
 pub use explore::{EpsilonDecay, ExploreConfig, NoiseConfig};
 pub use replay::{LimiterConfig, LogConfig, ReplayConfig};

@@ -16,7 +16,7 @@ mod sensors;
 pub use amount::{AmountConfig, AmountCredit};
 pub use arm::{ArmParams, DEFAULT_TOOL_LENGTH};
 pub use objects::{
-    Setting, Shape, TESTING_AMOUNTS, TESTING_SIDES, TRAINING_AMOUNTS, TRAINING_SIDES,
+    ObjectsConfig, Setting, Shape, TESTING_AMOUNTS, TESTING_SIDES, TRAINING_AMOUNTS, TRAINING_SIDES,
 };
 pub use reward::RewardConfig;
 pub use scene::SceneConfig;
@@ -50,6 +50,8 @@ pub struct EnvConfig {
     pub amount: AmountConfig,
     /// Which object set episodes draw from.
     pub setting: Setting,
+    /// Amounts and sides of one's own in place of the setting's (empty lists: the setting's).
+    pub objects: ObjectsConfig,
     /// Which shapes episodes draw from (one per episode).
     pub shapes: Vec<Shape>,
     /// What the agent observes. Not a key of `[env]`: a run's environment observes its agent's
@@ -176,6 +178,7 @@ impl Default for EnvConfig {
             cam2: Cam2Config::default(),
             amount: AmountConfig::default(),
             setting: Setting::Training,
+            objects: ObjectsConfig::default(),
             shapes: vec![Shape::Cuboid],
             obs: ObsMode::NonvisualKappa,
             frame_rate: 60.0,
@@ -238,7 +241,38 @@ impl EnvConfig {
         if self.square_half.iter().any(|h| h.is_nan() || *h <= 0.0) {
             return bad("square_half must be positive");
         }
+        self.objects
+            .validate(&self.scene)
+            .map_err(|m| ConfigError::invalid("env", m))?;
+        let (most, widest) = (
+            self.amounts().iter().copied().max().unwrap_or(0),
+            self.sides().iter().copied().fold(0.0, f32::max),
+        );
+        if !ObjectsConfig::fits(&self.scene, most, widest) {
+            return bad(&format!(
+                "{most} objects of {:.0} mm do not fit in the cup (their volume would exceed half of it): ask for fewer or smaller objects",
+                widest * 1000.0
+            ));
+        }
         self.amount.validate()
+    }
+
+    /// The amounts episodes draw from: `[env.objects] amounts`, or the setting's.
+    pub fn amounts(&self) -> &[u32] {
+        if self.objects.amounts.is_empty() {
+            self.setting.amounts()
+        } else {
+            &self.objects.amounts
+        }
+    }
+
+    /// The cube sides episodes draw from, m: `[env.objects] sides`, or the setting's.
+    pub fn sides(&self) -> &[f32] {
+        if self.objects.sides.is_empty() {
+            self.setting.sides()
+        } else {
+            &self.objects.sides
+        }
     }
 
     /// Largest |Δω| an action may ask for in one step, rad/s: the amount task's

@@ -69,6 +69,63 @@ impl std::fmt::Display for Setting {
     }
 }
 
+/// Object amounts and sizes of one's own (`[env.objects]`), in place of the setting's: "how does
+/// the policy pour 40 cubes of 22 mm?". An empty list keeps the setting's (the default, for
+/// both). Each episode draws one amount and one side uniformly from the lists, as from a
+/// setting's; its `setting` label stays the config's.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ObjectsConfig {
+    /// Objects per episode (each ≥ 1); empty: the setting's.
+    pub amounts: Vec<u32>,
+    /// Cube sides, m (the equal-volume cube's for other shapes); empty: the setting's.
+    pub sides: Vec<f32>,
+}
+
+/// The smallest cube side the objects may have, m: the scene's contact distances (1 cm
+/// prediction, 5 mm contact recycling) are tuned for objects of centimetres.
+pub const MIN_SIDE: f32 = 0.005;
+/// The most objects an episode may drop into the cup (the simulation's cost grows with them).
+pub const MAX_AMOUNT: u32 = 200;
+
+impl ObjectsConfig {
+    /// Checks the lists against the cup (`scene`): every amount 1 to [`MAX_AMOUNT`], every side
+    /// from [`MIN_SIDE`] to a third of the cup's bottom diameter, and the largest pile (most
+    /// objects of the largest side) at most half the cup's volume in solid objects (a pile
+    /// packs to about 60 %, so it fills about five sixths of the cup).
+    pub fn validate(&self, scene: &super::SceneConfig) -> Result<(), String> {
+        if let Some(a) = self.amounts.iter().find(|a| !(1..=MAX_AMOUNT).contains(*a)) {
+            return Err(format!(
+                "objects.amounts: {a} objects; an amount must lie in 1 to {MAX_AMOUNT}"
+            ));
+        }
+        let widest = scene.cup_bottom_diameter / 3.0;
+        if let Some(s) = self
+            .sides
+            .iter()
+            .find(|s| !(s.is_finite() && **s >= MIN_SIDE && **s <= widest))
+        {
+            return Err(format!(
+                "objects.sides: {s} m; a side must lie in {MIN_SIDE} to {widest:.3} m (a third of the cup's {:.3} m bottom) and is given in metres",
+                scene.cup_bottom_diameter
+            ));
+        }
+        Ok(())
+    }
+
+    /// Whether `amount` objects of side `side` fit in the cup of `scene` (half its volume in
+    /// solid objects).
+    pub fn fits(scene: &super::SceneConfig, amount: u32, side: f32) -> bool {
+        let (rb, rt, h) = (
+            scene.cup_bottom_diameter / 2.0,
+            scene.cup_top_diameter / 2.0,
+            scene.cup_height,
+        );
+        let cup = std::f32::consts::PI * h / 3.0 * (rb * rb + rb * rt + rt * rt);
+        amount as f32 * side.powi(3) <= 0.5 * cup
+    }
+}
+
 /// An object primitive. Cylinders and spheres have the cube's volume (and so its mass and
 /// density): the "equivalent size" of the shapes setting (thesis Table 4.4).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
