@@ -5,7 +5,7 @@
 //! - **The request.** Every episode draws R uniformly from [`AmountConfig::request_range`] of
 //!   its pile, from a stream of its own seed ([`request_for`]): the pile, the start and every
 //!   other draw are those of the same seed's pour-everything episode, so the two tasks meet the
-//!   same piles. A user's request replaces the draw ([`super::PourEnv::reset_with_request`]).
+//!   same piles. A user's request replaces the draw (`[env.amount] request`).
 //! - **What the agent sees**: R and the box's load sensor, both in objects ÷ `count_scale`. The
 //!   sensor counts the objects within the box's walls (the scene's box count): the thesis's
 //!   code weighs the box, and the count is the weight over one object's, known per pile. An

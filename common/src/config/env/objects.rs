@@ -89,8 +89,8 @@ pub const MIN_SIDE: f32 = 0.005;
 pub const MAX_AMOUNT: u32 = 200;
 
 impl ObjectsConfig {
-    /// Checks the lists against the cup (`scene`): every amount 1 to [`MAX_AMOUNT`], every side
-    /// from [`MIN_SIDE`] to a third of the cup's bottom diameter, and the largest pile (most
+    /// Checks the lists against the cup (`scene`): every amount 1 to `MAX_AMOUNT` (200), every side
+    /// from `MIN_SIDE` (5 mm) to a third of the cup's bottom diameter, and the largest pile (most
     /// objects of the largest side) at most half the cup's volume in solid objects (a pile
     /// packs to about 60 %, so it fills about five sixths of the cup).
     pub fn validate(&self, scene: &super::SceneConfig) -> Result<(), String> {
