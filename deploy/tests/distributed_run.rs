@@ -260,6 +260,10 @@ fn bad_input_is_refused_with_a_clear_error() {
     assert!(!out.status.success());
     let log = std::fs::read_to_string(run_dir.join("logs/learner.log")).unwrap();
     assert!(log.contains("another agent config"), "{log}");
+    assert!(
+        log.contains("obs: \"nonvisual\" vs \"nonvisual-kappa\""),
+        "{log}"
+    );
     assert!(String::from_utf8_lossy(&out.stderr).contains("learner exited while starting"));
 }
 

@@ -257,8 +257,8 @@ fn a_run_resumes_from_its_checkpoint() {
     let mut other = small();
     other.agent.td3.tau = 0.5;
     let err = serial::train(&other, &run_dir, &Limits::default(), |_| {}).unwrap_err();
-    assert!(
-        format!("{err:#}").contains("another agent config"),
-        "{err:#}"
-    );
+    // The refusal names what differs, the checkpoint's value first.
+    let text = format!("{err:#}");
+    assert!(text.contains("another agent config"), "{text}");
+    assert!(text.contains("td3.tau: 0.01 vs 0.5"), "{text}");
 }

@@ -142,15 +142,13 @@ pub enum TrainerError {
     },
     /// The newest checkpoint holds another agent than the run's config asks for.
     #[error(
-        "{checkpoint} was trained with another agent config ({found}) than this run asks for ({wanted}); use a new run directory"
+        "{checkpoint} was trained with another agent config than this run asks for ({differences}); use a new run directory, or start this one with the config it was trained with"
     )]
     CheckpointMismatch {
         /// The checkpoint.
         checkpoint: PathBuf,
-        /// What it holds.
-        found: String,
-        /// What the config asks for.
-        wanted: String,
+        /// Every `[agent]` key whose value differs: `key: checkpoint's vs this run's`.
+        differences: String,
     },
 }
 
@@ -221,8 +219,7 @@ impl Trainer {
             if agent.config() != &config.agent {
                 return Err(TrainerError::CheckpointMismatch {
                     checkpoint: found,
-                    found: format!("{} {}", agent.config().algo, agent.config().obs),
-                    wanted: format!("{} {}", config.agent.algo, config.agent.obs),
+                    differences: agent_differences(agent.config(), &config.agent),
                 });
             }
             if !optimisers {
@@ -670,6 +667,55 @@ impl Trainer {
             source,
         })?;
         Ok(self.latest.clone())
+    }
+}
+
+/// The `[agent]` keys whose values differ between a checkpoint's config and a run's, as
+/// `key: the checkpoint's vs the run's`, joined by "; " (dotted paths for nested tables).
+pub fn agent_differences(
+    checkpoint: &pour_common::config::AgentConfig,
+    run: &pour_common::config::AgentConfig,
+) -> String {
+    fn walk(prefix: &str, a: &toml::Value, b: &toml::Value, out: &mut Vec<String>) {
+        match (a, b) {
+            (toml::Value::Table(x), toml::Value::Table(y)) => {
+                let mut keys: Vec<&String> = x.keys().chain(y.keys()).collect();
+                keys.sort();
+                keys.dedup();
+                for k in keys {
+                    let key = if prefix.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{prefix}.{k}")
+                    };
+                    match (x.get(k), y.get(k)) {
+                        (Some(a), Some(b)) => walk(&key, a, b, out),
+                        (a, b) => out.push(format!(
+                            "{key}: {} vs {}",
+                            a.map_or("absent".into(), ToString::to_string),
+                            b.map_or("absent".into(), ToString::to_string)
+                        )),
+                    }
+                }
+            }
+            (a, b) if a != b => out.push(format!("{prefix}: {a} vs {b}")),
+            _ => {}
+        }
+    }
+    // Through the written text, so that an f32 reads as the config file writes it (0.01).
+    let value = |c: &pour_common::config::AgentConfig| {
+        toml::to_string(c)
+            .ok()
+            .and_then(|t| toml::from_str::<toml::Value>(&t).ok())
+    };
+    let mut out = Vec::new();
+    if let (Some(a), Some(b)) = (value(checkpoint), value(run)) {
+        walk("", &a, &b, &mut out);
+    }
+    if out.is_empty() {
+        "no key differs in its written form".into()
+    } else {
+        format!("the checkpoint's vs this run's: {}", out.join("; "))
     }
 }
 
