@@ -45,6 +45,9 @@ pub enum LearnerError {
     /// libtorch refused something (a shape).
     #[error("libtorch: {0}")]
     Torch(#[from] tch::TchError),
+    /// A checkpoint a new run was to start from (`train.init_from`) does not fit it.
+    #[error("--init-from: {0}")]
+    Init(String),
 }
 
 /// Tells glibc's allocator to keep freed memory for reuse instead of handing it back. An

@@ -230,10 +230,15 @@ impl Trainer {
             }
             (agent, state)
         } else {
-            (
-                algo::build(&config.agent, Device::Cpu)?,
-                TrainState::default(),
-            )
+            let mut agent = algo::build(&config.agent, Device::Cpu)?;
+            if let Some(init) = &config.train.init_from {
+                let report = checkpoint::init_from(agent.as_mut(), init)?;
+                eprintln!(
+                    "learner: a new run from the networks of {}: {report}",
+                    init.display()
+                );
+            }
+            (agent, TrainState::default())
         };
         // Versions continue after every one reserved before (a crashed learner may have
         // published past its last checkpoint).

@@ -108,11 +108,20 @@ pub struct TrainConfig {
     pub seed: u64,
     /// libtorch intra-op threads (1: deterministic and lets runs go side by side).
     pub torch_threads: i32,
+    /// A checkpoint whose networks a new run starts from (fine-tuning; `supervisor start
+    /// --init-from DIR`): its policy, and its critics and targets where it holds them (a
+    /// target it lacks starts as a copy of its network; a `models/*` policy has no critics,
+    /// which then start fresh). Its algorithm, observations and layer sizes must be the run's.
+    /// Adam and every counter start afresh. A run that resumes from its own checkpoint ignores
+    /// it. Absent (the default): fresh networks.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub init_from: Option<std::path::PathBuf>,
 }
 
 impl Default for TrainConfig {
     fn default() -> Self {
         Self {
+            init_from: None,
             max_episodes: 1000,
             patience: 200,
             min_episodes: 300,

@@ -42,6 +42,11 @@ pub struct StartArgs {
     /// Print the end-of-run summary as one JSON object.
     #[arg(long)]
     json: bool,
+    /// Start the new run's networks from this checkpoint (fine-tuning: a run's
+    /// `checkpoints/best`, or `models/…`): its policy, and its critics where it has them; its
+    /// algorithm, observations and layers must be the run's (`train.init_from`).
+    #[arg(long, value_name = "CHECKPOINT")]
+    init_from: Option<PathBuf>,
     /// Let other hosts join the run (`supervisor join ENDPOINT`) over zenoh at this endpoint
     /// only, `tcp/ADDR:PORT` (for example tcp/0.0.0.0:7447).
     #[arg(long, value_name = "tcp/ADDR:PORT")]
@@ -66,8 +71,38 @@ fn resolve_config(a: &StartArgs) -> Result<pour_common::RunConfig> {
         config.train.seed = seed;
         config.agent.seed = seed;
     }
+    if let Some(init) = &a.init_from {
+        if !init.join("agent.toml").is_file() || !init.join("policy.safetensors").is_file() {
+            anyhow::bail!(
+                "--init-from {}: not a checkpoint (it needs agent.toml and policy.safetensors)",
+                init.display()
+            );
+        }
+        // Absolute: the learner of a distributed run reads it from the run's config.toml.
+        config.train.init_from = Some(
+            init.canonicalize()
+                .with_context(|| format!("--init-from {}", init.display()))?,
+        );
+    }
     config.validate()?;
     Ok(config)
+}
+
+/// `--init-from` starts a new run: refused for a run directory that already holds one (it
+/// would resume and ignore the checkpoint).
+fn check_init_from(a: &StartArgs, run_dir: &std::path::Path) -> Result<()> {
+    let latest = pour_common::RunDir::new(run_dir).latest_checkpoint();
+    if let Some(init) = &a.init_from
+        && latest.exists()
+    {
+        anyhow::bail!(
+            "--init-from {} starts a new run, but {} already holds one ({}): give a new --run-dir",
+            init.display(),
+            run_dir.display(),
+            latest.display()
+        );
+    }
+    Ok(())
 }
 
 fn default_run_dir(a: &StartArgs, c: &pour_common::RunConfig) -> PathBuf {
@@ -120,6 +155,10 @@ pub fn distributed(a: &StartArgs) -> ExitCode {
         }
     };
     let run_dir = default_run_dir(a, &config);
+    if let Err(e) = check_init_from(a, &run_dir) {
+        eprintln!("error: {e:#}");
+        return ExitCode::FAILURE;
+    }
     let label = format!(
         "{} {} ({} actors)",
         config.agent.algo, config.agent.obs, a.actors
@@ -202,6 +241,7 @@ pub fn serial(a: &StartArgs) -> Result<bool> {
     }
     let config = resolve_config(a)?;
     let run_dir = default_run_dir(a, &config);
+    check_init_from(a, &run_dir)?;
     let duration = duration_arg(a.duration)?;
     let episodes = episodes_arg(a.episodes)?;
     eprintln!(
