@@ -104,11 +104,15 @@ pub fn amount_scripted(
 ) -> impl FnMut(&[f32], [f32; 2]) -> Action + use<> {
     let c = env.config();
     let layout = c.obs.layout();
-    let (request_at, load_at, cup_at) = (
-        layout.offset(pour_common::ObsField::Request),
-        layout.offset(pour_common::ObsField::Load),
-        layout.offset(pour_common::ObsField::CupLoad),
-    );
+    use pour_common::ObsField;
+    let [theta_at, omega_at, request_at, load_at, cup_at] = [
+        ObsField::Theta,
+        ObsField::Omega,
+        ObsField::Request,
+        ObsField::Load,
+        ObsField::CupLoad,
+    ]
+    .map(|f| layout.offset(f));
     let mut pile: Option<f32> = None;
     let (scale, domega_max, omega0) = (c.amount.count_scale, c.delta_omega_max(), c.omega_initial);
     let mut go = scripted(Some(at));
@@ -127,10 +131,8 @@ pub fn amount_scripted(
         };
         stopping |= counted + lead as f32 >= request;
         let mut a = go(obs, cup);
-        let (theta, now) = (
-            obs.first().copied().unwrap_or(0.0),
-            obs.get(1).copied().unwrap_or(omega),
-        );
+        let at = |i: Option<usize>, or: f32| i.and_then(|i| obs.get(i)).copied().unwrap_or(or);
+        let (theta, now) = (at(theta_at, 0.0), at(omega_at, omega));
         let speed = if theta > -slow_from { omega0 } else { omega };
         let want = if stopping { domega_max } else { speed - now };
         a.domega = want.clamp(-domega_max, domega_max);
@@ -238,23 +240,29 @@ pub struct AmountSummary {
 impl AmountSummary {
     /// The figures of the episodes with a request (`None` when none had one).
     pub fn of(results: &[Episode]) -> Option<AmountSummary> {
-        let asked: Vec<(f64, f64)> = results
+        // (in box − R, |in box − R|, R) of each episode with a request.
+        let asked: Vec<(f64, f64, f64)> = results
             .iter()
-            .filter_map(|r| r.request.map(|q| (f64::from(r.in_box), f64::from(q))))
+            .filter_map(|r| {
+                let (q, e) = (r.request?, r.abs_error()?);
+                Some((
+                    f64::from(r.in_box) - f64::from(q),
+                    f64::from(e),
+                    f64::from(q),
+                ))
+            })
             .collect();
         if asked.is_empty() {
             return None;
         }
         let n = asked.len() as f64;
-        let share = |f: &dyn Fn(f64) -> bool| {
-            asked.iter().filter(|(b, q)| f((b - q).abs())).count() as f64 / n
-        };
+        let mean = |f: &dyn Fn(&(f64, f64, f64)) -> f64| asked.iter().map(f).sum::<f64>() / n;
         Some(AmountSummary {
-            mean_abs_error: asked.iter().map(|(b, q)| (b - q).abs()).sum::<f64>() / n,
-            exact: share(&|e| e == 0.0),
-            within_one: share(&|e| e <= 1.0),
-            mean_relative_error: asked.iter().map(|(b, q)| (b - q).abs() / q).sum::<f64>() / n,
-            mean_signed_error: asked.iter().map(|(b, q)| b - q).sum::<f64>() / n,
+            mean_abs_error: mean(&|a| a.1),
+            exact: mean(&|a| f64::from(u8::from(a.1 == 0.0))),
+            within_one: mean(&|a| f64::from(u8::from(a.1 <= 1.0))),
+            mean_relative_error: mean(&|a| a.1 / a.2),
+            mean_signed_error: mean(&|a| a.0),
         })
     }
 }

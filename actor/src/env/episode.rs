@@ -21,7 +21,7 @@ use rapier3d::prelude::*;
 use super::actions::Action;
 use super::amount::{self, AmountEnd};
 use super::arm::{self, ArmConfig, PlanePose};
-use super::observation::{self, ObsSource};
+use super::observation::{self, AmountReading, ObsSource};
 use super::reach::Reach;
 use super::reward::{Movement, Rewards, Settlement};
 use super::scene::{Scene, SceneGeometry};
@@ -223,7 +223,7 @@ impl PourEnv {
 
     /// The amount task's request of the running (or last) episode (`None` in other modes).
     pub fn request(&self) -> Option<u32> {
-        self.amount.map(|a| a.request)
+        self.amount.map(|a| a.reading.request)
     }
 
     /// Like [`PourEnv::reset`], but the cup starts upright with its centre at `start` (y, z,
@@ -339,8 +339,11 @@ impl PourEnv {
             };
             let counts = self.scene.as_ref().expect("set above").count();
             self.amount = Some(AmountState {
-                request,
-                load: counts.in_box,
+                reading: AmountReading {
+                    request,
+                    in_box: counts.in_box,
+                    in_cup: counts.in_cup,
+                },
                 paid: 0,
                 turned: false,
             });
@@ -438,9 +441,9 @@ impl PourEnv {
                     AmountCredit::Box => counts.in_box,
                     AmountCredit::Poured => counts.total() - counts.in_cup,
                 };
-                reward += amount::load_reward(&c.amount, a.request, a.paid, counted);
+                reward += amount::load_reward(&c.amount, a.reading.request, a.paid, counted);
                 a.paid = counted;
-                a.load = counts.in_box;
+                (a.reading.in_box, a.reading.in_cup) = (counts.in_box, counts.in_cup);
                 a.turned |= amount::turned(&c.amount, after.theta as f32);
                 amount::ends_upright(&c.amount, a.turned, after.theta as f32) || counts.in_cup == 0
             }
@@ -460,14 +463,14 @@ impl PourEnv {
             reward += match self.amount.as_mut() {
                 Some(a) => {
                     let end = AmountEnd {
-                        request: a.request,
+                        request: a.reading.request,
                         in_box: counts_out.in_box,
                         paid: a.paid,
                         outliers: counts_out.outliers,
                         total: counts_out.total(),
                         timed_out: truncated,
                     };
-                    a.load = counts_out.in_box;
+                    (a.reading.in_box, a.reading.in_cup) = (counts_out.in_box, counts_out.in_cup);
                     amount::settlement(&c.amount, &c.rewards, &end)
                 }
                 None => c.rewards.settlement(&Settlement {
@@ -492,7 +495,7 @@ impl PourEnv {
             physics_steps: (scene.world.steps() - physics_before) as u32,
             cup: [after.y as f32, after.z as f32],
             pile: self.pile,
-            request: self.amount.map(|a| a.request),
+            request: self.amount.map(|a| a.reading.request),
         };
         Ok(Step {
             observation: self.observe(),
@@ -530,7 +533,7 @@ impl PourEnv {
                 cam1: &c.cam1,
                 cam2: &c.cam2,
                 cam2_exposure: self.cam2_exposure.as_ref(),
-                amount: self.amount.map(|a| (a.request, a.load)),
+                amount: self.amount.map(|a| a.reading),
                 count_scale: c.amount.count_scale,
             },
         )
@@ -540,10 +543,8 @@ impl PourEnv {
 /// The amount task's state of an episode.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 struct AmountState {
-    /// The request R.
-    request: u32,
-    /// The box's count (the load sensor's reading) after the last step.
-    load: u32,
+    /// The request and the two load sensors' counts after the last step (what it observes).
+    reading: AmountReading,
     /// The count the step rewards paid up to (`[env.amount] credit`).
     paid: u32,
     /// Whether the cup has turned past `turned_deg` in this episode.

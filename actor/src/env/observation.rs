@@ -30,11 +30,23 @@ pub(super) struct ObsSource<'a> {
     /// Cam2's reading over the last step, when its exposure is a step's (else Cam2 reads the
     /// scene now).
     pub cam2_exposure: Option<&'a [f32; super::sensors::cam2::SECTIONS]>,
-    /// The amount task's request and the box's count, objects (`None` in other modes, and
-    /// before the first reset: both read 0; the cup's count is the scene's).
-    pub amount: Option<(u32, u32)>,
-    /// Divides the two counts (`[env.amount] count_scale`).
+    /// The amount task's request and load sensors (`None` in other modes, and before the
+    /// first reset: all read 0).
+    pub amount: Option<AmountReading>,
+    /// Divides the three counts (`[env.amount] count_scale`).
     pub count_scale: f32,
+}
+
+/// What the amount task's observation reads, objects: the request and the two load sensors
+/// after the last step (the counts the step already took).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub(super) struct AmountReading {
+    /// The request R.
+    pub request: u32,
+    /// Objects in the box.
+    pub in_box: u32,
+    /// Objects in the cup.
+    pub in_cup: u32,
 }
 
 /// The observation of `mode`: each of the mode's fields in layout order.
@@ -64,15 +76,14 @@ pub(super) fn observe(mode: ObsMode, src: &ObsSource<'_>) -> Vec<f32> {
             },
             ObsField::Kappa => obs.push(src.pile.map_or(0.0, |p| p.kappa()) * src.kappa_scale),
             ObsField::Request => {
-                obs.push(src.amount.map_or(0.0, |(r, _)| r as f32) / src.count_scale)
+                obs.push(src.amount.map_or(0.0, |a| a.request as f32) / src.count_scale)
             }
-            ObsField::Load => obs.push(src.amount.map_or(0.0, |(_, l)| l as f32) / src.count_scale),
-            ObsField::CupLoad => obs.push(
-                src.scene
-                    .filter(|_| src.amount.is_some())
-                    .map_or(0.0, |s| s.count().in_cup as f32)
-                    / src.count_scale,
-            ),
+            ObsField::Load => {
+                obs.push(src.amount.map_or(0.0, |a| a.in_box as f32) / src.count_scale)
+            }
+            ObsField::CupLoad => {
+                obs.push(src.amount.map_or(0.0, |a| a.in_cup as f32) / src.count_scale)
+            }
         }
         // The sensors' sizes are the layout's constants; a mismatch is a bug, not bad input.
         assert_eq!(
