@@ -3,11 +3,11 @@
 //! from its own seeded generator.
 use pour_common::config::{ExploreConfig, NoiseConfig};
 use rand::Rng;
-use rand::rngs::StdRng;
+use pour_common::stream::Stream;
 use rand_distr::StandardNormal;
 
 /// One draw of N(0, 1) (`rand_distr`'s ziggurat sampler).
-pub fn standard_normal(rng: &mut StdRng) -> f32 {
+pub fn standard_normal(rng: &mut Stream) -> f32 {
     rng.sample(StandardNormal)
 }
 
@@ -45,7 +45,7 @@ impl OuNoise {
     }
 
     /// Advances the process one step and returns the clipped noise.
-    pub fn sample(&mut self, rng: &mut StdRng) -> Vec<f32> {
+    pub fn sample(&mut self, rng: &mut Stream) -> Vec<f32> {
         let sq = self.dt.sqrt();
         self.state
             .iter_mut()
@@ -132,7 +132,7 @@ impl Exploration {
     }
 
     /// Noise to add to a continuous action (zeros when greedy or discrete).
-    pub fn noise(&mut self, rng: &mut StdRng, dim: usize) -> Vec<f32> {
+    pub fn noise(&mut self, rng: &mut Stream, dim: usize) -> Vec<f32> {
         match self {
             Exploration::Ou(n) => n.sample(rng),
             Exploration::Gaussian { sigma, clip, dim } => (0..*dim)
@@ -143,7 +143,7 @@ impl Exploration {
     }
 
     /// The discrete action to take given the greedy one, after `step` actor steps.
-    pub fn discrete(&mut self, rng: &mut StdRng, greedy: usize, n: usize, step: u64) -> usize {
+    pub fn discrete(&mut self, rng: &mut Stream, greedy: usize, n: usize, step: u64) -> usize {
         let Exploration::EpsilonGreedy {
             config,
             repeat,
@@ -177,11 +177,11 @@ impl Exploration {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rand::SeedableRng;
+    
 
     #[test]
     fn ou_noise_reverts_to_the_mean_and_is_clipped() {
-        let mut rng = StdRng::seed_from_u64(3);
+        let mut rng = pour_common::stream::seeded(3);
         // No diffusion: from x0 the state decays as (1 − θdt)^n.
         let mut n = OuNoise::new(1, 0.15, 0.0, 0.01, 0.05);
         n.state[0] = 1.0;
@@ -212,11 +212,11 @@ mod tests {
 
     #[test]
     fn epsilon_greedy_explores_as_the_schedule_says() {
-        let mut rng = StdRng::seed_from_u64(5);
+        let mut rng = pour_common::stream::seeded(5);
         let e = Exploration::epsilon_greedy(ExploreConfig::default());
         let other = |step| {
             let mut e = e.clone();
-            let mut r = StdRng::seed_from_u64(step);
+            let mut r = pour_common::stream::seeded(step);
             (0..10_000)
                 .filter(|_| e.discrete(&mut r, 4, 9, step) != 4)
                 .count() as f32
@@ -237,7 +237,7 @@ mod tests {
             ..ExploreConfig::default()
         };
         let mut e = Exploration::epsilon_greedy(config);
-        let mut rng = StdRng::seed_from_u64(11);
+        let mut rng = pour_common::stream::seeded(11);
         // At ε = 1 every step explores: runs of one action, their lengths zeta(2)-distributed
         // (P(1) = 1/ζ(2) ≈ 0.61 for the untruncated law), some of them long.
         let picks: Vec<usize> = (0..20_000).map(|_| e.discrete(&mut rng, 0, 9, 0)).collect();

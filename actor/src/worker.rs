@@ -6,8 +6,8 @@
 use pour_agent::{AgentConfig, Decision, Policy};
 use pour_common::config::ExploreConfig;
 use pour_common::{Episode, RunConfig, Transition, TransitionSink, WeightSource};
-use rand::rngs::StdRng;
-use rand::{Rng, SeedableRng};
+use pour_common::stream::Stream;
+use rand::Rng;
 
 use crate::env::{Action, EnvError, PourEnv, actions};
 use crate::explore::Exploration;
@@ -51,7 +51,7 @@ pub struct Chooser {
     pub policy: Policy,
     /// How to explore.
     pub exploration: Exploration,
-    rng: StdRng,
+    rng: Stream,
     warmup_steps: u64,
 }
 
@@ -71,7 +71,7 @@ impl Chooser {
         Ok(Chooser {
             policy: Policy::new(config)?,
             exploration,
-            rng: StdRng::seed_from_u64(seed),
+            rng: pour_common::stream::seeded(seed),
             warmup_steps: explore.warmup_steps,
         })
     }
@@ -81,7 +81,7 @@ impl Chooser {
         Chooser {
             policy,
             exploration: Exploration::Greedy,
-            rng: StdRng::seed_from_u64(0),
+            rng: pour_common::stream::seeded(0),
             warmup_steps: 0,
         }
     }
@@ -214,12 +214,22 @@ impl ActorWorker {
         self.obs = None;
     }
 
+    /// Where the exploration stream stands (for the checkpoint of a serial run).
+    pub fn stream_position(&self) -> u128 {
+        pour_common::stream::position(&self.chooser.rng)
+    }
+
+    /// Puts the exploration stream back at `position` (a resumed serial run).
+    pub fn set_stream_position(&mut self, position: u128) {
+        self.chooser.rng.set_word_pos(position);
+    }
+
     /// Resets the environment for the episode seeded `episode_seed`: an exploring start for a
     /// `random_starts` share of episodes (drawn from a stream of the episode's seed, so the
     /// chooser's stream and every other episode stay as they were), the nominal start otherwise.
     fn reset_env(&mut self) -> Result<Vec<f32>, WorkerError> {
         if self.random_starts > 0.0 {
-            let mut rng = StdRng::seed_from_u64(self.episode_seed ^ 0x5354_4152_5453);
+            let mut rng = pour_common::stream::seeded(self.episode_seed ^ 0x5354_4152_5453);
             if rng.random::<f32>() < self.random_starts {
                 let start = self.env.random_start(&mut rng);
                 // Drawn after the start, so the start is the same with or without it.

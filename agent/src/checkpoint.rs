@@ -40,6 +40,18 @@ pub struct TrainState {
     pub validations: u64,
     /// Validations since the best one (early stopping with validation counts these too).
     pub validations_since_best: u64,
+    /// The recent window of finished episodes, (outliers, reward), oldest first: a resumed run
+    /// goes on with the window (and so the `metrics.csv` means and the reward-based early
+    /// stopping) the stopped one had. Empty in checkpoints from before it was kept.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub recent: Vec<[f64; 2]>,
+    /// Where the run's random streams stood ([`pour_common::stream`] positions) by name:
+    /// `agent` (TD3's target noise), and in serial runs `explore` (the actor's exploration
+    /// noise) and `sampler` (the replay's batch sampling). A resumed serial run puts them back,
+    /// so it draws what the uninterrupted run would have. Empty in older checkpoints (the
+    /// streams then start again).
+    #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub streams: std::collections::BTreeMap<String, u128>,
 }
 
 fn err(path: &Path, e: impl std::fmt::Display) -> AgentError {

@@ -24,13 +24,13 @@
 #![allow(clippy::assign_op_pattern)]
 use pour_common::ObsLayout;
 use rand::Rng;
-use rand::rngs::StdRng;
+use pour_common::stream::Stream;
 use tch::{Tensor, nn, nn::Module};
 
 use crate::NetConfig;
 
 /// A linear layer initialised U(±1/√fan_in) from `rng`.
-pub fn uniform_linear(p: nn::Path, input: usize, output: usize, rng: &mut StdRng) -> nn::Linear {
+pub fn uniform_linear(p: nn::Path, input: usize, output: usize, rng: &mut Stream) -> nn::Linear {
     uniform_linear_within(p, input, output, None, rng)
 }
 
@@ -41,7 +41,7 @@ pub fn uniform_linear_within(
     input: usize,
     output: usize,
     bound: Option<f32>,
-    rng: &mut StdRng,
+    rng: &mut Stream,
 ) -> nn::Linear {
     let bound = bound.unwrap_or(1.0 / (input as f32).sqrt());
     let mut draw =
@@ -66,7 +66,7 @@ struct Dense {
 }
 
 impl Dense {
-    fn new(p: &nn::Path, input: usize, cfg: &NetConfig, rng: &mut StdRng) -> Dense {
+    fn new(p: &nn::Path, input: usize, cfg: &NetConfig, rng: &mut Stream) -> Dense {
         let [h1, h2] = cfg.hidden;
         let ln = |name: &str, n: usize| {
             cfg.layer_norm
@@ -108,7 +108,7 @@ impl Trunk {
         layout: ObsLayout,
         extra: usize,
         cfg: &NetConfig,
-        rng: &mut StdRng,
+        rng: &mut Stream,
     ) -> Trunk {
         Trunk {
             layout,
@@ -150,7 +150,7 @@ impl KappaBranch {
         layout: ObsLayout,
         out: usize,
         cfg: &NetConfig,
-        rng: &mut StdRng,
+        rng: &mut Stream,
     ) -> Option<Self> {
         layout.kappa.then(|| KappaBranch {
             offset: layout.kappa_offset() as i64,
@@ -187,7 +187,7 @@ impl ActorNet {
         layout: ObsLayout,
         bounds: &[f32],
         cfg: &NetConfig,
-        rng: &mut StdRng,
+        rng: &mut Stream,
     ) -> Self {
         let n = bounds.len();
         ActorNet {
@@ -232,7 +232,7 @@ impl CriticNet {
         layout: ObsLayout,
         bounds: &[f32],
         cfg: &NetConfig,
-        rng: &mut StdRng,
+        rng: &mut Stream,
     ) -> Self {
         let inv: Vec<f32> = bounds.iter().map(|b| 1.0 / b).collect();
         let kappa = (cfg.critic_kappa && layout.kappa).then(|| layout.kappa_offset() as i64);
@@ -282,7 +282,7 @@ impl QNet {
         n: usize,
         cfg: &NetConfig,
         still: Option<(usize, f32)>,
-        rng: &mut StdRng,
+        rng: &mut Stream,
     ) -> Self {
         // Drawn in the order trunk, head, κ branch, as always.
         let trunk = Trunk::new(p, layout, 0, cfg, rng);
@@ -319,7 +319,7 @@ impl QNet {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rand::SeedableRng;
+    
 
     /// The largest |action| / bound of a fresh actor over a spread of observations.
     fn largest_initial_action(output_init: f32) -> f64 {
@@ -334,7 +334,7 @@ mod tests {
             layout,
             &[0.1, 0.1],
             &cfg,
-            &mut StdRng::seed_from_u64(0),
+            &mut pour_common::stream::seeded(0),
         );
         let obs = Tensor::rand(
             [256, layout.dim() as i64],
@@ -374,7 +374,7 @@ mod tests {
                 9,
                 &NetConfig::default(),
                 still,
-                &mut StdRng::seed_from_u64(0),
+                &mut pour_common::stream::seeded(0),
             );
             tch::no_grad(|| q.forward(&obs))
         };
@@ -408,7 +408,7 @@ mod tests {
                 layout,
                 &[0.1, 0.1],
                 &cfg,
-                &mut StdRng::seed_from_u64(0),
+                &mut pour_common::stream::seeded(0),
             );
             let mut obs = vec![0.1f32; layout.dim()];
             obs[layout.kappa_offset()] = kappa as f32;

@@ -2,8 +2,6 @@
 //! network (Double-DQN), built from an [`AgentConfig`] and fed flat weights from the learner or
 //! a checkpoint. Built from the same seed, it starts with exactly the agent's initial weights.
 use pour_common::Weights;
-use rand::SeedableRng;
-use rand::rngs::StdRng;
 use tch::nn::VarStore;
 use tch::{Device, Tensor};
 
@@ -43,7 +41,7 @@ impl Policy {
     /// A policy with the initial weights an agent of `config` starts from (version 0).
     pub fn new(config: &AgentConfig) -> Result<Policy, AgentError> {
         config.validate()?;
-        let mut rng = StdRng::seed_from_u64(config.seed);
+        let mut rng = pour_common::stream::seeded(config.seed);
         let vs = VarStore::new(Device::Cpu);
         let layout = config.obs.layout();
         let net = if config.algo.discrete() {

@@ -16,6 +16,7 @@ pub mod iox;
 pub mod layout;
 pub mod rundir;
 pub mod spec;
+pub mod stream;
 pub mod summary;
 pub mod transition;
 pub mod wire;

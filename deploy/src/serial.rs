@@ -8,7 +8,12 @@
 //! the run directory gets what every mode writes: `config.toml` (resolved), `metrics.csv` (one
 //! row per episode), `checkpoints/latest`, `checkpoints/best` (best early-stopping score) and
 //! the MCAP transition log `log/*.mcap` (same format as the replay service's). A run directory
-//! that already holds `checkpoints/latest` resumes from it.
+//! that already holds `checkpoints/latest` resumes from it (`supervisor start --resume`): the
+//! counters, networks and Adam from the checkpoint, the replay refilled from the run's log
+//! (the transitions of the episodes the checkpoint counts), and the exploration, sampling and
+//! target-noise streams where the checkpoint left them, so that a run stopped after an episode
+//! and resumed draws and learns exactly what the uninterrupted run would have (with uniform
+//! replay: prioritized replay's priorities are not logged, and start again at the maximum).
 use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -24,8 +29,6 @@ use pour_learner::source::BufferSource;
 use pour_learner::trainer::{BoxError, Trainer, Validation, Validator};
 use pour_replay::buffer::ReplayBuffer;
 use pour_replay::logger::TransitionLog;
-use rand::SeedableRng;
-use rand::rngs::StdRng;
 
 use pour_common::RunConfig;
 
@@ -63,6 +66,52 @@ pub struct Progress<'a> {
     pub losses: Option<&'a Losses>,
     /// The last greedy validation.
     pub validation: Option<&'a Validation>,
+}
+
+/// The serial run's streams in the checkpoint ([`pour_learner::TrainState::streams`]).
+const EXPLORE: &str = "explore";
+const SAMPLER: &str = "sampler";
+
+/// Refills a resumed run's replay from its log: the transitions of the `episodes` episodes its
+/// checkpoint counts (a killed session's later ones are left out: the resumed run plays them
+/// again). Says what it loaded, and warns when the log cannot give the whole buffer.
+fn refill_from_log(
+    config: &RunConfig,
+    run_dir: &Path,
+    replay: &mut ReplayBuffer,
+    episodes: u64,
+) -> Result<()> {
+    let log_dir = RunDir::new(run_dir).transition_log();
+    let files = pour_replay::refill::log_files(&log_dir, None);
+    if files.is_empty() {
+        eprintln!(
+            "warning: {} holds no transition log ({}): the resumed run's replay starts empty",
+            log_dir.display(),
+            if config.log.enabled {
+                "it was written with log.enabled = false, or removed"
+            } else {
+                "log.enabled = false"
+            }
+        );
+        return Ok(());
+    }
+    let layout = pour_replay::refill::Layout {
+        obs_mode: config.agent.obs.name(),
+        algo: config.agent.algo.name(),
+        action_dim: config.agent.algo.stored_action_dim(config.agent.obs),
+    };
+    let r = pour_replay::refill::refill(replay, &files, layout, |t| t.episode < episodes)
+        .with_context(|| format!("refilling the replay from {}", log_dir.display()))?;
+    eprintln!(
+        "resumed at episode {episodes}: replay refilled with {r} ({} held)",
+        replay.len()
+    );
+    if config.replay.prioritized {
+        eprintln!(
+            "note: prioritized replay's priorities are not logged: the refilled transitions start at the maximum priority"
+        );
+    }
+    Ok(())
 }
 
 /// Greedy validation in the serial process: its own environment of the run's setting.
@@ -118,6 +167,7 @@ pub fn train(
 ) -> Result<RunSummary> {
     let dir = RunDir::new(run_dir);
     let lock = dir.lock("supervisor start --serial")?;
+    let resuming = pour_learner::checkpoint::resolve(&dir.latest_checkpoint()).is_some();
     if let Some(old) = lock.took_over() {
         eprintln!("warning: took over the stale lock of {old}, which is gone");
     }
@@ -135,8 +185,18 @@ pub fn train(
     let mut worker = ActorWorker::new(0, config)?;
     let (episodes0, steps0) = (trainer.state().episodes, trainer.state().env_steps);
     worker.resume_at(episodes0, steps0);
-    // Replay sampling draws from its own stream, seeded by the run seed and the resume point.
-    let mut sample_rng = StdRng::seed_from_u64(t.seed ^ steps0.wrapping_mul(0x9E37));
+    // Replay sampling draws from its own stream, seeded by the run seed; a resumed run's goes
+    // on where the checkpoint left it (an older checkpoint's: seeded by the resume point).
+    let mut sample_rng = match trainer.stream(SAMPLER) {
+        Some(position) => pour_common::stream::at(t.seed, position),
+        None => pour_common::stream::seeded(t.seed ^ steps0.wrapping_mul(0x9E37)),
+    };
+    if let Some(position) = trainer.stream(EXPLORE) {
+        worker.set_stream_position(position);
+    }
+    if resuming {
+        refill_from_log(config, run_dir, &mut replay, episodes0)?;
+    }
     let mut log = TransitionLog::start(config, run_dir)?;
     let mut validator = SerialValidator::new(config)?;
 
@@ -199,6 +259,9 @@ pub fn train(
         let Some(result) = ended else { continue };
 
         log.episode(&result);
+        // Saved with any checkpoint this episode's end writes.
+        trainer.set_stream(EXPLORE, worker.stream_position());
+        trainer.set_stream(SAMPLER, pour_common::stream::position(&sample_rng));
         if trainer.validation_due() {
             trainer.validate(&mut validator)?;
         }
@@ -221,6 +284,8 @@ pub fn train(
             break reason;
         }
     };
+    trainer.set_stream(EXPLORE, worker.stream_position());
+    trainer.set_stream(SAMPLER, pour_common::stream::position(&sample_rng));
     let checkpoint = trainer.finish()?;
     let not_logged = log.finish()?;
     let window = trainer.window();

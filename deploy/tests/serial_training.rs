@@ -262,3 +262,119 @@ fn a_run_resumes_from_its_checkpoint() {
     assert!(text.contains("another agent config"), "{text}");
     assert!(text.contains("td3.tau: 0.01 vs 0.5"), "{text}");
 }
+
+/// Every file of a checkpoint directory, by name, with its bytes.
+fn checkpoint_files(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .map(|p| {
+            let name = p.file_name().unwrap().to_string_lossy().into_owned();
+            (name, std::fs::read(&p).unwrap())
+        })
+        .collect()
+}
+
+/// `supervisor start --serial ARGS` under a watchdog; returns stderr, failing on a non-zero
+/// exit.
+fn serial_start(args: &[&str]) -> String {
+    let mut cmd = Command::new(bin("supervisor"));
+    cmd.args(["start", "--serial"]).args(args);
+    let out = cmd
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    let pid = out.id();
+    std::thread::spawn(move || {
+        let _ = tx.send(out.wait_with_output());
+    });
+    let out = match rx.recv_timeout(Duration::from_secs(600)) {
+        Ok(out) => out.unwrap(),
+        Err(_) => {
+            let _ = Command::new("kill").args(["-9", &pid.to_string()]).status();
+            panic!("watchdog: {args:?} still running after 600 s; killed");
+        }
+    };
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(out.status.success(), "{args:?}: {stderr}");
+    stderr
+}
+
+/// `supervisor start ARGS` that must fail; returns stderr.
+fn refused(args: &[&str]) -> String {
+    let out = Command::new(bin("supervisor"))
+        .arg("start")
+        .args(args)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(!out.status.success(), "{args:?} was not refused: {stderr}");
+    stderr
+}
+
+#[test]
+fn a_run_stopped_and_resumed_equals_the_uninterrupted_one() {
+    let dir = tempfile::tempdir().unwrap();
+    // Validation every 2 episodes, so the validation state crosses the stop too; learning
+    // starts within the first episode, so the replay, the sampler, the exploration and TD3's
+    // target noise all carry state across it.
+    let mut c = small();
+    c.train.validate_every = 2;
+    c.train.validation_episodes = 2;
+    let config = dir.path().join("small.toml");
+    std::fs::write(&config, c.to_toml()).unwrap();
+    let config = config.to_str().unwrap();
+    let (whole, parts) = (dir.path().join("whole"), dir.path().join("parts"));
+    let (w, p) = (whole.to_str().unwrap(), parts.to_str().unwrap());
+    serial_start(&["--config", config, "--episodes", "6", "--run-dir", w]);
+    serial_start(&["--config", config, "--episodes", "3", "--run-dir", p]);
+
+    // Starting into it again without --resume is refused, saying what to do; with another
+    // seed, it says what differs too.
+    let text = refused(&["--serial", "--config", config, "--run-dir", p]);
+    assert!(text.contains("already holds a run"), "{text}");
+    assert!(text.contains("this start asks for the same config"), "{text}");
+    assert!(text.contains(&format!("--resume {p}")), "{text}");
+    let text = refused(&["--serial", "--config", config, "--seed", "9", "--run-dir", p]);
+    assert!(text.contains("train.seed: 0 vs 9"), "{text}");
+    // --resume takes the run's own config: a config or a seed beside it is refused.
+    refused(&["--serial", "--resume", p, "--config", config]);
+    let text = refused(&["--serial", "--resume", dir.path().to_str().unwrap()]);
+    assert!(text.contains("no run there"), "{text}");
+
+    let said = serial_start(&["--resume", p, "--episodes", "6"]);
+    assert!(said.contains("after 3 episodes"), "{said}");
+    assert!(said.contains("replay refilled with"), "{said}");
+    assert_eq!(metrics_without_time(&parts), metrics_without_time(&whole));
+    for ckpt in ["latest", "best"] {
+        let (a, b) = (
+            checkpoint_files(&whole.join("checkpoints").join(ckpt)),
+            checkpoint_files(&parts.join("checkpoints").join(ckpt)),
+        );
+        assert_eq!(
+            a.keys().collect::<Vec<_>>(),
+            b.keys().collect::<Vec<_>>(),
+            "{ckpt}"
+        );
+        for (name, bytes) in &a {
+            assert!(
+                bytes == &b[name],
+                "checkpoints/{ckpt}/{name} differs{}",
+                if name.ends_with(".json") {
+                    format!(
+                        ": {} vs {}",
+                        String::from_utf8_lossy(bytes),
+                        String::from_utf8_lossy(&b[name])
+                    )
+                } else {
+                    String::new()
+                }
+            );
+        }
+    }
+    // At its cap already: nothing to train, said, and a success.
+    let said = serial_start(&["--resume", p, "--episodes", "6"]);
+    assert!(said.contains("nothing to train"), "{said}");
+}

@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use pour_agent::checkpoint as format;
-pub use pour_agent::checkpoint::{TrainState, load_config, load_policy, load_state};
+pub use pour_agent::checkpoint::{TrainState, load_config, load_policy, load_state, resolve};
 use tch::Device;
 
 use crate::LearnerError;

@@ -11,8 +11,7 @@ use std::time::Instant;
 
 use pour_common::transition::NoActors;
 use pour_common::{BestValidation, Ending, RunConfig, RunDir, RunMode, RunSummary};
-use rand::SeedableRng;
-use rand::rngs::StdRng;
+
 
 use crate::source::{BufferSource, DumpError, load_dumps};
 use crate::trainer::{Trainer, TrainerError};
@@ -72,7 +71,7 @@ pub fn train(
     trainer.validate_by_time();
     dir.write_config(&run)?;
     // Sampling draws from the agent's seed, as the learner's own noise does.
-    let mut rng = StdRng::seed_from_u64(run.agent.seed);
+    let mut rng = pour_common::stream::seeded(run.agent.seed);
     let transitions = buffer.len() as u64;
     let mut source = BufferSource {
         buffer: &mut buffer,

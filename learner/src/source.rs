@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use pour_common::{Batch, RunConfig};
 use pour_replay::buffer::ReplayBuffer;
 use pour_replay::log::{self, LogError};
-use rand::rngs::StdRng;
+use pour_common::stream::Stream;
 
 use crate::trainer::{BatchSource, BoxError};
 
@@ -15,7 +15,7 @@ pub struct BufferSource<'a> {
     /// The buffer.
     pub buffer: &'a mut ReplayBuffer,
     /// The sampling stream.
-    pub rng: &'a mut StdRng,
+    pub rng: &'a mut Stream,
     /// Transitions needed before the first batch (`train.learning_starts`).
     pub min_len: usize,
 }

@@ -1,7 +1,7 @@
 //! Target networks (thesis eq. 3.4): soft and hard updates; and a seeded normal generator for
 //! TD3's target policy smoothing. Flattening a store lives in `pour_agent::params`.
 use rand::Rng;
-use rand::rngs::StdRng;
+use pour_common::stream::Stream;
 use rand_distr::StandardNormal;
 use tch::nn::VarStore;
 
@@ -37,7 +37,7 @@ pub fn hard_copy(target: &VarStore, source: &VarStore) {
 
 /// `n` draws of N(0, 1) from `rng` (`rand_distr`'s ziggurat sampler), so noise depends only
 /// on the agent's seed.
-pub fn normals(rng: &mut StdRng, n: usize) -> Vec<f32> {
+pub fn normals(rng: &mut Stream, n: usize) -> Vec<f32> {
     (0..n).map(|_| rng.sample(StandardNormal)).collect()
 }
 
@@ -45,7 +45,6 @@ pub fn normals(rng: &mut StdRng, n: usize) -> Vec<f32> {
 mod tests {
     use super::*;
     use pour_agent::params::flatten;
-    use rand::SeedableRng;
     use tch::Device;
 
     /// A store of one 2×3 variable whose row r holds `value · (r + 1)`.
@@ -97,7 +96,7 @@ mod tests {
 
     #[test]
     fn normals_have_unit_variance() {
-        let mut rng = StdRng::seed_from_u64(1);
+        let mut rng = pour_common::stream::seeded(1);
         let x = normals(&mut rng, 20_000);
         let mean = x.iter().sum::<f32>() / x.len() as f32;
         let var = x.iter().map(|v| (v - mean).powi(2)).sum::<f32>() / x.len() as f32;

@@ -42,6 +42,9 @@ use crate::{Agent, LearnerError, Losses, algo, params};
 /// beat the best).
 pub const METRICS_HEADER: &str = "episode,env_steps,updates,policy_version,seed,objects,side,in_box,in_cup,outliers,reward,steps,truncated,critic_loss,actor_loss,q_mean,wall_s,val_outliers,val_in_cup,val_reward,val_episodes";
 
+/// The name of the agent's random stream in [`TrainState::streams`].
+const AGENT_STREAM: &str = "agent";
+
 /// Policy versions reserved at a time (one small file write per block).
 pub const VERSION_BLOCK: u64 = 1000;
 
@@ -215,7 +218,10 @@ impl Trainer {
         fs::create_dir_all(&checkpoints).map_err(io(&checkpoints))?;
         let latest = dir.latest_checkpoint();
         let (agent, mut state) = if let Some(found) = pour_agent::checkpoint::resolve(&latest) {
-            let (agent, state, optimisers) = checkpoint::load_agent(&found, Device::Cpu)?;
+            let (mut agent, state, optimisers) = checkpoint::load_agent(&found, Device::Cpu)?;
+            if let Some(&position) = state.streams.get(AGENT_STREAM) {
+                agent.set_stream_position(position);
+            }
             if agent.config() != &config.agent {
                 return Err(TrainerError::CheckpointMismatch {
                     checkpoint: found,
@@ -262,6 +268,7 @@ impl Trainer {
         if new_metrics {
             writeln!(metrics, "{METRICS_HEADER}").map_err(io(&metrics_path))?;
         }
+        let recent = state.recent.iter().map(|&[o, r]| (o, r)).collect();
         Ok(Trainer {
             last_checkpoint_updates: agent.updates(),
             last_checkpoint_at: Instant::now(),
@@ -276,7 +283,7 @@ impl Trainer {
             latest,
             metrics,
             metrics_path,
-            recent: VecDeque::new(),
+            recent,
             batch: Batch::default(),
             last_losses: None,
             critic_sum: (0.0, 0),
@@ -492,7 +499,11 @@ impl Trainer {
     /// Reserves the next [`VERSION_BLOCK`] versions in `checkpoints/versions` (written
     /// atomically) before any of them is published.
     fn reserve_versions(&mut self) -> Result<(), TrainerError> {
-        let upto = self.state.policy_version + VERSION_BLOCK - 1;
+        self.write_reserved(self.state.policy_version + VERSION_BLOCK - 1)
+    }
+
+    /// Records in `checkpoints/versions` that versions up to `upto` may have been published.
+    fn write_reserved(&mut self, upto: u64) -> Result<(), TrainerError> {
         let tmp = self.versions_path.with_extension("tmp");
         let io = |path: &Path| {
             let path = path.to_owned();
@@ -649,9 +660,22 @@ impl Trainer {
         }
     }
 
+    /// Records where a random stream of the run stands (`explore`, `sampler`: the serial
+    /// run's), to be saved with the next checkpoint ([`TrainState::streams`]).
+    pub fn set_stream(&mut self, name: &str, position: u128) {
+        self.state.streams.insert(name.to_owned(), position);
+    }
+
+    /// Where the checkpoint this session resumed from left stream `name` (`None` for a fresh
+    /// run, or a checkpoint from before streams were kept).
+    pub fn stream(&self, name: &str) -> Option<u128> {
+        self.state.streams.get(name).copied()
+    }
+
     /// Writes `checkpoints/latest` now.
     pub fn save_latest(&mut self) -> Result<(), TrainerError> {
         self.state.updates = self.agent.updates();
+        self.record_resume_state();
         self.last_checkpoint_updates = self.agent.updates();
         self.last_checkpoint_at = Instant::now();
         checkpoint::save(
@@ -663,10 +687,23 @@ impl Trainer {
         Ok(())
     }
 
+    /// What a resumed session needs beside the counters: the recent window and the agent's
+    /// stream.
+    fn record_resume_state(&mut self) {
+        self.state.recent = self.recent.iter().map(|&(o, r)| [o, r]).collect();
+        if let Some(position) = self.agent.stream_position() {
+            self.state.streams.insert(AGENT_STREAM.to_owned(), position);
+        }
+    }
+
     /// Ends the session: the last `checkpoints/latest`, `metrics.csv` flushed. Returns the
     /// checkpoint's path.
     pub fn finish(&mut self) -> Result<PathBuf, TrainerError> {
         self.save_latest()?;
+        // Nothing was published past the checkpoint's version: the rest of the reserved
+        // block is given back, so a resumed run's versions go on right after it (as the
+        // uninterrupted run's would).
+        self.write_reserved(self.state.policy_version)?;
         self.metrics.flush().map_err(|source| TrainerError::Io {
             path: self.metrics_path.clone(),
             source,
@@ -681,42 +718,7 @@ pub fn agent_differences(
     checkpoint: &pour_common::config::AgentConfig,
     run: &pour_common::config::AgentConfig,
 ) -> String {
-    fn walk(prefix: &str, a: &toml::Value, b: &toml::Value, out: &mut Vec<String>) {
-        match (a, b) {
-            (toml::Value::Table(x), toml::Value::Table(y)) => {
-                let mut keys: Vec<&String> = x.keys().chain(y.keys()).collect();
-                keys.sort();
-                keys.dedup();
-                for k in keys {
-                    let key = if prefix.is_empty() {
-                        k.clone()
-                    } else {
-                        format!("{prefix}.{k}")
-                    };
-                    match (x.get(k), y.get(k)) {
-                        (Some(a), Some(b)) => walk(&key, a, b, out),
-                        (a, b) => out.push(format!(
-                            "{key}: {} vs {}",
-                            a.map_or("absent".into(), ToString::to_string),
-                            b.map_or("absent".into(), ToString::to_string)
-                        )),
-                    }
-                }
-            }
-            (a, b) if a != b => out.push(format!("{prefix}: {a} vs {b}")),
-            _ => {}
-        }
-    }
-    // Through the written text, so that an f32 reads as the config file writes it (0.01).
-    let value = |c: &pour_common::config::AgentConfig| {
-        toml::to_string(c)
-            .ok()
-            .and_then(|t| toml::from_str::<toml::Value>(&t).ok())
-    };
-    let mut out = Vec::new();
-    if let (Some(a), Some(b)) = (value(checkpoint), value(run)) {
-        walk("", &a, &b, &mut out);
-    }
+    let out = pour_common::config::differences(checkpoint, run);
     if out.is_empty() {
         "no key differs in its written form".into()
     } else {

@@ -323,8 +323,6 @@ mod tests {
     use pour_agent::nets::CriticNet;
     use pour_common::ObsMode;
     use pour_common::config::NetConfig;
-    use rand::SeedableRng;
-    use rand::rngs::StdRng;
     use tch::Device;
 
     /// Two critics built the TD3 way, two other ones (another seed), and a batch.
@@ -334,14 +332,14 @@ mod tests {
     ) -> (VarStore, VarStore, [CriticNet; 2], Tensor, Tensor) {
         let layout = mode.layout();
         let bounds = vec![0.1; mode.action_dim()];
-        let mut rng = StdRng::seed_from_u64(3);
+        let mut rng = pour_common::stream::seeded(3);
         let vs = VarStore::new(Device::Cpu);
         let nets = [
             CriticNet::new(&(vs.root() / "q1"), layout, &bounds, cfg, &mut rng),
             CriticNet::new(&(vs.root() / "q2"), layout, &bounds, cfg, &mut rng),
         ];
         let other = VarStore::new(Device::Cpu);
-        let mut rng = StdRng::seed_from_u64(4);
+        let mut rng = pour_common::stream::seeded(4);
         let _ = [
             CriticNet::new(&(other.root() / "q1"), layout, &bounds, cfg, &mut rng),
             CriticNet::new(&(other.root() / "q2"), layout, &bounds, cfg, &mut rng),

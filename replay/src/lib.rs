@@ -8,6 +8,7 @@
 //! - [`service`]: the replay service process (`replay run`): takes the actors' transitions over
 //!   iceoryx2, serves batches to the learner, applies priority updates, acknowledges what is
 //!   durable and recovers a restarted replay from its log.
+//! - [`refill`]: a resumed run's buffer refilled from the run's own log.
 //! - [`logger`]: the service's writer thread that appends every accepted transition and episode
 //!   to the run's MCAP log, rotating by size and counting what it had to drop.
 //! - [`log`]: the data format (MCAP, JSON Schema messages) of logs, dumps and offline data
@@ -20,6 +21,7 @@ pub mod buffer;
 pub mod limiter;
 pub mod log;
 pub mod logger;
+pub mod refill;
 pub mod selfcheck;
 pub mod service;
 pub mod sumtree;

@@ -179,7 +179,9 @@ pub struct TransitionLog {
 }
 
 impl TransitionLog {
-    /// Starts the log of `config`'s run in `run_dir` (files `serial-<unix time>-NNNN.mcap`).
+    /// Starts the log of `config`'s run in `run_dir` (files `serial-<unix time in ns>-NNNN.mcap`:
+    /// a session's files sort after the earlier sessions', as a resumed run's refill reads
+    /// them).
     pub fn start(
         config: &pour_common::RunConfig,
         run_dir: &Path,
@@ -198,7 +200,7 @@ impl TransitionLog {
         };
         let started = std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0, |d| d.as_secs());
+            .map_or(0, |d| d.as_nanos());
         let logger = Logger::start(
             &pour_common::RunDir::new(run_dir).transition_log(),
             &format!("serial-{started}"),

@@ -45,6 +45,9 @@ pub enum ServiceError {
     /// The run's config.
     #[error(transparent)]
     Config(#[from] ConfigError),
+    /// The run's earlier sessions' log could not refill the buffer.
+    #[error("refilling the replay from the run's log: {0}")]
+    Refill(#[from] crate::refill::RefillError),
     /// A prefill file holds transitions of another layout than the run's.
     #[error("prefill {path}: {message}")]
     PrefillMismatch {
@@ -74,6 +77,8 @@ pub struct Counters {
     pub priorities_refused: u64,
     /// Transitions loaded from prefill files.
     pub prefilled: u64,
+    /// Transitions of the run's earlier sessions loaded from its log (a resumed run).
+    pub refilled: u64,
     /// Transitions written to the log.
     pub logged: u64,
     /// Messages the log could not take (writer behind).
@@ -146,8 +151,14 @@ pub fn own_log_files(log_dir: &Path, prefix: &RunPrefix) -> Vec<std::path::PathB
 /// Runs the replay service of `prefix` with the run directory's config until a termination
 /// signal; returns its counters.
 ///
-/// With `recover`, it first loads the run's own log (see the module docs).
-pub fn serve(run_dir: &Path, prefix: &RunPrefix, recover: bool) -> Result<Counters, ServiceError> {
+/// With `recover`, it first loads the run's own log (see the module docs); with `refill` (a
+/// resumed run), before that the log of the run's earlier sessions ([`crate::refill`]).
+pub fn serve(
+    run_dir: &Path,
+    prefix: &RunPrefix,
+    recover: bool,
+    refill: bool,
+) -> Result<Counters, ServiceError> {
     let side = RunConfig::load_run(run_dir)?;
     let incarnation = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
@@ -185,26 +196,30 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, recover: bool) -> Result<Counte
     } else {
         Vec::new()
     };
+    let layout = crate::refill::Layout {
+        obs_mode: side.agent.obs.name(),
+        algo: side.agent.algo.name(),
+        action_dim,
+    };
     for file in &side.log.prefill {
         let c = log::read(file, false)?;
-        if c.meta.obs_mode != side.agent.obs.name() || c.meta.action_dim != action_dim {
-            return Err(ServiceError::PrefillMismatch {
+        layout
+            .check(&c.meta)
+            .map_err(|message| ServiceError::PrefillMismatch {
                 path: file.clone(),
-                message: format!(
-                    "holds {} transitions ({} actions of {}), this run is {} ({} actions of {})",
-                    c.meta.obs_mode,
-                    c.meta.algo,
-                    c.meta.action_dim,
-                    side.agent.obs,
-                    side.agent.algo,
-                    action_dim
-                ),
-            });
-        }
+                message,
+            })?;
         for t in &c.transitions {
             buffer.push(t)?;
             counters.prefilled += 1;
         }
+    }
+    if refill {
+        let own = format!("replay-{}-", prefix.as_str());
+        let files = crate::refill::log_files(&RunDir::new(run_dir).transition_log(), Some(&own));
+        let r = crate::refill::refill(&mut buffer, &files, layout, |_| true)?;
+        counters.refilled = r.transitions;
+        eprintln!("replay: refilled {r} (the run's earlier sessions)");
     }
     // Per actor, the latest (episode, step) the recovered log holds: a record sent again at or
     // before it is a duplicate (an actor's keys grow with every transition, across its
@@ -242,7 +257,10 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, recover: bool) -> Result<Counte
     let episodes = run::episodes(&node)?.receiver()?;
     let mut limiter =
         RateLimiter::new(side.limiter.clone(), batch_size, side.train.learning_starts)
-            .with_counts(counters.prefilled + counters.recovered, 0);
+            .with_counts(
+                counters.prefilled + counters.refilled + counters.recovered,
+                0,
+            );
     if recover {
         limiter = limiter.caught_up();
     }

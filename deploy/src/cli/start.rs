@@ -24,10 +24,18 @@ pub struct StartArgs {
     /// Config file (TOML); defaults to deploy/pour.toml.
     #[arg(long)]
     config: Option<PathBuf>,
-    /// Run directory; defaults to runs/ALGO-OBS-SECONDS (the start time, in seconds since 1970).
+    /// Run directory of a new run; defaults to runs/ALGO-OBS-SECONDS (the start time, in
+    /// seconds since 1970). A directory that already holds a run is refused: continue it with
+    /// --resume.
     #[arg(long)]
     run_dir: Option<PathBuf>,
-    /// Stop after this many episodes in all.
+    /// Continue the stopped run in RUN_DIR with its own config (its config.toml): counters,
+    /// episode numbers, policy versions, networks and Adam from checkpoints/latest, metrics.csv
+    /// appended, the replay refilled from the run's log. --episodes counts the run's episodes
+    /// in all; --actors, --duration and --listen still apply.
+    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["run_dir", "config", "algo", "obs", "seed", "init_from"])]
+    resume: Option<PathBuf>,
+    /// Stop after this many episodes in all (a resumed run's earlier ones included).
     #[arg(long)]
     episodes: Option<u64>,
     /// Stop after this many seconds.
@@ -88,21 +96,114 @@ fn resolve_config(a: &StartArgs) -> Result<pour_common::RunConfig> {
     Ok(config)
 }
 
-/// `--init-from` starts a new run: refused for a run directory that already holds one (it
-/// would resume and ignore the checkpoint).
-fn check_init_from(a: &StartArgs, run_dir: &std::path::Path) -> Result<()> {
-    let latest = pour_common::RunDir::new(run_dir).latest_checkpoint();
-    if let Some(init) = &a.init_from
-        && latest.exists()
-    {
-        anyhow::bail!(
-            "--init-from {} starts a new run, but {} already holds one ({}): give a new --run-dir",
-            init.display(),
+/// The run a `start` trains: its config and directory, and the episodes it already has when
+/// it continues one (`--resume`).
+struct Target {
+    config: pour_common::RunConfig,
+    run_dir: PathBuf,
+    /// `Some(episodes it has)` for a resumed run.
+    resumed: Option<u64>,
+}
+
+/// Episodes of the run in `run_dir` by its checkpoint (0 without one).
+fn episodes_done(run_dir: &std::path::Path) -> u64 {
+    pour_learner::checkpoint::resolve(&pour_common::RunDir::new(run_dir).latest_checkpoint())
+        .and_then(|c| pour_learner::checkpoint::load_state(&c).ok())
+        .map_or(0, |s| s.episodes)
+}
+
+/// Whether `run_dir` holds a run: its config, its metrics or a checkpoint.
+fn holds_run(run_dir: &std::path::Path) -> bool {
+    let d = pour_common::RunDir::new(run_dir);
+    d.config().is_file()
+        || d.metrics().is_file()
+        || pour_learner::checkpoint::resolve(&d.latest_checkpoint()).is_some()
+}
+
+/// Resolves what `start` trains: a resumed run with its own config, or a new one in a
+/// directory that holds no run yet (refused otherwise, saying what differs and what to do).
+fn target(a: &StartArgs) -> Result<Target> {
+    if let Some(dir) = &a.resume {
+        if !pour_common::RunDir::new(dir).config().is_file() {
+            bail!(
+                "--resume {}: no run there (no config.toml); start one with --run-dir {}",
+                dir.display(),
+                dir.display()
+            );
+        }
+        let config = pour_common::RunConfig::load_run(dir)
+            .with_context(|| format!("--resume {}: its config", dir.display()))?;
+        config.validate()?;
+        let done = episodes_done(dir);
+        eprintln!(
+            "resuming {}: {} {}, seed {}, after {done} episodes (its config.toml)",
+            dir.display(),
+            config.agent.algo,
+            config.agent.obs,
+            config.train.seed
+        );
+        return Ok(Target {
+            config,
+            run_dir: dir.clone(),
+            resumed: Some(done),
+        });
+    }
+    let config = resolve_config(a)?;
+    let run_dir = default_run_dir(a, &config);
+    if holds_run(&run_dir) {
+        let stored = pour_common::RunConfig::load_run(&run_dir).ok();
+        let what = stored.as_ref().map_or(String::new(), |c| {
+            format!(
+                " ({} {}, seed {}, {} episodes)",
+                c.agent.algo,
+                c.agent.obs,
+                c.train.seed,
+                episodes_done(&run_dir)
+            )
+        });
+        let differs = match &stored {
+            Some(c) => {
+                let d = pour_common::config::differences(c, &config);
+                if d.is_empty() {
+                    "this start asks for the same config".to_owned()
+                } else {
+                    format!("this start's config differs (the run's vs this one's): {}", d.join("; "))
+                }
+            }
+            None => "its config.toml is missing or unreadable".to_owned(),
+        };
+        let fresh = if a.init_from.is_some() {
+            "--init-from starts a new run: give a new --run-dir"
+        } else {
+            "to continue it: supervisor start --resume DIR (with its own config); for a new run: a new --run-dir, or remove DIR"
+        };
+        bail!(
+            "{} already holds a run{what}; {differs}. {}",
             run_dir.display(),
-            latest.display()
+            fresh.replace("DIR", &run_dir.display().to_string())
         );
     }
-    Ok(())
+    Ok(Target {
+        config,
+        run_dir,
+        resumed: None,
+    })
+}
+
+/// The episode cap in all, and whether a resumed run has reached it already (said, and
+/// nothing to train).
+fn reached(t: &Target, episodes: Option<u64>) -> bool {
+    let cap = episodes.unwrap_or(t.config.train.max_episodes);
+    match t.resumed {
+        Some(done) if done >= cap => {
+            eprintln!(
+                "{} already has {done} episodes (the cap is {cap}): nothing to train; --episodes N (in all) for more",
+                t.run_dir.display()
+            );
+            true
+        }
+        _ => false,
+    }
 }
 
 fn default_run_dir(a: &StartArgs, c: &pour_common::RunConfig) -> PathBuf {
@@ -147,18 +248,23 @@ fn write_curves(run_dir: &std::path::Path, title: &str) {
 
 /// `supervisor start --actors N`: the distributed run.
 pub fn distributed(a: &StartArgs) -> ExitCode {
-    let config = match resolve_config(a) {
-        Ok(c) => c,
+    let t = match target(a).and_then(|t| Ok((episodes_arg(a.episodes)?, t))) {
+        Ok((episodes, t)) => {
+            if reached(&t, episodes) {
+                return ExitCode::SUCCESS;
+            }
+            t
+        }
         Err(e) => {
             eprintln!("error: {e:#}");
             return ExitCode::FAILURE;
         }
     };
-    let run_dir = default_run_dir(a, &config);
-    if let Err(e) = check_init_from(a, &run_dir) {
-        eprintln!("error: {e:#}");
-        return ExitCode::FAILURE;
-    }
+    let Target {
+        config,
+        run_dir,
+        resumed,
+    } = t;
     let label = format!(
         "{} {} ({} actors)",
         config.agent.algo, config.agent.obs, a.actors
@@ -167,8 +273,11 @@ pub fn distributed(a: &StartArgs) -> ExitCode {
         let episodes = episodes_arg(a.episodes)?;
         let exe = std::env::current_exe().context("locating the supervisor binary")?;
         // Without --episodes a run ends after the config's `train.max_episodes` (1000, the
-        // thesis's epoch count), summed over the actors.
-        let episodes = episodes.or(Some(config.train.max_episodes));
+        // thesis's epoch count), summed over the actors; a resumed run's supervisor counts
+        // this session's episodes, so the cap in all less those it had.
+        let episodes = episodes
+            .or(Some(config.train.max_episodes))
+            .map(|n| n - resumed.unwrap_or(0));
         let hosts = match &a.listen {
             Some(endpoint) => {
                 pour_deploy::bridge::check_endpoint(endpoint)?;
@@ -186,6 +295,7 @@ pub fn distributed(a: &StartArgs) -> ExitCode {
             max_crashes: 5,
             progress: true,
             hosts,
+            resume: resumed.is_some(),
         };
         pour_deploy::runtime::start(&opts)
     };
@@ -239,11 +349,15 @@ pub fn serial(a: &StartArgs) -> Result<bool> {
     if a.listen.is_some() {
         bail!("--listen needs a distributed run: other hosts cannot join a serial one");
     }
-    let config = resolve_config(a)?;
-    let run_dir = default_run_dir(a, &config);
-    check_init_from(a, &run_dir)?;
+    let t = target(a)?;
     let duration = duration_arg(a.duration)?;
     let episodes = episodes_arg(a.episodes)?;
+    if reached(&t, episodes) {
+        return Ok(true);
+    }
+    let Target {
+        config, run_dir, ..
+    } = t;
     eprintln!(
         "serial training: {} {} seed {} in {}",
         config.agent.algo,

@@ -55,6 +55,10 @@ pub struct StartOptions {
     pub progress: bool,
     /// One host, the main host of several, or a joined host.
     pub hosts: HostMode,
+    /// Continue the run in `run_dir` (`supervisor start --resume`): the replay refills its
+    /// buffer from the run's log, each actor continues its episode numbers and steps (read
+    /// from the log), the learner resumes from `checkpoints/latest` (as it always does).
+    pub resume: bool,
 }
 
 /// Where a run's processes live.

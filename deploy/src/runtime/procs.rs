@@ -24,6 +24,8 @@ pub(super) struct Proc {
     /// An actor's episode numbers used by its earlier incarnations (a restart continues
     /// after them).
     pub(super) resume_episodes: u64,
+    /// An actor's steps in the run's earlier sessions (a resumed run).
+    pub(super) earlier_steps: u64,
     /// Set when it ended the run by itself (the learner's early stopping): not restarted.
     pub(super) finished: Option<ExitStatus>,
     /// An actor of a joined host: known only by the records its bridge forwards (its host's
@@ -49,6 +51,7 @@ impl Proc {
             restarts: 0,
             crashed: 0,
             resume_episodes: 0,
+            earlier_steps: 0,
             finished: None,
             remote: false,
             remote_totals: None,

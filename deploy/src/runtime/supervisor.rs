@@ -102,11 +102,34 @@ impl<'a> Supervisor<'a> {
             HostMode::Listen(_) => vec![(Role::Replay, 0), (Role::Learner, 0), (Role::Bridge, 0)],
             HostMode::Joined(j) => vec![(Role::Bridge, j.host)],
         };
-        let procs = services
+        let mut procs: Vec<Proc> = services
             .into_iter()
             .chain(opts.actor_ids().map(|i| (Role::Actor, i)))
             .map(|(role, id)| Proc::new(role, id))
             .collect();
+        if opts.resume {
+            // Each actor goes on after the episodes and steps the run's log holds of it.
+            let log_dir = RunDir::new(&opts.run_dir).transition_log();
+            let files = pour_replay::refill::log_files(&log_dir, None);
+            let before = pour_replay::refill::actor_progress(&files)
+                .with_context(|| format!("reading the run's log {}", log_dir.display()))?;
+            for p in procs.iter_mut().filter(|p| p.role == Role::Actor) {
+                if let Some(a) = before.get(&p.id) {
+                    (p.resume_episodes, p.earlier_steps) = (a.next_episode, a.steps);
+                }
+            }
+            if opts.progress {
+                eprintln!(
+                    "resuming: {} actor(s) of the log go on after their episodes ({})",
+                    before.len(),
+                    before
+                        .iter()
+                        .map(|(id, a)| format!("actor {id}: {}", a.next_episode))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                );
+            }
+        }
         Ok(Supervisor {
             opts,
             stats,
@@ -643,6 +666,9 @@ fn launch(opts: &StartOptions, prefix: &RunPrefix, p: &mut Proc) -> Result<()> {
             if restart {
                 c.arg("--recover");
             }
+            if opts.resume {
+                c.arg("--refill");
+            }
             c
         }
         Role::Learner => Command::new(opts.bin_dir.join("learner")),
@@ -664,9 +690,12 @@ fn launch(opts: &StartOptions, prefix: &RunPrefix, p: &mut Proc) -> Result<()> {
             let mut c = Command::new(opts.bin_dir.join("actor"));
             c.args(["run", "--id", &p.id.to_string()])
                 .args(["--actors", &opts.actors_total().to_string()]);
-            if restart {
+            if restart || p.resume_episodes > 0 || p.earlier_steps > 0 {
                 c.args(["--resume-episodes", &p.resume_episodes.to_string()])
-                    .args(["--resume-steps", &p.base.env_steps.to_string()]);
+                    .args([
+                        "--resume-steps",
+                        &(p.earlier_steps + p.base.env_steps).to_string(),
+                    ]);
             }
             c
         }

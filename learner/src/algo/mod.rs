@@ -50,6 +50,13 @@ pub trait Agent: Send {
     fn optimizers_mut(&mut self) -> Vec<(&'static str, &mut crate::adam::Adam)>;
     /// Sets the update counter (when resuming).
     fn set_updates(&mut self, updates: u64);
+    /// Where the agent's own random stream stands (TD3's target policy noise), for the
+    /// checkpoint; `None` for agents that draw nothing once built.
+    fn stream_position(&self) -> Option<u128> {
+        None
+    }
+    /// Puts the agent's random stream back at `position` (when resuming).
+    fn set_stream_position(&mut self, _position: u128) {}
 }
 
 /// Builds the agent `config.algo` describes.

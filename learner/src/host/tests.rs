@@ -3,8 +3,6 @@
 use pour_agent::nets::{ActorNet, CriticNet, QNet};
 use pour_common::ObsMode;
 use pour_common::config::NetConfig;
-use rand::SeedableRng;
-use rand::rngs::StdRng;
 use tch::nn::VarStore;
 use tch::{Device, Kind, Tensor};
 
@@ -104,7 +102,7 @@ fn the_host_actor_is_the_actor_net() {
             layout,
             &bounds,
             &cfg,
-            &mut StdRng::seed_from_u64(2),
+            &mut pour_common::stream::seeded(2),
         );
         let names = names_of(&vs);
         let mut host = HostNet::actor(&Source::plain(&vs, Some(&names)), layout, &bounds).unwrap();
@@ -155,7 +153,7 @@ fn the_host_q_net_is_the_q_net() {
             n,
             &cfg,
             None,
-            &mut StdRng::seed_from_u64(4),
+            &mut pour_common::stream::seeded(4),
         );
         let names = names_of(&vs);
         let mut host = HostNet::q_net(&Source::plain(&vs, Some(&names)), layout, n).unwrap();
@@ -178,7 +176,7 @@ fn the_host_critics_are_the_critic_nets() {
     for (mode, cfg) in cases() {
         let layout = mode.layout();
         let bounds = vec![0.05; mode.action_dim()];
-        let mut rng = StdRng::seed_from_u64(3);
+        let mut rng = pour_common::stream::seeded(3);
         let vs = VarStore::new(Device::Cpu);
         // Two critics as TD3 builds them (their variables are what the twin stacks).
         for name in ["q1", "q2"] {
@@ -250,7 +248,7 @@ fn a_store_on_another_layout_is_refused() {
         layout,
         &[0.05, 0.05],
         &NetConfig::default(),
-        &mut StdRng::seed_from_u64(1),
+        &mut pour_common::stream::seeded(1),
     );
     // An actor's store read as a twin, and as a critic, and for another mode.
     assert!(HostCritic::new(&Source::twin(&vs, 0, None), layout, &[0.05, 0.05], false).is_err());

@@ -17,6 +17,10 @@ pub struct RunArgs {
     /// (the supervisor passes it when it restarts the replay).
     #[arg(long)]
     recover: bool,
+    /// A resumed run (`supervisor start --resume`): first refill the buffer from the log of
+    /// the run's earlier sessions.
+    #[arg(long)]
+    refill: bool,
 }
 
 /// `replay run`: serves until the supervisor stops the run.
@@ -24,16 +28,17 @@ pub fn run(a: RunArgs) -> ExitCode {
     pour_common::cli::serve(
         "replay",
         &a.prefix,
-        |p| pour_replay::service::serve(&a.run_dir, p, a.recover),
+        |p| pour_replay::service::serve(&a.run_dir, p, a.recover, a.refill),
         |c| {
             format!(
-                "replay: stopped; {} transitions received ({} recovered from the log, {} refused, {} missing from actor streams; {} duplicates sent again not counted), {} prefilled, {} batches served, {} priority updates ({} refused); {} logged ({} not logged); dump {}",
+                "replay: stopped; {} transitions received ({} recovered from the log, {} refused, {} missing from actor streams; {} duplicates sent again not counted), {} prefilled, {} refilled from earlier sessions, {} batches served, {} priority updates ({} refused); {} logged ({} not logged); dump {}",
                 c.received,
                 c.recovered,
                 c.refused,
                 c.gaps,
                 c.duplicates,
                 c.prefilled,
+                c.refilled,
                 c.batches,
                 c.priority_updates,
                 c.priorities_refused,

@@ -8,8 +8,6 @@
 //! CPU, and the reference); `host.rs` is the same update on the host networks, the CPU's fast
 //! path, and `tests.rs` holds the two to each other.
 use pour_common::Batch;
-use rand::SeedableRng;
-use rand::rngs::StdRng;
 use tch::nn::VarStore;
 use tch::{Device, Kind};
 
@@ -46,7 +44,7 @@ pub struct Ddpg {
 impl Ddpg {
     /// A fresh agent; initial weights come from `config.seed`, targets start as copies.
     pub fn new(config: AgentConfig, device: Device) -> Ddpg {
-        let mut rng = StdRng::seed_from_u64(config.seed);
+        let mut rng = pour_common::stream::seeded(config.seed);
         let layout = config.obs.layout();
         let bounds = config.bounds();
         let net = &config.net;

@@ -10,8 +10,6 @@
 //! CPU, and the reference); `host.rs` is the same update on the host networks, the CPU's fast
 //! path, and `tests.rs` holds the two to each other.
 use pour_common::Batch;
-use rand::SeedableRng;
-use rand::rngs::StdRng;
 use tch::nn::VarStore;
 use tch::{Device, Kind, Tensor};
 
@@ -44,7 +42,7 @@ pub struct Ddqn {
 impl Ddqn {
     /// A fresh agent; initial weights come from `config.seed`, the target starts as a copy.
     pub fn new(config: AgentConfig, device: Device) -> Ddqn {
-        let mut rng = StdRng::seed_from_u64(config.seed);
+        let mut rng = pour_common::stream::seeded(config.seed);
         let layout = config.obs.layout();
         let n = config.n_actions();
         let online_vs = VarStore::new(device);

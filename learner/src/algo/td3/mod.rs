@@ -11,8 +11,7 @@
 //! CPU, and the reference); `host.rs` is the same update on the host networks, the CPU's fast
 //! path, and `tests.rs` holds the two to each other.
 use pour_common::Batch;
-use rand::SeedableRng;
-use rand::rngs::StdRng;
+use pour_common::stream::Stream;
 use tch::nn::VarStore;
 use tch::{Device, Tensor};
 
@@ -46,7 +45,7 @@ pub struct Td3 {
     critic_opt: Adam,
     bounds: Tensor,
     neg_bounds: Tensor,
-    rng: StdRng,
+    rng: Stream,
     updates: u64,
     inv_bounds: Vec<f32>,
     /// The networks as host computations, when they live on the CPU (what [`Td3::update`]
@@ -59,7 +58,7 @@ impl Td3 {
     /// gets its own initial weights (thesis: "each network has different initial weights");
     /// targets start as copies.
     pub fn new(config: AgentConfig, device: Device) -> Td3 {
-        let mut rng = StdRng::seed_from_u64(config.seed);
+        let mut rng = pour_common::stream::seeded(config.seed);
         let layout = config.obs.layout();
         let bounds = config.bounds();
         let net = &config.net;
@@ -253,6 +252,14 @@ impl Agent for Td3 {
 
     fn set_updates(&mut self, updates: u64) {
         self.updates = updates;
+    }
+
+    fn stream_position(&self) -> Option<u128> {
+        Some(pour_common::stream::position(&self.rng))
+    }
+
+    fn set_stream_position(&mut self, position: u128) {
+        self.rng.set_word_pos(position);
     }
 }
 

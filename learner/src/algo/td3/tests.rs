@@ -15,7 +15,7 @@ impl Critics {
     /// The critics and target critics of `t`, copied out of its stores.
     fn of(t: &Td3) -> Critics {
         let (layout, bounds) = (t.config.obs.layout(), t.config.bounds());
-        let mut rng = StdRng::seed_from_u64(0);
+        let mut rng = pour_common::stream::seeded(0);
         let mut build = |from: &VarStore| {
             let mut vs = VarStore::new(t.device);
             let nets = ["q1", "q2"].map(|q| {
