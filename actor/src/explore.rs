@@ -2,8 +2,8 @@
 //! Gaussian noise (its code) for TD3 and DDPG, ε-greedy for Double-DQN (§3.5.3). Each actor draws
 //! from its own seeded generator.
 use pour_common::config::{ExploreConfig, NoiseConfig};
-use rand::Rng;
 use pour_common::stream::Stream;
+use rand::Rng;
 use rand_distr::StandardNormal;
 
 /// One draw of N(0, 1) (`rand_distr`'s ziggurat sampler).
@@ -177,7 +177,6 @@ impl Exploration {
 #[cfg(test)]
 mod tests {
     use super::*;
-    
 
     #[test]
     fn ou_noise_reverts_to_the_mean_and_is_clipped() {

@@ -5,8 +5,8 @@
 //! iceoryx2. The worker does not know which.
 use pour_agent::{AgentConfig, Decision, Policy};
 use pour_common::config::ExploreConfig;
-use pour_common::{Episode, RunConfig, Transition, TransitionSink, WeightSource};
 use pour_common::stream::Stream;
+use pour_common::{Episode, RunConfig, Transition, TransitionSink, WeightSource};
 use rand::Rng;
 
 use crate::env::{Action, EnvError, PourEnv, actions};

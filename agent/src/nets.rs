@@ -23,8 +23,8 @@
 // out-of-place ops keep the autograd graph simple to reason about.
 #![allow(clippy::assign_op_pattern)]
 use pour_common::ObsLayout;
-use rand::Rng;
 use pour_common::stream::Stream;
+use rand::Rng;
 use tch::{Tensor, nn, nn::Module};
 
 use crate::NetConfig;
@@ -319,7 +319,6 @@ impl QNet {
 #[cfg(test)]
 mod tests {
     use super::*;
-    
 
     /// The largest |action| / bound of a fresh actor over a spread of observations.
     fn largest_initial_action(output_init: f32) -> f64 {

@@ -9,7 +9,7 @@ use std::sync::{RwLock, RwLockReadGuard};
 use std::time::{Duration, Instant};
 
 mod support;
-use support::{bin, finish, small_config, start, start_ok, stop, summary, wait_status};
+use support::{bin, finish, resume, small_config, start, start_ok, stop, summary, wait_status};
 
 /// Every supervisor start cleans the shared memory of dead runs, so a test running beside the
 /// clean-up test could remove the leftovers that test means its own next start to find. The
@@ -253,17 +253,35 @@ fn bad_input_is_refused_with_a_clear_error() {
         &config,
         &["--actors", "1", "--episodes", "1", "--obs", "nonvisual"],
     );
+    // Started into again without --resume: refused before anything starts, naming what
+    // differs and what to do.
     let out = finish(
         start(&run_dir, &config, &["--actors", "1", "--episodes", "1"]),
         Duration::from_secs(600),
     );
     assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("already holds a run"), "{err}");
+    assert!(
+        err.contains("agent.obs: \"nonvisual\" vs \"nonvisual-kappa\""),
+        "{err}"
+    );
+    assert!(err.contains("supervisor start --resume"), "{err}");
+    // A learner given a run directory whose checkpoint has another agent config (its
+    // config.toml edited behind the supervisor's back) refuses it, naming the keys. (Another
+    // observation mode there would be refused first by the replay, whose log it cannot
+    // refill from.)
+    let cfg = run_dir.join("config.toml");
+    let text = std::fs::read_to_string(&cfg).unwrap();
+    std::fs::write(&cfg, text.replacen("tau = 0.01", "tau = 0.02", 1)).unwrap();
+    let out = finish(
+        resume(&run_dir, &["--actors", "1", "--episodes", "2"]),
+        Duration::from_secs(600),
+    );
+    assert!(!out.status.success());
     let log = std::fs::read_to_string(run_dir.join("logs/learner.log")).unwrap();
     assert!(log.contains("another agent config"), "{log}");
-    assert!(
-        log.contains("obs: \"nonvisual\" vs \"nonvisual-kappa\""),
-        "{log}"
-    );
+    assert!(log.contains("td3.tau: 0.01 vs 0.02"), "{log}");
     assert!(String::from_utf8_lossy(&out.stderr).contains("learner exited while starting"));
 }
 
@@ -325,4 +343,107 @@ fn a_runs_files_and_shared_memory_are_the_users_alone() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
+}
+
+/// `metrics.csv`'s rows as (episode, policy_version).
+fn episodes_and_versions(run_dir: &Path) -> Vec<(u64, u64)> {
+    let text = std::fs::read_to_string(run_dir.join("metrics.csv")).unwrap();
+    text.lines()
+        .skip(1)
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            (f[0].parse().unwrap(), f[3].parse().unwrap())
+        })
+        .collect()
+}
+
+/// Per actor, the episode numbers of the transitions in the run's log files `files`.
+fn logged_episodes(files: &[std::path::PathBuf]) -> std::collections::BTreeMap<u32, Vec<u64>> {
+    let mut out = std::collections::BTreeMap::<u32, Vec<u64>>::new();
+    for f in files {
+        for t in pour_replay::log::read(f, true).unwrap().transitions {
+            let e = out.entry(t.actor).or_default();
+            if e.last() != Some(&t.episode) {
+                e.push(t.episode);
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn a_stopped_run_resumed_continues_its_episodes_versions_and_replay() {
+    let _shared = beside_others();
+    let dir = tempfile::tempdir().unwrap();
+    let config = small_config(dir.path(), 1 << 20);
+    let run_dir = dir.path().join("run");
+    let child = start(&run_dir, &config, &["--actors", "2", "--duration", "600"]);
+    wait_status(&run_dir, Duration::from_secs(300), "3 episodes", |s| {
+        s["episodes"].as_u64().unwrap_or(0) >= 3 && s["updates"].as_u64().unwrap_or(0) > 0
+    });
+    stop(&run_dir);
+    let first = summary(&finish(child, Duration::from_secs(300)));
+    reconciled(&first);
+    let rows = episodes_and_versions(&run_dir);
+    let (done, v1) = (rows.len() as u64, first["policy_version"].as_u64().unwrap());
+    let log_dir = run_dir.join("log");
+    let first_files = pour_replay::refill::log_files(&log_dir, None);
+    let before = logged_episodes(&first_files);
+    let logged: usize = first_files
+        .iter()
+        .map(|f| pour_replay::log::read(f, true).unwrap().transitions.len())
+        .sum();
+
+    let out = finish(
+        resume(
+            &run_dir,
+            &["--actors", "2", "--episodes", &(done + 3).to_string()],
+        ),
+        Duration::from_secs(600),
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains(&format!("after {done} episodes")), "{err}");
+    let second = summary(&out);
+    let (published, ..) = reconciled(&second);
+    assert!(published > 0, "{second}");
+    // The summary counts the run in all, and says where this session resumed it.
+    assert_eq!(second["resumed_from_episode"], done, "{second}");
+    assert!(second["episodes"].as_u64().unwrap() >= done + 3, "{second}");
+    assert!(
+        second["env_steps"].as_u64().unwrap() as usize >= logged + published as usize,
+        "{second}"
+    );
+    // The replay took the first session's transitions back from the log.
+    let replay_log = std::fs::read_to_string(run_dir.join("logs/replay.log")).unwrap();
+    assert!(
+        replay_log.contains(&format!("refilled {logged} transitions")),
+        "{logged} logged: {replay_log}"
+    );
+    // metrics.csv goes on numbering episodes, and the policy versions go on right after the
+    // first session's (not after the rest of the block it had reserved).
+    let rows = episodes_and_versions(&run_dir);
+    let numbers: Vec<u64> = rows.iter().map(|r| r.0).collect();
+    assert_eq!(numbers, (1..=rows.len() as u64).collect::<Vec<_>>());
+    assert!(rows.len() as u64 >= done + 3, "{rows:?}");
+    assert!(rows[done as usize..].iter().all(|r| r.1 > v1), "{rows:?}");
+    let learner_log = std::fs::read_to_string(run_dir.join("logs/learner.log")).unwrap();
+    assert!(
+        learner_log.contains(&format!("policy versions go on after v{v1}")),
+        "{learner_log}"
+    );
+    assert!(second["policy_version"].as_u64().unwrap() > v1, "{second}");
+    // Each actor's episodes in the second session come after its first-session ones.
+    let new_files: Vec<_> = pour_replay::refill::log_files(&log_dir, None)
+        .into_iter()
+        .filter(|f| !first_files.contains(f))
+        .collect();
+    let after = logged_episodes(&new_files);
+    for (actor, eps) in &after {
+        let last = before.get(actor).and_then(|e| e.last()).copied();
+        if let Some(last) = last {
+            assert!(eps[0] > last, "actor {actor}: {eps:?} after {last}");
+        }
+    }
+    assert!(!after.is_empty());
 }

@@ -335,9 +335,20 @@ fn a_run_stopped_and_resumed_equals_the_uninterrupted_one() {
     // seed, it says what differs too.
     let text = refused(&["--serial", "--config", config, "--run-dir", p]);
     assert!(text.contains("already holds a run"), "{text}");
-    assert!(text.contains("this start asks for the same config"), "{text}");
+    assert!(
+        text.contains("this start asks for the same config"),
+        "{text}"
+    );
     assert!(text.contains(&format!("--resume {p}")), "{text}");
-    let text = refused(&["--serial", "--config", config, "--seed", "9", "--run-dir", p]);
+    let text = refused(&[
+        "--serial",
+        "--config",
+        config,
+        "--seed",
+        "9",
+        "--run-dir",
+        p,
+    ]);
     assert!(text.contains("train.seed: 0 vs 9"), "{text}");
     // --resume takes the run's own config: a config or a seed beside it is refused.
     refused(&["--serial", "--resume", p, "--config", config]);

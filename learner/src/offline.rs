@@ -12,7 +12,6 @@ use std::time::Instant;
 use pour_common::transition::NoActors;
 use pour_common::{BestValidation, Ending, RunConfig, RunDir, RunMode, RunSummary};
 
-
 use crate::source::{BufferSource, DumpError, load_dumps};
 use crate::trainer::{Trainer, TrainerError};
 use crate::validator::ProcessValidator;

@@ -3,10 +3,10 @@
 //! replay service's client is in [`crate::service`].
 use std::path::PathBuf;
 
+use pour_common::stream::Stream;
 use pour_common::{Batch, RunConfig};
 use pour_replay::buffer::ReplayBuffer;
 use pour_replay::log::{self, LogError};
-use pour_common::stream::Stream;
 
 use crate::trainer::{BatchSource, BoxError};
 

@@ -1,7 +1,7 @@
 //! Target networks (thesis eq. 3.4): soft and hard updates; and a seeded normal generator for
 //! TD3's target policy smoothing. Flattening a store lives in `pour_agent::params`.
-use rand::Rng;
 use pour_common::stream::Stream;
+use rand::Rng;
 use rand_distr::StandardNormal;
 use tch::nn::VarStore;
 

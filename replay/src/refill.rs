@@ -71,9 +71,9 @@ pub fn log_files(log_dir: &Path, except: Option<&str>) -> Vec<PathBuf> {
         .flatten()
         .map(|e| e.path())
         .filter(|p| {
-            p.file_name().and_then(|n| n.to_str()).is_some_and(|n| {
-                n.ends_with(".mcap") && except.is_none_or(|x| !n.starts_with(x))
-            })
+            p.file_name()
+                .and_then(|n| n.to_str())
+                .is_some_and(|n| n.ends_with(".mcap") && except.is_none_or(|x| !n.starts_with(x)))
         })
         .collect();
     files.sort();
@@ -121,10 +121,12 @@ pub fn refill(
     let mut r = Refilled::default();
     for path in files {
         let c = log::read(path, true)?;
-        layout.check(&c.meta).map_err(|message| RefillError::Mismatch {
-            path: path.clone(),
-            message,
-        })?;
+        layout
+            .check(&c.meta)
+            .map_err(|message| RefillError::Mismatch {
+                path: path.clone(),
+                message,
+            })?;
         r.files += 1;
         r.cut_off += usize::from(c.truncated);
         for t in &c.transitions {

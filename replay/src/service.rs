@@ -47,7 +47,7 @@ pub enum ServiceError {
     Config(#[from] ConfigError),
     /// The run's earlier sessions' log could not refill the buffer.
     #[error("refilling the replay from the run's log: {0}")]
-    Refill(#[from] crate::refill::RefillError),
+    Refill(#[from] Box<crate::refill::RefillError>),
     /// A prefill file holds transitions of another layout than the run's.
     #[error("prefill {path}: {message}")]
     PrefillMismatch {
@@ -217,7 +217,7 @@ pub fn serve(
     if refill {
         let own = format!("replay-{}-", prefix.as_str());
         let files = crate::refill::log_files(&RunDir::new(run_dir).transition_log(), Some(&own));
-        let r = crate::refill::refill(&mut buffer, &files, layout, |_| true)?;
+        let r = crate::refill::refill(&mut buffer, &files, layout, |_| true).map_err(Box::new)?;
         counters.refilled = r.transitions;
         eprintln!("replay: refilled {r} (the run's earlier sessions)");
     }
@@ -256,11 +256,10 @@ pub fn serve(
     let started = incarnation / 1_000_000_000;
     let episodes = run::episodes(&node)?.receiver()?;
     let mut limiter =
-        RateLimiter::new(side.limiter.clone(), batch_size, side.train.learning_starts)
-            .with_counts(
-                counters.prefilled + counters.refilled + counters.recovered,
-                0,
-            );
+        RateLimiter::new(side.limiter.clone(), batch_size, side.train.learning_starts).with_counts(
+            counters.prefilled + counters.refilled + counters.recovered,
+            0,
+        );
     if recover {
         limiter = limiter.caught_up();
     }

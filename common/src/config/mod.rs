@@ -208,6 +208,49 @@ impl RunConfig {
     }
 }
 
+/// The keys whose values differ between two configs (any serialisable config: a whole
+/// [`RunConfig`], an [`AgentConfig`]), as `key: a's vs b's` with dotted paths for nested tables,
+/// in key order; empty when they are the same. Compared through their written TOML, so an f32
+/// reads as a config file writes it (0.01, not 0.009999999776482582).
+pub fn differences<T: Serialize>(a: &T, b: &T) -> Vec<String> {
+    fn walk(prefix: &str, a: &toml::Value, b: &toml::Value, out: &mut Vec<String>) {
+        match (a, b) {
+            (toml::Value::Table(x), toml::Value::Table(y)) => {
+                let mut keys: Vec<&String> = x.keys().chain(y.keys()).collect();
+                keys.sort();
+                keys.dedup();
+                for k in keys {
+                    let key = if prefix.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{prefix}.{k}")
+                    };
+                    match (x.get(k), y.get(k)) {
+                        (Some(a), Some(b)) => walk(&key, a, b, out),
+                        (a, b) => out.push(format!(
+                            "{key}: {} vs {}",
+                            a.map_or("absent".into(), ToString::to_string),
+                            b.map_or("absent".into(), ToString::to_string)
+                        )),
+                    }
+                }
+            }
+            (a, b) if a != b => out.push(format!("{prefix}: {a} vs {b}")),
+            _ => {}
+        }
+    }
+    let value = |c: &T| {
+        toml::to_string(c)
+            .ok()
+            .and_then(|t| toml::from_str::<toml::Value>(&t).ok())
+    };
+    let mut out = Vec::new();
+    if let (Some(a), Some(b)) = (value(a), value(b)) {
+        walk("", &a, &b, &mut out);
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -277,47 +320,17 @@ mod tests {
         assert_eq!((c.agent.td3.tau, c.explore.warmup_steps), (0.001, 1000));
         c.validate().unwrap();
     }
-}
 
-/// The keys whose values differ between two configs (any serialisable config: a whole
-/// [`RunConfig`], an [`AgentConfig`]), as `key: a's vs b's` with dotted paths for nested tables,
-/// in key order; empty when they are the same. Compared through their written TOML, so an f32
-/// reads as a config file writes it (0.01, not 0.009999999776482582).
-pub fn differences<T: Serialize>(a: &T, b: &T) -> Vec<String> {
-    fn walk(prefix: &str, a: &toml::Value, b: &toml::Value, out: &mut Vec<String>) {
-        match (a, b) {
-            (toml::Value::Table(x), toml::Value::Table(y)) => {
-                let mut keys: Vec<&String> = x.keys().chain(y.keys()).collect();
-                keys.sort();
-                keys.dedup();
-                for k in keys {
-                    let key = if prefix.is_empty() {
-                        k.clone()
-                    } else {
-                        format!("{prefix}.{k}")
-                    };
-                    match (x.get(k), y.get(k)) {
-                        (Some(a), Some(b)) => walk(&key, a, b, out),
-                        (a, b) => out.push(format!(
-                            "{key}: {} vs {}",
-                            a.map_or("absent".into(), ToString::to_string),
-                            b.map_or("absent".into(), ToString::to_string)
-                        )),
-                    }
-                }
-            }
-            (a, b) if a != b => out.push(format!("{prefix}: {a} vs {b}")),
-            _ => {}
-        }
+    #[test]
+    fn differences_name_each_key_with_both_values() {
+        let a = RunConfig::default();
+        assert!(differences(&a, &a).is_empty());
+        let mut b = a.clone();
+        b.train.seed = 3;
+        b.agent.td3.tau = 0.02;
+        assert_eq!(
+            differences(&a, &b),
+            vec!["agent.td3.tau: 0.01 vs 0.02", "train.seed: 0 vs 3"]
+        );
     }
-    let value = |c: &T| {
-        toml::to_string(c)
-            .ok()
-            .and_then(|t| toml::from_str::<toml::Value>(&t).ok())
-    };
-    let mut out = Vec::new();
-    if let (Some(a), Some(b)) = (value(a), value(b)) {
-        walk("", &a, &b, &mut out);
-    }
-    out
 }

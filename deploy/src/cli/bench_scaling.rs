@@ -55,7 +55,7 @@ fn bench_scaling(actors: &[u32], duration: f64, out: &Path, json: bool) -> Resul
                 max_crashes: 5,
                 progress: false,
                 hosts: Default::default(),
-                resume: false,
+                resumed_from: None,
             })?;
             let f = &o.figures;
             eprintln!(

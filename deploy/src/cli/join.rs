@@ -86,7 +86,7 @@ pub fn run(a: &JoinArgs) -> ExitCode {
                 first_id: reply.first_id,
                 actors_total: reply.actors_total,
             }),
-            resume: false,
+            resumed_from: None,
         };
         Ok((pour_deploy::runtime::start(&opts)?, reply.host))
     };

@@ -151,6 +151,9 @@ fn target(a: &StartArgs) -> Result<Target> {
     let config = resolve_config(a)?;
     let run_dir = default_run_dir(a, &config);
     if holds_run(&run_dir) {
+        // A live run's owner is named first (the lock's refusal); a stopped run's lock is
+        // free again at once.
+        drop(pour_common::RunDir::new(&run_dir).lock("supervisor start")?);
         let stored = pour_common::RunConfig::load_run(&run_dir).ok();
         let what = stored.as_ref().map_or(String::new(), |c| {
             format!(
@@ -167,7 +170,10 @@ fn target(a: &StartArgs) -> Result<Target> {
                 if d.is_empty() {
                     "this start asks for the same config".to_owned()
                 } else {
-                    format!("this start's config differs (the run's vs this one's): {}", d.join("; "))
+                    format!(
+                        "this start's config differs (the run's vs this one's): {}",
+                        d.join("; ")
+                    )
                 }
             }
             None => "its config.toml is missing or unreadable".to_owned(),
@@ -295,7 +301,7 @@ pub fn distributed(a: &StartArgs) -> ExitCode {
             max_crashes: 5,
             progress: true,
             hosts,
-            resume: resumed.is_some(),
+            resumed_from: resumed,
         };
         pour_deploy::runtime::start(&opts)
     };

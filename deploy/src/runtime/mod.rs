@@ -55,10 +55,11 @@ pub struct StartOptions {
     pub progress: bool,
     /// One host, the main host of several, or a joined host.
     pub hosts: HostMode,
-    /// Continue the run in `run_dir` (`supervisor start --resume`): the replay refills its
-    /// buffer from the run's log, each actor continues its episode numbers and steps (read
-    /// from the log), the learner resumes from `checkpoints/latest` (as it always does).
-    pub resume: bool,
+    /// Continue the run in `run_dir` (`supervisor start --resume`), which had this many
+    /// episodes: the replay refills its buffer from the run's log, each actor continues its
+    /// episode numbers and steps (read from the log), the learner resumes from
+    /// `checkpoints/latest` (as it always does); `episodes` and the summary count in all.
+    pub resumed_from: Option<u64>,
 }
 
 /// Where a run's processes live.
@@ -123,6 +124,9 @@ pub struct Outcome {
     /// Per process: whether it stopped in order (its last record [`iox::ProcessState::Stopped`])
     /// and exited cleanly.
     pub clean_exits: BTreeMap<String, bool>,
+    /// A resumed run's episodes and env steps before this session (the figures are this
+    /// session's; the summary counts in all).
+    pub earlier: Option<(u64, u64)>,
 }
 
 impl Outcome {
@@ -133,8 +137,10 @@ impl Outcome {
         let f = &self.figures;
         let mut s = RunSummary::new(mode, self.ending);
         s.wall_s = self.wall_s;
-        s.episodes = f.episodes;
-        s.env_steps = f.env_steps;
+        let (episodes0, steps0) = self.earlier.unwrap_or((0, 0));
+        s.episodes = episodes0 + f.episodes;
+        s.env_steps = steps0 + f.env_steps;
+        s.resumed_from_episode = self.earlier.map(|e| e.0);
         s.policy_version = f.policy_version;
         s.transitions_published = Some(f.transitions_published);
         s.actor_restarts = f.actor_restarts;

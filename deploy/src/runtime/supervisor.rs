@@ -36,6 +36,8 @@ pub(super) struct Supervisor<'a> {
     stall: StallWatch,
     /// Memory samples into `resources.csv`.
     sampler: Option<super::resources::Sampler>,
+    /// A resumed run's actors' steps in its earlier sessions (from its log).
+    earlier_steps: u64,
 }
 
 /// Watches for learning that stalls: no learner update for [`STALL_AFTER`] while the actors
@@ -102,17 +104,19 @@ impl<'a> Supervisor<'a> {
             HostMode::Listen(_) => vec![(Role::Replay, 0), (Role::Learner, 0), (Role::Bridge, 0)],
             HostMode::Joined(j) => vec![(Role::Bridge, j.host)],
         };
+        let mut earlier_steps = 0;
         let mut procs: Vec<Proc> = services
             .into_iter()
             .chain(opts.actor_ids().map(|i| (Role::Actor, i)))
             .map(|(role, id)| Proc::new(role, id))
             .collect();
-        if opts.resume {
+        if opts.resumed_from.is_some() {
             // Each actor goes on after the episodes and steps the run's log holds of it.
             let log_dir = RunDir::new(&opts.run_dir).transition_log();
             let files = pour_replay::refill::log_files(&log_dir, None);
             let before = pour_replay::refill::actor_progress(&files)
                 .with_context(|| format!("reading the run's log {}", log_dir.display()))?;
+            earlier_steps = before.values().map(|a| a.steps).sum();
             for p in procs.iter_mut().filter(|p| p.role == Role::Actor) {
                 if let Some(a) = before.get(&p.id) {
                     (p.resume_episodes, p.earlier_steps) = (a.next_episode, a.steps);
@@ -140,6 +144,7 @@ impl<'a> Supervisor<'a> {
             signalled: false,
             stall: StallWatch::default(),
             sampler: None,
+            earlier_steps,
         })
     }
 
@@ -631,6 +636,7 @@ impl<'a> Supervisor<'a> {
             node,
             prefix,
             started,
+            earlier_steps,
             ..
         } = self;
         drop(stats);
@@ -642,6 +648,7 @@ impl<'a> Supervisor<'a> {
             ending,
             wall_s: started.elapsed().as_secs_f64(),
             clean_exits,
+            earlier: opts.resumed_from.map(|e| (e, earlier_steps)),
         })
     }
 }
@@ -666,7 +673,7 @@ fn launch(opts: &StartOptions, prefix: &RunPrefix, p: &mut Proc) -> Result<()> {
             if restart {
                 c.arg("--recover");
             }
-            if opts.resume {
+            if opts.resumed_from.is_some() {
                 c.arg("--refill");
             }
             c

@@ -73,6 +73,19 @@ pub fn start(run_dir: &Path, config: &Path, args: &[&str]) -> Child {
         .unwrap()
 }
 
+/// `supervisor start --json --resume RUN_DIR ARGS` (the run's own config), output piped.
+pub fn resume(run_dir: &Path, args: &[&str]) -> Child {
+    Command::new(bin("supervisor"))
+        .args(["start", "--json", "--resume"])
+        .arg(run_dir)
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .process_group(0)
+        .spawn()
+        .unwrap()
+}
+
 /// Runs `supervisor start` to its end (watchdog 600 s) and asserts it succeeded, showing its
 /// stderr if not.
 pub fn start_ok(run_dir: &Path, config: &Path, args: &[&str]) -> Output {
