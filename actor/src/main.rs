@@ -4,7 +4,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod cli;
-use cli::{baseline, bench, containment, eval, render, run, selfcheck, validate};
+use cli::{baseline, bench, containment, eval, export, render, run, selfcheck, validate};
 
 /// Steps rapier3d pouring environments (UR5 arm, cup, objects, cameras) and publishes
 /// transitions; evaluates checkpoints with the thesis's protocol; runs scripted baselines.
@@ -24,6 +24,9 @@ enum Command {
     /// Validate a checkpoint greedily as its run does during training (the run's environment,
     /// its validation episodes).
     Validate(validate::ValidateArgs),
+    /// Write a checkpoint's policy as an ONNX model (input `observation` N × width, output
+    /// `action` N × 2|3; Double-DQN also `q` and `index`).
+    Export(export::ExportArgs),
     /// Run a scripted policy: `stay` pours where the arm starts, `grid` searches pour positions.
     Baseline(baseline::BaselineArgs),
     /// Draw an episode as a PNG strip of side views (one frame every few steps).
@@ -42,6 +45,7 @@ fn main() -> ExitCode {
         Command::Run(a) => run::run(a),
         Command::Eval(a) => report(eval::run(a)),
         Command::Validate(a) => report(validate::run(a)),
+        Command::Export(a) => report(export::run(a)),
         Command::Baseline(a) => report(baseline::run(a)),
         Command::Bench(a) => report(bench::run(a)),
         Command::Containment(a) => report(containment::run(a)),

@@ -5,6 +5,7 @@
 #![warn(missing_docs)]
 pub mod checkpoint;
 pub mod nets;
+pub mod onnx;
 pub mod params;
 pub mod policy;
 
@@ -52,6 +53,12 @@ pub enum AgentError {
     /// libtorch refused something (loading a file, a shape).
     #[error("libtorch: {0}")]
     Torch(#[from] tch::TchError),
+    /// The policy cannot be written as an ONNX model.
+    #[error("ONNX export: {message}")]
+    Export {
+        /// What is wrong.
+        message: String,
+    },
     /// A checkpoint file could not be read or written.
     #[error("checkpoint {path}: {message}")]
     Checkpoint {

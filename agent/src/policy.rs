@@ -85,6 +85,11 @@ impl Policy {
         params::count(&self.vs)
     }
 
+    /// The network's variables by name (`state.fc1.weight`, …), for the ONNX export.
+    pub fn variables(&self) -> std::collections::HashMap<String, Tensor> {
+        self.vs.variables()
+    }
+
     /// The parameters, flattened.
     pub fn flat(&self) -> Vec<f32> {
         params::flatten(&self.vs)

@@ -12,6 +12,7 @@ pub mod baseline;
 pub mod bench;
 pub mod containment;
 pub mod eval;
+pub mod export;
 pub mod render;
 pub mod run;
 pub mod selfcheck;
