@@ -76,3 +76,54 @@ pub fn measure(
         bytes: buffer.bytes(),
     })
 }
+
+/// The transition log's rate (`replay bench --log DIR`): `n` transitions of `obs_dim` and
+/// `action_dim` values queued to a [`crate::logger::Logger`] in `dir` and written until every
+/// one is durable (the writer thread's JSON, zstd and writes, and with `fsync` the disk's
+/// syncs every `flush_every_s`); transitions per second.
+pub fn log_rate(
+    dir: &std::path::Path,
+    obs_dim: usize,
+    action_dim: usize,
+    n: usize,
+    fsync: bool,
+    flush_every_s: f64,
+) -> Result<f64, crate::log::LogError> {
+    let config = crate::logger::LogConfig {
+        fsync,
+        flush_every_s,
+        // Room for every transition: the rate is the writer's, never a dropped message.
+        queue: n + 1,
+        ..Default::default()
+    };
+    let meta = crate::log::LogMeta {
+        kind: "log".into(),
+        obs_mode: "bench".into(),
+        algo: "bench".into(),
+        obs_dim,
+        action_dim,
+        config: String::new(),
+    };
+    let stem = format!("bench-fsync-{fsync}");
+    let start = Instant::now();
+    let mut logger = crate::logger::Logger::start(dir, &stem, meta, &config)?;
+    for i in 0..n {
+        let f = |k: usize| ((i * 31 + k) as f32 * 0.001).sin();
+        logger.transition(&Transition {
+            obs: (0..obs_dim).map(f).collect(),
+            action: (0..action_dim).map(f).collect(),
+            reward: f(99),
+            next_obs: (0..obs_dim).map(|k| f(k + 50)).collect(),
+            actor: 0,
+            episode: (i / 100) as u64,
+            step: (i % 100) as u32,
+            ..Default::default()
+        });
+    }
+    let report = logger.finish()?;
+    let rate = n as f64 / start.elapsed().as_secs_f64();
+    for f in report.files {
+        let _ = std::fs::remove_file(f);
+    }
+    Ok(rate)
+}

@@ -2,8 +2,10 @@
 //! every episode summary) to MCAP files in `<run-dir>/log/`, rotating by size, so the actors'
 //! path never waits on the disk. What cannot be queued (the queue is full) is counted as
 //! dropped and reported, never lost silently. At least every `log.flush_every_s` the thread
-//! writes the chunk being filled to the file; [`Logger::durable`] then counts every
-//! transition queued before it as durable (a killed replay's successor reads it back).
+//! writes the chunk being filled to the file and, with `log.fsync` (the default), waits until
+//! the disk holds it; [`Logger::durable`] then counts every transition queued before it as
+//! durable: a killed replay's successor reads it back, and with `log.fsync` so does one after a
+//! power cut (without it, a power cut may take what the page cache had not yet written).
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -32,12 +34,25 @@ pub struct LoggerReport {
     pub episodes: u64,
 }
 
+/// Where the log was durable last: what a power cut (with `log.fsync`) or a crash keeps.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct DurablePoint {
+    /// Transitions durable, in the order they were queued.
+    pub transitions: u64,
+    /// The file being written then (0 the first, as named `<stem>-NNNN.mcap`).
+    pub file: usize,
+    /// That file's length then: every durable transition of it lies within these bytes.
+    pub bytes: u64,
+}
+
 /// The log writer, running on its own thread.
 pub struct Logger {
     tx: Option<Sender<Item>>,
     handle: Option<JoinHandle<Result<LoggerReport, LogError>>>,
     /// Transitions written and flushed to the file (by the writer thread).
     durable: Arc<AtomicU64>,
+    /// The last durable point: (transitions, file index, that file's length then).
+    point: Arc<std::sync::Mutex<DurablePoint>>,
     /// Messages dropped because the queue was full.
     pub dropped: u64,
 }
@@ -56,13 +71,16 @@ impl Logger {
         })?;
         let (dir_owned, stem_owned) = (dir.to_owned(), stem.to_owned());
         let name = move |i: usize| dir_owned.join(format!("{stem_owned}-{i:04}.mcap"));
-        let mut writer = LogWriter::create(&name(0), &meta, config.chunk_bytes)?;
+        let fsync = config.fsync;
+        let mut writer = LogWriter::create(&name(0), &meta, config.chunk_bytes)?.synced(fsync)?;
         let (tx, rx) = bounded::<Item>(config.queue.max(1));
         let rotate = config.rotate_bytes.max(1);
         let chunk = config.chunk_bytes;
         let flush_every = Duration::from_secs_f64(config.flush_every_s.clamp(1e-3, 60.0));
         let durable = Arc::new(AtomicU64::new(0));
         let durable_w = durable.clone();
+        let point = Arc::new(std::sync::Mutex::new(DurablePoint::default()));
+        let point_w = point.clone();
         let handle = std::thread::Builder::new()
             .name("mcap-log".into())
             .spawn(move || -> Result<LoggerReport, LogError> {
@@ -79,8 +97,13 @@ impl Logger {
                         Err(RecvTimeoutError::Disconnected) => break,
                     };
                     if Instant::now() >= due {
-                        writer.flush()?;
+                        let bytes = writer.flush_durable()?;
                         last_flush = Instant::now();
+                        *point_w.lock().unwrap_or_else(|e| e.into_inner()) = DurablePoint {
+                            transitions: report.transitions,
+                            file: index,
+                            bytes,
+                        };
                         durable_w.store(report.transitions, Ordering::Release);
                     }
                     let Some(item) = item else { continue };
@@ -99,7 +122,8 @@ impl Logger {
                         since_check = 0;
                         if writer.bytes_on_disk() >= rotate {
                             index += 1;
-                            let next = LogWriter::create(&name(index), &meta, chunk)?;
+                            let next =
+                                LogWriter::create(&name(index), &meta, chunk)?.synced(fsync)?;
                             report
                                 .files
                                 .push(std::mem::replace(&mut writer, next).finish()?);
@@ -119,6 +143,7 @@ impl Logger {
             tx: Some(tx),
             handle: Some(handle),
             durable,
+            point,
             dropped: 0,
         })
     }
@@ -127,6 +152,12 @@ impl Logger {
     /// (dropped ones not counted).
     pub fn durable(&self) -> u64 {
         self.durable.load(Ordering::Acquire)
+    }
+
+    /// The last durable point of the current file ([`DurablePoint`]; rotation's points, where
+    /// a finished file is durable whole, are counted in [`Logger::durable`] only).
+    pub fn durable_point(&self) -> DurablePoint {
+        *self.point.lock().unwrap_or_else(|e| e.into_inner())
     }
 
     fn send(&mut self, item: Item) {

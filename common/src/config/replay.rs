@@ -173,6 +173,11 @@ pub struct LogConfig {
     /// (default 1 s). Only then does it count as durable: the replay acknowledges it, and
     /// the actors forget it (they send what is not durable again after a replay restart).
     pub flush_every_s: f64,
+    /// fsync each flushed chunk (and each new file's folder entry) before it counts as
+    /// durable (default true): an acknowledged transition then survives a power cut, not
+    /// only a process crash. Off, a chunk is durable once write(2) returns (the page cache
+    /// holds it): faster on slow disks, lost with the machine's power.
+    pub fsync: bool,
 }
 
 impl Default for LogConfig {
@@ -185,6 +190,7 @@ impl Default for LogConfig {
             dump_on_exit: true,
             prefill: Vec::new(),
             flush_every_s: 1.0,
+            fsync: true,
         }
     }
 }

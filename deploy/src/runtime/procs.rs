@@ -276,7 +276,11 @@ impl Figures {
                 Role::Bridge => f.bridge_restarts = p.restarts,
                 Role::Replay => {
                     f.replay_restarts = p.restarts;
-                    f.transitions_received = t.transitions_received;
+                    // The replay counts a refused record among those it received; here it is
+                    // dropped only, so that published = received + dropped + lost counts it
+                    // once (lost read low by the refused count before).
+                    f.transitions_received =
+                        t.transitions_received.saturating_sub(t.transitions_refused);
                     f.transitions_dropped = t.transitions_refused + t.sequence_gaps;
                     f.transitions_recovered = t.transitions_recovered;
                     f.transitions_duplicate = t.transitions_duplicate;
@@ -429,7 +433,8 @@ pub(super) fn host_figures(
         f.actor_restarts += p.restarts;
         f.actor_policy_min = f.actor_policy_min.min(t.policy_applied);
         if let Some(c) = per_actor.get(&p.id) {
-            f.transitions_received += c.received;
+            // A refused record counts as dropped, not also as received (see `figures`).
+            f.transitions_received += c.received.saturating_sub(c.refused);
             f.transitions_dropped += c.refused + c.gaps;
             f.transitions_duplicate += c.duplicates;
         }
@@ -448,4 +453,28 @@ pub(super) fn host_figures(
         }
     }
     hosts
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_refused_transition_counts_as_dropped_not_also_as_received() {
+        let mut actor = Proc::new(Role::Actor, 0);
+        actor.last = Some(StatsRecord {
+            transitions_published: 10,
+            ..Default::default()
+        });
+        let mut replay = Proc::new(Role::Replay, 0);
+        // The replay took all 10 and refused 2 of them (bad records).
+        replay.last = Some(StatsRecord {
+            transitions_received: 10,
+            transitions_refused: 2,
+            ..Default::default()
+        });
+        let f = Figures::of(&[actor, replay], true);
+        assert_eq!((f.transitions_received, f.transitions_dropped), (8, 2));
+        assert_eq!(f.transitions_lost, Some(0));
+    }
 }

@@ -18,6 +18,13 @@ pub struct BenchArgs {
     /// Print one JSON object.
     #[arg(long)]
     json: bool,
+    /// Instead: the transition log's rate in DIR with `log.fsync` off and on, in alternating
+    /// rounds of the same run (flushes every 1 s, the default, and every 10 ms).
+    #[arg(long, value_name = "DIR")]
+    log: Option<std::path::PathBuf>,
+    /// Transitions per round of `--log`.
+    #[arg(long, default_value_t = 100_000)]
+    transitions: usize,
 }
 
 /// `replay bench`: uniform and prioritized buffers at full capacity.
@@ -27,9 +34,14 @@ pub fn run(a: BenchArgs) -> ExitCode {
         obs,
         batches,
         json,
+        log,
+        transitions,
     } = a;
     let d = obs.layout().dim();
     let a = obs.action_dim();
+    if let Some(dir) = log {
+        return log_bench(&dir, d, a, transitions, obs);
+    }
     let mut rows = Vec::new();
     for prioritized in [false, true] {
         match pour_replay::bench::measure(capacity, d, a, prioritized, batches, 64) {
@@ -72,5 +84,51 @@ pub fn run(a: BenchArgs) -> ExitCode {
             );
         }
     }
+    ExitCode::SUCCESS
+}
+
+/// `replay bench --log DIR`: fsync off against on, 3 alternating rounds each per flush interval.
+fn log_bench(
+    dir: &std::path::Path,
+    d: usize,
+    a: usize,
+    n: usize,
+    obs: pour_common::ObsMode,
+) -> ExitCode {
+    let mut rows = Vec::new();
+    for flush in [1.0, 0.01] {
+        let (mut off, mut on) = (Vec::new(), Vec::new());
+        for _ in 0..3 {
+            for fsync in [false, true] {
+                match pour_replay::bench::log_rate(dir, d, a, n, fsync, flush) {
+                    Ok(r) => {
+                        if fsync {
+                            on.push(r)
+                        } else {
+                            off.push(r)
+                        }
+                    }
+                    Err(e) => {
+                        eprintln!("replay bench: error: {e}");
+                        return ExitCode::FAILURE;
+                    }
+                }
+            }
+        }
+        let median = |v: &mut Vec<f64>| {
+            v.sort_by(f64::total_cmp);
+            v[v.len() / 2]
+        };
+        let (off, on) = (median(&mut off), median(&mut on));
+        eprintln!(
+            "{obs} log, flush every {flush} s: fsync off {off:.0}, on {on:.0} transitions/s (ratio {:.3})",
+            on / off
+        );
+        rows.push(
+            serde_json::json!({"flush_every_s": flush, "fsync_off_per_s": off,
+            "fsync_on_per_s": on, "ratio": on / off, "transitions": n, "obs": obs.name()}),
+        );
+    }
+    println!("{}", serde_json::json!({"log": rows}));
     ExitCode::SUCCESS
 }

@@ -16,6 +16,10 @@ use super::format::{
 pub struct LogWriter {
     path: PathBuf,
     writer: mcap::Writer<File>,
+    /// The same file, for fsync (the mcap writer owns the other handle).
+    sync_file: File,
+    /// Whether [`LogWriter::flush_durable`] and [`LogWriter::finish`] fsync.
+    fsync: bool,
     transitions: u16,
     episodes: u16,
     seq: u32,
@@ -41,10 +45,12 @@ impl LogWriter {
         };
         // Unbuffered: each finished chunk goes to the file in one write, so a killed process
         // leaves every finished chunk readable.
-        let file = File::create(path).map_err(|source| LogError::Io {
+        let io = |source| LogError::Io {
             path: path.to_owned(),
             source,
-        })?;
+        };
+        let file = File::create(path).map_err(io)?;
+        let sync_file = file.try_clone().map_err(io)?;
         let mut writer = WriteOptions::new()
             .compression(Some(Compression::Zstd))
             .compression_threads(1)
@@ -82,6 +88,8 @@ impl LogWriter {
         Ok(LogWriter {
             path: path.to_owned(),
             writer,
+            sync_file,
+            fsync: false,
             transitions,
             episodes,
             seq: 0,
@@ -139,6 +147,33 @@ impl LogWriter {
         })
     }
 
+    /// The same writer, fsyncing (`on`) what [`LogWriter::flush_durable`] and
+    /// [`LogWriter::finish`] write, and the folder entry of the new file now (`log.fsync`).
+    pub fn synced(self, on: bool) -> Result<LogWriter, LogError> {
+        if on {
+            sync_dir(&self.path)?;
+        }
+        Ok(LogWriter { fsync: on, ..self })
+    }
+
+    /// Writes the chunk being filled to the file and, when fsyncing, waits until the disk
+    /// holds it; returns the file's length then (what a power cut keeps, when fsyncing).
+    pub fn flush_durable(&mut self) -> Result<u64, LogError> {
+        self.flush()?;
+        self.sync()?;
+        Ok(self.bytes_on_disk())
+    }
+
+    fn sync(&self) -> Result<(), LogError> {
+        if self.fsync {
+            self.sync_file.sync_data().map_err(|source| LogError::Io {
+                path: self.path.clone(),
+                source,
+            })?;
+        }
+        Ok(())
+    }
+
     /// Bytes on disk so far (finished chunks).
     pub fn bytes_on_disk(&self) -> u64 {
         std::fs::metadata(&self.path).map_or(0, |m| m.len())
@@ -150,8 +185,23 @@ impl LogWriter {
             path: self.path.clone(),
             detail: e.to_string(),
         })?;
+        self.sync()?;
         Ok(self.path)
     }
+}
+
+/// fsyncs the folder holding `file`, so that the file's entry survives a power cut.
+fn sync_dir(file: &Path) -> Result<(), LogError> {
+    let dir = match file.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    File::open(dir)
+        .and_then(|d| d.sync_all())
+        .map_err(|source| LogError::Io {
+            path: dir.to_owned(),
+            source,
+        })
 }
 
 /// Writes every transition the buffer holds (oldest slot first) to `path` as a dump.
