@@ -102,6 +102,11 @@ impl RunDir {
         self.root.join(format!("host-{host}-actors.json"))
     }
 
+    /// `bridge-refusals.json`: what the bridge hub refused of each joined host, by kind.
+    pub fn bridge_refusals(&self) -> PathBuf {
+        self.root.join("bridge-refusals.json")
+    }
+
     /// `prefix`: the run's iceoryx2 prefix.
     pub fn prefix(&self) -> PathBuf {
         self.root.join("prefix")

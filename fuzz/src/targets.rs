@@ -24,6 +24,7 @@ pub fn all_targets(work: &Path) -> anyhow::Result<Vec<Box<dyn Target>>> {
         Box::new(PriorityTarget::new()?),
         Box::new(WeightsTarget::new()?),
         Box::new(StatsTarget::new()),
+        Box::new(BridgeTarget::new()),
     ])
 }
 
@@ -518,5 +519,53 @@ impl Target for StatsTarget {
     fn run(&mut self, data: &[u8]) {
         let r = pod_from(StatsRecord::default(), data);
         let _ = (r.role(), r.state());
+    }
+}
+
+/// A joined host's messages to the bridge hub (`Frame::read_all`, then the hub's admission of
+/// each frame, `bridge::admit`): whatever a host sends, the hub refuses it or takes it, never
+/// panics.
+struct BridgeTarget {
+    seeds: Vec<Vec<u8>>,
+}
+
+impl BridgeTarget {
+    fn new() -> BridgeTarget {
+        use pour_deploy::bridge::wire::Frame;
+        let m = meta("log");
+        let mut message = Vec::new();
+        Frame::Hello(7).write(&mut message);
+        for i in 0..3 {
+            let r = TransitionRecord::encode(&transition(i, m.obs_dim, m.action_dim), i as u64)
+                .expect("a valid transition encodes");
+            Frame::Transition(u128::from(i) + 1, Box::new(r)).write(&mut message);
+        }
+        let totals: std::collections::BTreeMap<u32, pour_deploy::bridge::ActorTotals> =
+            [(1, Default::default())].into();
+        Frame::Totals(serde_json::to_vec(&totals).expect("totals serialise")).write(&mut message);
+        Frame::Stopped.write(&mut message);
+        BridgeTarget {
+            seeds: vec![message],
+        }
+    }
+}
+
+impl Target for BridgeTarget {
+    fn name(&self) -> &'static str {
+        "bridge_message"
+    }
+    fn seeds(&self) -> &[Vec<u8>] {
+        &self.seeds
+    }
+    fn run(&mut self, data: &[u8]) {
+        use pour_deploy::bridge::{admit, wire::Frame};
+        let m = meta("log");
+        if admit::message(data.len()).is_ok()
+            && let Ok(frames) = Frame::read_all(data)
+        {
+            for f in &frames {
+                let _ = admit::frame(f, Some(0..4), m.obs_dim, m.action_dim);
+            }
+        }
     }
 }

@@ -155,15 +155,29 @@ fn the_loop_learns_publishes_scores_and_stops_early() {
     assert_eq!(again.agent().updates(), 5);
     let mut src = source(&c, 1);
     assert!(again.learn(&mut src, &mut sink).unwrap());
-    // Versions never go back after a resume: the first run reserved 1..=VERSION_BLOCK before
-    // publishing (a crash could have published any of them), so the resumed one goes on after.
-    assert_eq!(
-        sink.0.last(),
-        Some(&(pour_learner::trainer::VERSION_BLOCK + 1)),
-        "versions never go back after a resume"
-    );
+    // A session that finished gave back the rest of the block it reserved (it published
+    // nothing past its checkpoint's version 3): the resumed one goes on right after.
+    assert_eq!(sink.0.last(), Some(&4), "versions go on after a clean stop");
     again.end_episode(&episode(1.0)).unwrap();
     assert_eq!(rows(dir.path()), 6);
+    again.save_latest().unwrap();
+    // Versions never go back after a crash: the session reserved 4..=3 + VERSION_BLOCK before
+    // publishing (a crash could have published any of them), so the next one goes on after.
+    drop(again);
+    let mut after_crash = Trainer::open(&c, dir.path()).unwrap();
+    let published = sink.0.len();
+    // Weights go out every `train.weights_every` updates: learn until the next one does.
+    for _ in 0..c.train.weights_every.max(1) {
+        let mut src = source(&c, 1);
+        assert!(after_crash.learn(&mut src, &mut sink).unwrap());
+    }
+    assert!(sink.0.len() > published);
+    assert_eq!(
+        sink.0.last(),
+        Some(&(3 + pour_learner::trainer::VERSION_BLOCK + 1)),
+        "versions never go back after a crash"
+    );
+    drop(after_crash);
     let recorded = std::fs::read_to_string(latest.join("run.toml")).unwrap();
     assert_eq!(
         RunConfig::parse(&recorded, Path::new("run.toml")).unwrap(),

@@ -23,6 +23,7 @@ use pour_common::iox::{
 use pour_common::wire::TransitionRecord;
 use zenoh::Wait;
 
+use super::admit::{self, HostRefusals, Refusal};
 use super::reorder::Reorder;
 use super::wire::{self, Frame};
 use super::{Hosts, JoinReply, JoinRequest, keys, now_ns, session};
@@ -124,6 +125,25 @@ struct Counts {
 pub fn serve(run_dir: &Path, prefix: &RunPrefix, endpoint: &str, local_actors: u32) -> Result<()> {
     let config_text = std::fs::read_to_string(pour_common::RunDir::new(run_dir).config())
         .context("reading the run's config.toml")?;
+    let run_config = pour_common::RunConfig::load_run(run_dir)?;
+    let (obs_dim, action_dim) = (
+        run_config.agent.obs.layout().dim(),
+        run_config
+            .agent
+            .algo
+            .stored_action_dim(run_config.agent.obs),
+    );
+    // What each joined host sent that was refused (never handed on), by kind.
+    let mut refusals: BTreeMap<u32, HostRefusals> = BTreeMap::new();
+    let mut refusals_written = 0u64;
+    let refuse = |host: u32, r: Refusal, refusals: &mut BTreeMap<u32, HostRefusals>| {
+        let c = refusals.entry(host).or_default();
+        c.note(&r);
+        let n = c.total();
+        if n <= 10 || n.is_power_of_two() {
+            eprintln!("bridge hub: refused from host {host}: {r} ({n} refused from it so far)");
+        }
+    };
     let incarnation = now_ns();
     let node = iox::node(prefix, "bridge-hub")?;
     let _ = node.wait(Duration::ZERO);
@@ -211,7 +231,17 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, endpoint: &str, local_actors: u
                 continue;
             };
             heard.insert(host, Instant::now());
-            let frames = match Frame::read_all(&sample.payload().to_bytes()) {
+            let bytes = sample.payload().to_bytes();
+            if let Err(r) = admit::message(bytes.len()) {
+                refuse(host, r, &mut refusals);
+                continue;
+            }
+            let ids = hosts
+                .hosts
+                .iter()
+                .find(|e| e.host == host)
+                .map(|e| e.first_id..e.first_id + e.actors);
+            let frames = match Frame::read_all(&bytes) {
                 Ok(f) => f,
                 Err(e) => {
                     counts.malformed += 1;
@@ -220,6 +250,10 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, endpoint: &str, local_actors: u
                 }
             };
             for frame in frames {
+                if let Err(r) = admit::frame(&frame, ids.clone(), obs_dim, action_dim) {
+                    refuse(host, r, &mut refusals);
+                    continue;
+                }
                 match frame {
                     Frame::Hello(_) => {
                         resend_weights = true;
@@ -353,11 +387,16 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, endpoint: &str, local_actors: u
         }
         if last_stats.elapsed() >= Duration::from_millis(500) {
             last_stats = Instant::now();
+            let refused: u64 = refusals.values().map(HostRefusals::total).sum();
+            if refused != refusals_written {
+                refusals_written = refused;
+                write_refusals(run_dir, &refusals);
+            }
             stats.publish(StatsRecord {
                 transitions_received: counts.received,
                 transitions_published: counts.forwarded,
                 sequence_gaps: counts.holes,
-                transitions_refused: counts.malformed,
+                transitions_refused: counts.malformed + refused,
                 ..StatsRecord::new(Role::Bridge, 0, ProcessState::Running)
             })?;
         }
@@ -375,17 +414,29 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, endpoint: &str, local_actors: u
                 if !waiting.is_empty() {
                     eprintln!("bridge hub: hosts {waiting:?} did not stop within {STOP_HOSTS:?}");
                 }
+                let refused: u64 = refusals.values().map(HostRefusals::total).sum();
+                write_refusals(run_dir, &refusals);
                 stats.publish(StatsRecord {
                     transitions_received: counts.received,
                     transitions_published: counts.forwarded,
                     sequence_gaps: counts.holes,
-                    transitions_refused: counts.malformed,
+                    transitions_refused: counts.malformed + refused,
                     ..StatsRecord::new(Role::Bridge, 0, ProcessState::Stopped)
                 })?;
-                eprintln!("bridge hub: stopped; {counts:?}");
+                eprintln!("bridge hub: stopped; {counts:?}; refused by host {refusals:?}");
                 return Ok(());
             }
         }
+    }
+}
+
+/// Writes what was refused of each joined host to `bridge-refusals.json` (a warning when it
+/// cannot: the counts are in the hub's log and stats too).
+fn write_refusals(run_dir: &Path, refusals: &BTreeMap<u32, HostRefusals>) {
+    let path = pour_common::RunDir::new(run_dir).bridge_refusals();
+    let text = serde_json::to_string(refusals).unwrap_or_default();
+    if let Err(e) = super::write_atomic(&path, &text) {
+        eprintln!("bridge hub: could not write {}: {e}", path.display());
     }
 }
 

@@ -19,6 +19,7 @@
 //!   replay counts per actor, so `published = received + dropped + lost` holds per host.
 //!
 //! Only the endpoint given is used: scouting (multicast and gossip) is off.
+pub mod admit;
 pub mod hub;
 pub mod join;
 pub mod reorder;
