@@ -13,7 +13,9 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 mod support;
-use support::{bin, finish, log_tails, small_config, start, status, stop, summary, wait_status};
+use support::{
+    bin, finish, free_port, log_tails, small_config, start, status, stop, summary, wait_status,
+};
 
 const LIMIT: Duration = Duration::from_secs(300);
 
@@ -27,14 +29,6 @@ fn host(s: &serde_json::Value, h: u64) -> serde_json::Value {
         .as_array()
         .and_then(|a| a.iter().find(|x| n(x, "host") == h).cloned())
         .unwrap_or(serde_json::Value::Null)
-}
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
 }
 
 /// Files under the run's prefix left in this host's shared memory and iceoryx2 folders.

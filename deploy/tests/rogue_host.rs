@@ -14,15 +14,7 @@ use pour_deploy::bridge::{join, keys, session};
 use zenoh::Wait;
 
 mod support;
-use support::{finish, log_tails, small_config, start, stop, summary, wait_status};
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
+use support::{finish, free_port, log_tails, small_config, start, stop, summary, wait_status};
 
 fn record(actor: u32, reward: f32) -> Box<TransitionRecord> {
     let t = Transition {

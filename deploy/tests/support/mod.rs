@@ -58,14 +58,11 @@ pub fn finish(child: Child, limit: Duration) -> Output {
     }
 }
 
-/// `supervisor start --json --config CONFIG --run-dir RUN_DIR ARGS…` in its own process group.
-pub fn start(run_dir: &Path, config: &Path, args: &[&str]) -> Child {
-    Command::new(bin("supervisor"))
-        .args(["start", "--json", "--config"])
-        .arg(config)
-        .arg("--run-dir")
-        .arg(run_dir)
-        .args(args)
+/// `supervisor start --json ARGS…` in its own process group, output piped.
+fn supervisor_start(args: impl FnOnce(&mut Command) -> &mut Command) -> Child {
+    let mut cmd = Command::new(bin("supervisor"));
+    cmd.args(["start", "--json"]);
+    args(&mut cmd)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .process_group(0)
@@ -73,17 +70,29 @@ pub fn start(run_dir: &Path, config: &Path, args: &[&str]) -> Child {
         .unwrap()
 }
 
+/// `supervisor start --json --config CONFIG --run-dir RUN_DIR ARGS…` in its own process group.
+pub fn start(run_dir: &Path, config: &Path, args: &[&str]) -> Child {
+    supervisor_start(|c| {
+        c.arg("--config")
+            .arg(config)
+            .arg("--run-dir")
+            .arg(run_dir)
+            .args(args)
+    })
+}
+
 /// `supervisor start --json --resume RUN_DIR ARGS` (the run's own config), output piped.
 pub fn resume(run_dir: &Path, args: &[&str]) -> Child {
-    Command::new(bin("supervisor"))
-        .args(["start", "--json", "--resume"])
-        .arg(run_dir)
-        .args(args)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .process_group(0)
-        .spawn()
+    supervisor_start(|c| c.arg("--resume").arg(run_dir).args(args))
+}
+
+/// A TCP port free on loopback now (for a `--listen` endpoint).
+pub fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
         .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
 }
 
 /// Runs `supervisor start` to its end (watchdog 600 s) and asserts it succeeded, showing its
