@@ -85,6 +85,22 @@ fn wait_main(
 
 #[test]
 fn actors_on_a_joined_host_learn_through_the_bridge_and_survive_its_crash() {
+    two_hosts(false);
+}
+
+/// The same, and then the main host's bridge hub SIGKILLed too: its supervisor restarts it, the
+/// joined host sees a new hub (its bridge and actors start new streams) and the run goes on;
+/// every count still reconciles per host, but what the restarted joined actors retained is
+/// lost (counted, bounded by their retain window; see the assertion). Opt-in (about a minute):
+/// `cargo test -p pour-deploy --test multi_host -- --ignored`.
+#[test]
+#[ignore = "opt-in, about a minute: cargo test -p pour-deploy --test multi_host -- --ignored"]
+fn the_bridge_hub_crashes_too_and_the_counts_reconcile() {
+    two_hosts(true);
+}
+
+/// Two hosts, the joined bridge SIGKILLed mid-run, and with `hub_crash` the hub after it.
+fn two_hosts(hub_crash: bool) {
     let dir = tempfile::tempdir().unwrap();
     let config = small_config(dir.path(), 1 << 16);
     let run_dir = dir.path().join("main");
@@ -162,6 +178,22 @@ fn actors_on_a_joined_host_learn_through_the_bridge_and_survive_its_crash() {
         "the joined actors producing again",
         |s| n(&host(s, 1), "transitions_received") > published + 200,
     );
+    if hub_crash {
+        let ms = status(&run_dir).unwrap();
+        let hub = ms["pids"]["bridge"].as_u64().expect("the hub's pid") as i32;
+        let received = n(&host(&ms, 1), "transitions_received");
+        // SAFETY: SIGKILL to a process of our own run.
+        unsafe { libc::kill(hub, libc::SIGKILL) };
+        wait_main(&run_dir, &mut joined, "the hub's restart", |s| {
+            n(s, "bridge_restarts") == 1
+        });
+        wait_main(
+            &run_dir,
+            &mut joined,
+            "the joined actors producing after the hub's restart",
+            |s| n(&host(s, 1), "transitions_received") > received + 200,
+        );
+    }
     // A run of a minute at least.
     wait_main(&run_dir, &mut joined, "a minute of running", |s| {
         s["elapsed_s"].as_f64().unwrap_or(0.0) >= 60.0
@@ -195,7 +227,17 @@ fn actors_on_a_joined_host_learn_through_the_bridge_and_survive_its_crash() {
             n(h, "transitions_received") as i64 + n(h, "transitions_dropped") as i64 + lost,
             "{h}"
         );
-        assert_eq!((lost, n(h, "transitions_dropped")), (0, 0), "{h}");
+        if hub_crash {
+            // Measured (2026-12-24, twice): 127 of the joined host's ~8,000 transitions lost,
+            // and counted (about its two actors' windows of 64). A new hub makes the joined
+            // host restart its actors, which drop what they held instead of sending it again:
+            // bounded by their `limiter.actor_retain` each; not fixed yet (issue 37).
+            let bound = 2 * pour_common::config::LimiterConfig::default().actor_retain as i64;
+            assert!((0..=bound).contains(&lost), "lost {lost} > {bound}: {h}");
+            assert_eq!(n(h, "transitions_dropped"), 0, "{h}");
+        } else {
+            assert_eq!((lost, n(h, "transitions_dropped")), (0, 0), "{h}");
+        }
     }
     let sum: u64 = hosts.iter().map(|h| n(h, "transitions_received")).sum();
     assert_eq!(sum, n(&s, "transitions_received"), "{s}");
@@ -209,15 +251,26 @@ fn actors_on_a_joined_host_learn_through_the_bridge_and_survive_its_crash() {
         n(&far, "transitions_duplicate") > 0,
         "the actors sent again after the crash: {s}"
     );
-    assert_eq!(n(&j, "bridge_restarts"), 1, "{j}");
+    if hub_crash {
+        assert_eq!(n(&s, "bridge_restarts"), 1, "{s}");
+        assert!(n(&j, "bridge_restarts") >= 1, "{j}");
+    } else {
+        assert_eq!(n(&j, "bridge_restarts"), 1, "{j}");
+    }
 
     // In order on both sides, and nothing left in either side's shared memory.
     for (side, v) in [("main", &s), ("joined", &j)] {
         let exits = v["clean_exits"].as_object().expect("clean_exits");
         for (name, ok) in exits {
-            // The killed bridge did not exit cleanly; everything else did.
-            let want = !(side == "joined" && name == "bridge");
-            assert_eq!(ok.as_bool(), Some(want), "{side} {name}: {v}");
+            // The killed bridges did not exit cleanly; everything else did. After a hub crash
+            // the joined host restarts its bridge and actors on purpose (new streams), so only
+            // the main host's own processes are held to it then.
+            let killed = name == "bridge" && (side == "joined" || hub_crash);
+            let remote = side == "joined" || (name.starts_with("actor-") && name != "actor-0");
+            if hub_crash && remote {
+                continue;
+            }
+            assert_eq!(ok.as_bool(), Some(!killed), "{side} {name}: {v}");
         }
     }
     assert!(
