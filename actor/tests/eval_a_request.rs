@@ -2,14 +2,11 @@
 //! 12` asks every episode for 12 objects and the summary reports the error; the per-episode
 //! lines carry R and the error; a request no pile can give, `--task amount` on an agent that
 //! pours everything and `--request` on one are refused with what to do.
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
 
-fn model(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../models")
-        .join(name)
-}
+mod support;
+use support::{json_lines, model};
 
 fn eval(checkpoint: &Path, extra: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_actor"))
@@ -20,25 +17,13 @@ fn eval(checkpoint: &Path, extra: &[&str]) -> Output {
         .unwrap()
 }
 
-fn lines(out: &Output) -> Vec<serde_json::Value> {
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout)
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect()
-}
-
 #[test]
 fn a_request_of_12_is_asked_of_every_episode_and_its_error_reported() {
     let out = eval(
         &model("td3-amount"),
         &["--request", "12", "--episodes", "3", "--setting", "testing"],
     );
-    let all = lines(&out);
+    let all = json_lines(&out);
     let (episodes, summary) = all.split_at(all.len() - 1);
     assert_eq!(episodes.len(), 3);
     let mut error = 0.0;

@@ -4,24 +4,21 @@
 use std::path::Path;
 use std::process::{Command, Output};
 
+mod support;
+use support::json_lines;
+
+/// `actor baseline --policy stay --episodes 1 EXTRA…`.
+fn stay(extra: &[&str]) -> Output {
+    let mut args = vec!["baseline", "--policy", "stay", "--episodes", "1"];
+    args.extend_from_slice(extra);
+    actor(&args)
+}
+
 fn actor(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_actor"))
         .args(args)
         .output()
         .unwrap()
-}
-
-fn json_lines(out: &Output) -> Vec<serde_json::Value> {
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout)
-        .lines()
-        .filter(|l| l.starts_with('{'))
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect()
 }
 
 #[test]
@@ -55,18 +52,7 @@ fn the_shipped_policy_pours_forty_cubes_of_22_mm_when_asked() {
 
 #[test]
 fn the_scripted_baseline_takes_them_too_and_bad_values_are_refused() {
-    let out = actor(&[
-        "baseline",
-        "--policy",
-        "stay",
-        "--episodes",
-        "1",
-        "--amounts",
-        "12",
-        "--sides",
-        "0.03",
-        "--json",
-    ]);
+    let out = stay(&["--amounts", "12", "--sides", "0.03", "--json"]);
     let lines = json_lines(&out);
     assert_eq!(lines.last().unwrap()["episodes"], 1);
     assert!(String::from_utf8_lossy(&out.stderr).contains("of 12 outside"));
@@ -75,29 +61,11 @@ fn the_scripted_baseline_takes_them_too_and_bad_values_are_refused() {
         ("--sides", "22", "metres"),
         ("--sides", "0.06", "a third of the cup"),
     ] {
-        let out = actor(&[
-            "baseline",
-            "--policy",
-            "stay",
-            "--episodes",
-            "1",
-            flag,
-            value,
-        ]);
+        let out = stay(&[flag, value]);
         assert!(!out.status.success());
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(err.contains(want), "{flag} {value}: {err}");
     }
-    let out = actor(&[
-        "baseline",
-        "--policy",
-        "stay",
-        "--episodes",
-        "1",
-        "--amounts",
-        "200",
-        "--sides",
-        "0.03",
-    ]);
+    let out = stay(&["--amounts", "200", "--sides", "0.03"]);
     assert!(String::from_utf8_lossy(&out.stderr).contains("do not fit in the cup"));
 }

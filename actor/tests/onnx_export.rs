@@ -3,13 +3,15 @@
 //! observations of a real episode, batched, matches the policy's own actions (and Double-DQN's
 //! Q values, arg-max and table action) within 1e-5; so do the shipped models, and the file
 //! `actor export` writes.
-use std::path::{Path, PathBuf};
 
 use pour_actor::export::episode_samples;
 use pour_actor::worker::Chooser;
 use pour_agent::Policy;
 use pour_common::{Algo, ObsMode, RunConfig};
 use tract_onnx::prelude::*;
+
+mod support;
+use support::model;
 
 /// The model's outputs on `batch` (one row per observation), each flattened, integers as f32.
 fn run_onnx(model: &[u8], batch: &[Vec<f32>]) -> Vec<Vec<f32>> {
@@ -69,12 +71,6 @@ fn check(config: &RunConfig, policy: Policy, steps: usize) -> usize {
         close(&format!("{what} action"), &outputs[0], &flat(&s.actions));
     }
     s.observations.len()
-}
-
-fn model(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../models")
-        .join(name)
 }
 
 #[test]
