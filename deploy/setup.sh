@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Everything a fresh machine needs before building pour: the Rust components the checks use
-# (rustfmt, clippy) and libtorch (deploy/libtorch.sh). Idempotent: a second run changes nothing.
+# (rustfmt, clippy), libtorch (deploy/libtorch.sh) and ONNX Runtime for the ONNX test
+# (deploy/onnxruntime.sh). Idempotent: a second run changes nothing.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
@@ -21,3 +22,4 @@ for component in rustfmt clippy; do
   fi
 done
 "$root/deploy/libtorch.sh"
+"$root/deploy/onnxruntime.sh"

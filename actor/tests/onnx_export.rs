@@ -1,42 +1,58 @@
 //! The ONNX export (`actor export`, `pour_actor::export`) computes what the Rust policy computes:
-//! every algorithm and observation mode, run through tract (an ONNX runtime in Rust) on
-//! observations of a real episode, batched, matches the policy's own actions (and Double-DQN's
-//! Q values, arg-max and table action) within 1e-5; so do the shipped models, and the file
-//! `actor export` writes.
+//! every algorithm and observation mode, run through ONNX Runtime (the reference runtime, from
+//! Rust with `ort`; the library comes from `deploy/onnxruntime.sh`) on observations of a real
+//! episode, batched, matches the policy's own actions (and Double-DQN's Q values, arg-max and
+//! table action) within 1e-5; so do the shipped models, and the file `actor export` writes.
 
+use std::sync::OnceLock;
+
+use ort::environment::Environment;
+use ort::session::Session;
+use ort::value::Tensor;
 use pour_actor::export::episode_samples;
 use pour_actor::worker::Chooser;
 use pour_agent::Policy;
 use pour_common::{Algo, ObsMode, RunConfig};
-use tract_onnx::prelude::*;
 
 mod support;
 use support::model;
 
+/// ONNX Runtime, opened once per test binary from the library `deploy/onnxruntime.sh`
+/// installs (`POUR_ONNXRUNTIME`, set by `.cargo/config.toml`).
+fn runtime() -> &'static Environment {
+    static ENV: OnceLock<Environment> = OnceLock::new();
+    ENV.get_or_init(|| {
+        let lib = std::env::var("POUR_ONNXRUNTIME").unwrap_or_else(|_| {
+            concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/../onnxruntime/lib/libonnxruntime.so"
+            )
+            .into()
+        });
+        ort::init_from(&lib)
+            .unwrap_or_else(|e| panic!("ONNX Runtime at {lib}: {e} (run deploy/onnxruntime.sh)"))
+            .build()
+            .unwrap()
+    })
+}
+
 /// The model's outputs on `batch` (one row per observation), each flattened, integers as f32.
 fn run_onnx(model: &[u8], batch: &[Vec<f32>]) -> Vec<Vec<f32>> {
     let (n, dim) = (batch.len(), batch[0].len());
-    let plan = tract_onnx::onnx()
-        .model_for_read(&mut &model[..])
+    let mut session = Session::builder(runtime())
         .unwrap()
-        .with_input_fact(0, f32::fact([n, dim]).into())
-        .unwrap()
-        .into_optimized()
-        .unwrap()
-        .into_runnable()
+        .commit_from_memory(model)
         .unwrap();
     let data: Vec<f32> = batch.iter().flatten().copied().collect();
-    let input = Tensor::from_shape(&[n, dim], &data).unwrap();
-    let out = plan.run(tvec!(input.into())).unwrap();
-    out.iter()
-        .map(|t| match t.datum_type() {
-            DatumType::I64 => t
-                .as_slice::<i64>()
-                .unwrap()
-                .iter()
-                .map(|&i| i as f32)
-                .collect(),
-            _ => t.as_slice::<f32>().unwrap().to_vec(),
+    let input = Tensor::from_array(([n, dim], data)).unwrap();
+    let out = session.run(ort::inputs!["observation" => input]).unwrap();
+    out.values()
+        .map(|v| match v.try_extract_tensor::<f32>() {
+            Ok((_, x)) => x.to_vec(),
+            Err(_) => {
+                let (_, x) = v.try_extract_tensor::<i64>().unwrap();
+                x.iter().map(|&i| i as f32).collect()
+            }
         })
         .collect()
 }
