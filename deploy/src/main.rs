@@ -5,7 +5,7 @@ use clap::{Parser, Subcommand};
 
 mod cli;
 use cli::{
-    amount_plot, bench_learning, bench_scaling, bench_transport, bridge, curves, dump, join,
+    amount_plot, bench_learning, bench_scaling, bench_transport, bridge, curves, dump, join, keys,
     profiles, resources, selfcheck, start, status, stop,
 };
 
@@ -22,9 +22,12 @@ struct Cli {
 enum Command {
     /// Start a run: the README's main job is `supervisor start --actors 8`.
     Start(start::StartArgs),
-    /// Join a run started elsewhere with `supervisor start --listen tcp/ADDR:PORT`: run N
-    /// actors on this host, bridged to the main host over zenoh, until the main host stops.
+    /// Join a run started elsewhere with `supervisor start --listen tls/ADDR:PORT --tls DIR`:
+    /// run N actors on this host, bridged to the main host over zenoh, until it stops.
     Join(join::JoinArgs),
+    /// Make the certificates of a multi-host run over mutual TLS: the run's authority and one
+    /// folder per host (`--tls` of `start --listen` and `join`).
+    Keys(keys::KeysArgs),
     /// The bridge processes of a multi-host run (started by the supervisors).
     #[command(subcommand, hide = true)]
     Bridge(bridge::BridgeCommand),
@@ -66,6 +69,7 @@ fn main() -> ExitCode {
         Command::Start(a) => start::serial(&a),
         Command::Join(a) => return join::run(&a),
         Command::Bridge(c) => return bridge::run(c),
+        Command::Keys(a) => keys::run(a).map(|()| true),
         Command::Status(a) => status::run(a),
         Command::Stop(a) => stop::run(a),
         Command::Dump(a) => dump::run(a),

@@ -343,7 +343,7 @@ pub fn zenoh_publisher(
     use crate::bridge::wire::{Frame, write_weights};
     use crate::bridge::{join::MAX_FRAMES, session};
     use zenoh::Wait;
-    let s = session::connect(endpoint)?;
+    let s = session::connect(&crate::bridge::Link::new(endpoint, None)?)?;
     let done = s
         .declare_subscriber(ZENOH_DONE)
         .wait()
@@ -411,7 +411,7 @@ pub fn run_zenoh(
         .local_addr()?
         .port();
     let endpoint = format!("tcp/127.0.0.1:{port}");
-    let s = session::listen(&endpoint)?;
+    let s = session::listen(&crate::bridge::Link::new(&endpoint, None)?)?;
     let rx = s
         .declare_subscriber(ZENOH_RECORDS)
         .wait()

@@ -1,5 +1,5 @@
-//! Kill anything, lose nothing: one run whose replay, then learner, then an actor are
-//! SIGKILLed. After each kill the supervisor restarts the process and learning resumes (the
+//! Kill anything, lose nothing: one run whose replay (twice, the second time right after its
+//! restart), then learner, then an actor are SIGKILLed. After each kill the supervisor restarts the process and learning resumes (the
 //! replay recovers its log and the actors send again what it had not made durable; the learner
 //! resumes from its checkpoint with versions that never go back); at the end the counts
 //! reconcile exactly, at most the one transition the killed actor was handing over is lost, and
@@ -50,10 +50,16 @@ fn the_replay_the_learner_and_an_actor_are_killed_and_nothing_is_lost() {
     let learning = |s: &serde_json::Value| n(s, "updates") > 200;
     wait(&run_dir, "learning", learning);
 
-    // The replay: restarted with its log recovered; the learner asks it for batches again.
+    // The replay, twice: restarted with its log recovered, then killed again at once (within
+    // a flush of its restart, while the actors' resends are not all durable yet), restarted
+    // again; the learner asks it for batches again.
     let before = kill(&run_dir, "replay");
-    let after = wait(&run_dir, "the replay's restart", |s| {
-        n(s, "replay_restarts") == 1
+    wait(&run_dir, "the replay's restart", |s| {
+        n(s, "replay_restarts") == 1 && s["pids"]["replay"] != before["pids"]["replay"]
+    });
+    kill(&run_dir, "replay");
+    let after = wait(&run_dir, "the replay's second restart", |s| {
+        n(s, "replay_restarts") == 2
     });
     let updates = n(&after, "updates");
     wait(&run_dir, "updates after the replay's restart", |s| {
@@ -113,7 +119,7 @@ fn the_replay_the_learner_and_an_actor_are_killed_and_nothing_is_lost() {
         "the replay does not hold what it received: {s}"
     );
     for (kind, restarts) in [
-        ("replay_restarts", 1),
+        ("replay_restarts", 2),
         ("learner_restarts", 1),
         ("actor_restarts", 1),
     ] {

@@ -1,8 +1,9 @@
 //! Two hosts on one machine, kept apart: the main host runs the replay, the learner, one actor
-//! and the bridge hub (`supervisor start --listen tcp/127.0.0.1:PORT`); the joined host runs two
+//! and the bridge hub (`supervisor start --listen tls/127.0.0.1:PORT --tls keys/main`, mutual
+//! TLS with `supervisor keys` certificates; plain `tcp/` in the opt-in hub-crash case); the joined host runs two
 //! actors and its bridge (`supervisor join`) inside its own mount namespace with private
 //! tmpfs mounts on `/dev/shm` and `/tmp`, so no shared memory can cross: everything between
-//! the two goes over loopback TCP (zenoh). (The build tree, binaries and libtorch, is bound
+//! the two goes over loopback (zenoh). (The build tree, binaries and libtorch, is bound
 //! into the namespace at `/mnt/pour`, since it may itself live under `/tmp`.) Mid-run the joined host's bridge is SIGKILLed; its
 //! supervisor restarts it and the actors send again what the replay had not made durable.
 //! `supervisor stop` on the main host then stops both sides in order. Every wait has a
@@ -104,12 +105,28 @@ fn two_hosts(hub_crash: bool) {
     let dir = tempfile::tempdir().unwrap();
     let config = small_config(dir.path(), 1 << 16);
     let run_dir = dir.path().join("main");
-    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
-    let main = start(
-        &run_dir,
-        &config,
-        &["--actors", "1", "--duration", "600", "--listen", &endpoint],
-    );
+    // The default test runs over mutual TLS (`supervisor keys`), the opt-in hub crash over
+    // plain TCP, so both transports are run. The keys live in the tree the joined host sees.
+    let supervisor = bin("supervisor");
+    let root: PathBuf = supervisor.ancestors().nth(3).unwrap().to_owned();
+    let outside = tempfile::tempdir_in(env!("CARGO_TARGET_TMPDIR")).unwrap();
+    let inside = |p: &Path| Path::new("/mnt/pour").join(p.strip_prefix(&root).unwrap());
+    let keys = outside.path().join("keys");
+    let over_tls = !hub_crash;
+    let scheme = if over_tls { "tls" } else { "tcp" };
+    let endpoint = format!("{scheme}/127.0.0.1:{}", free_port());
+    let mut args = vec!["--actors", "1", "--duration", "600", "--listen", &endpoint];
+    let main_keys = keys.join("main");
+    let (main_tls, far_tls);
+    if over_tls {
+        pour_deploy::bridge::tls::make_keys(&keys, &["main".into(), "far".into()]).unwrap();
+        main_tls = main_keys.display().to_string();
+        args.extend(["--tls", &main_tls]);
+        far_tls = format!("--tls {}", inside(&keys.join("far")).display());
+    } else {
+        far_tls = String::new();
+    }
+    let main = start(&run_dir, &config, &args);
     wait_status(&run_dir, LIMIT, "the main host running", |s| {
         n(s, "episodes") > 0
     });
@@ -117,16 +134,12 @@ fn two_hosts(hub_crash: bool) {
     // The joined host: its own /dev/shm and /tmp. The tree the binaries run from (the folder
     // their libtorch run path is relative to) is bound at /mnt/pour, and the joined run
     // directory lives in it (under the target folder), out of the private /tmp.
-    let supervisor = bin("supervisor");
-    let root: PathBuf = supervisor.ancestors().nth(3).unwrap().to_owned();
-    let outside = tempfile::tempdir_in(env!("CARGO_TARGET_TMPDIR")).unwrap();
     let joined_dir = outside.path().join("joined");
     let left = outside.path().join("left-in-shared-memory.txt");
-    let inside = |p: &Path| Path::new("/mnt/pour").join(p.strip_prefix(&root).unwrap());
     let script = format!(
         "mount -t tmpfs none /mnt && mkdir /mnt/pour && mount --bind {root} /mnt/pour && \
          mount -t tmpfs none /dev/shm && mount -t tmpfs none /tmp || exit 90; \
-         {sup} join {endpoint} --actors 2 --run-dir {dir} --name far --json; rc=$?; \
+         {sup} join {endpoint} {far_tls} --actors 2 --run-dir {dir} --name far --json; rc=$?; \
          find /dev/shm /tmp -type f > {left}; exit $rc",
         root = root.display(),
         sup = inside(&supervisor).display(),

@@ -51,6 +51,17 @@ pub enum ReplayError {
     },
 }
 
+/// Writes one value of every 4 KiB page of `v` back to itself (volatile, so it is not optimised
+/// away): the page is then resident, and nothing in it changes.
+pub(crate) fn touch<T: Copy>(v: &mut [T]) {
+    let step = (4096 / std::mem::size_of::<T>().max(1)).max(1);
+    for i in (0..v.len()).step_by(step) {
+        let p: *mut T = &mut v[i];
+        // SAFETY: `p` points into `v`, which is borrowed mutably here.
+        unsafe { std::ptr::write_volatile(p, std::ptr::read_volatile(p)) };
+    }
+}
+
 /// A fixed-capacity ring of transitions with optional proportional priorities.
 #[derive(Debug, Clone)]
 pub struct ReplayBuffer {
@@ -135,6 +146,27 @@ impl ReplayBuffer {
             overwritten: 0,
             batches: 0,
         })
+    }
+
+    /// Writes every page of its storage now. The storage is zeroed memory the system hands out
+    /// only as it is first written, so an empty buffer's footprint grows as it fills (for
+    /// hours at the thesis's capacity); touched at start, it is the full size from the first
+    /// second (a memory limit is met at once, not hours later), and what grows afterwards is
+    /// not the buffer.
+    pub fn prefault(&mut self) {
+        touch(&mut self.obs);
+        touch(&mut self.next_obs);
+        touch(&mut self.actions);
+        touch(&mut self.rewards);
+        touch(&mut self.terminated);
+        touch(&mut self.truncated);
+        touch(&mut self.actor);
+        touch(&mut self.episode);
+        touch(&mut self.step);
+        touch(&mut self.policy_version);
+        if let Some(t) = &mut self.tree {
+            t.prefault();
+        }
     }
 
     /// The configuration the buffer was built with.
@@ -443,6 +475,27 @@ mod tests {
             b.push(&tr(k)).unwrap();
         }
         b
+    }
+
+    #[test]
+    fn prefaulting_changes_nothing_and_bytes_count_every_array() {
+        for prioritized in [false, true] {
+            let mut a = filled(5000, prioritized, 3000);
+            let mut b = a.clone();
+            a.prefault();
+            let (mut ra, mut rb) = (StdRng::seed_from_u64(7), StdRng::seed_from_u64(7));
+            for _ in 0..20 {
+                assert_eq!(
+                    a.sample(64, &mut ra).unwrap(),
+                    b.sample(64, &mut rb).unwrap()
+                );
+            }
+            // 5000 slots: obs and next_obs 3 f32 each, 2 actions, reward, terminated (f32),
+            // truncated (bool), actor (u32), episode (u64), step (u32), version (u64).
+            let row = 4 * (3 + 3 + 2 + 1 + 1) + 1 + 4 + 8 + 4 + 8;
+            let tree = if prioritized { 2 * 2 * 8192 * 8 } else { 0 };
+            assert_eq!(a.bytes(), 5000 * row + tree);
+        }
     }
 
     #[test]

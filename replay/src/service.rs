@@ -180,6 +180,7 @@ pub fn serve(
 
     let batch_size = side.agent.batch_size;
     let mut buffer = ReplayBuffer::new(&side.replay, obs_dim, action_dim)?;
+    prefault(&mut buffer);
     let mut counters = Counters::default();
     let config_text = std::fs::read_to_string(RunDir::new(run_dir).config()).unwrap_or_default();
     let meta = |kind: &str| LogMeta {
@@ -221,19 +222,20 @@ pub fn serve(
         counters.refilled = r.transitions;
         eprintln!("replay: refilled {r} (the run's earlier sessions)");
     }
-    // Per actor, the latest (episode, step) the recovered log holds: a record sent again at or
-    // before it is a duplicate (an actor's keys grow with every transition, across its
-    // restarts too: a restarted actor continues its episode numbers).
-    let mut recovered_upto: BTreeMap<u32, (u64, u32)> = BTreeMap::new();
+    // Per actor, the (episode, step) keys the recovered log holds: a record sent again that it
+    // holds is a duplicate (an actor's keys grow with every transition, across its restarts
+    // too: a restarted actor continues its episode numbers).
+    let mut recovered: BTreeMap<u32, LoggedKeys> = BTreeMap::new();
     for file in &own_logs {
         let c = log::read(file, true)?;
         for t in &c.transitions {
             buffer.push(t)?;
             counters.recovered += 1;
             counters.per_actor.entry(t.actor).or_default().received += 1;
-            let key = (t.episode, t.step);
-            let upto = recovered_upto.entry(t.actor).or_insert(key);
-            *upto = (*upto).max(key);
+            recovered
+                .entry(t.actor)
+                .or_default()
+                .insert((t.episode, t.step));
         }
         eprintln!(
             "replay: recovered {} transitions from {}{}",
@@ -306,9 +308,9 @@ pub fn serve(
             // this replay, or already in the recovered log.
             let decoded = record.decode();
             let in_log = decoded.as_ref().is_ok_and(|t| {
-                recovered_upto
+                recovered
                     .get(&t.actor)
-                    .is_some_and(|upto| (t.episode, t.step) <= *upto)
+                    .is_some_and(|k| k.contains((t.episode, t.step)))
             });
             let gaps_before = counters.gaps;
             let taken = stream.take(record.seq, in_log, &mut counters.gaps);
@@ -531,6 +533,73 @@ fn transitions_waiting(
     rx.has_records()
 }
 
+/// The keys of one actor's records in a recovered log. The newest [`LoggedKeys::RECENT`] are
+/// kept exactly: the log need not hold an actor's records in key order near its end (after a
+/// restart, a newer record can be logged, and made durable, before the resends of older ones
+/// that waited in the rate limiter; a second crash then leaves those older ones out). Only
+/// "at or before the newest key" would call them logged, and they would be lost: dropped as
+/// duplicates while the actor, never told they were durable, sent them again. Below the
+/// window every key counts as logged (an actor resends at most its window).
+#[derive(Debug, Default)]
+struct LoggedKeys {
+    recent: std::collections::BTreeSet<(u64, u32)>,
+    /// Every key at or below this is logged (the window's keys trimmed off).
+    floor: Option<(u64, u32)>,
+}
+
+impl LoggedKeys {
+    /// Keys kept exactly, per actor (far more than an actor holds unacknowledged).
+    const RECENT: usize = 4096;
+
+    fn insert(&mut self, key: (u64, u32)) {
+        if self.floor.is_some_and(|f| key <= f) {
+            return;
+        }
+        self.recent.insert(key);
+        if self.recent.len() > Self::RECENT {
+            self.floor = self.recent.pop_first().max(self.floor);
+        }
+    }
+
+    fn contains(&self, key: (u64, u32)) -> bool {
+        self.floor.is_some_and(|f| key <= f) || self.recent.contains(&key)
+    }
+}
+
+/// The memory the system says it can still give (`MemAvailable`), in bytes.
+fn memory_available() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
+}
+
+/// Makes the buffer's storage resident at start ([`ReplayBuffer::prefault`]) when it takes at
+/// most half the memory available, so the replay's footprint is flat from its first second;
+/// says which.
+fn prefault(buffer: &mut ReplayBuffer) {
+    let bytes = buffer.bytes() as u64;
+    let mib = bytes as f64 / f64::from(1 << 20);
+    match memory_available() {
+        Some(free) if bytes <= free / 2 => {
+            buffer.prefault();
+            eprintln!(
+                "replay: buffer of {} transitions, {mib:.0} MiB, resident from the start",
+                buffer.capacity()
+            );
+        }
+        free => eprintln!(
+            "replay: buffer of {} transitions, {mib:.0} MiB, more than half the memory available \
+             ({}): left to grow as it fills",
+            buffer.capacity(),
+            free.map_or("unknown".into(), |f| format!(
+                "{:.0} MiB",
+                f as f64 / f64::from(1 << 20)
+            ))
+        ),
+    }
+}
+
 /// What the replay knows of one actor stream.
 struct Stream {
     /// The actor.
@@ -610,6 +679,25 @@ impl Stream {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn a_logged_key_is_known_exactly_near_the_end_of_the_log() {
+        use super::LoggedKeys;
+        let mut k = LoggedKeys::default();
+        // Logged after a restart: records 0..5000, then 5007 before the resends 5001..5006
+        // (they waited in the rate limiter), which a second crash left out.
+        for step in (0..=5000).chain([5007]) {
+            k.insert((1, step));
+        }
+        for step in 5001..=5006 {
+            assert!(!k.contains((1, step)), "{step} is not in the log");
+        }
+        assert!(k.contains((1, 5007)) && k.contains((1, 5000)));
+        // Far below the newest, every key counts as logged (no resend reaches back there).
+        assert!(k.contains((1, 10)) && k.contains((0, 99)));
+        assert!(!k.contains((2, 0)), "a newer episode");
+        assert_eq!(k.recent.len(), LoggedKeys::RECENT);
+    }
+
     use super::*;
 
     /// After a restart the first records here may be resends of what the log holds: they are

@@ -53,6 +53,12 @@ impl SumTree {
         (self.sum.len() + self.max.len()) * size_of::<f64>()
     }
 
+    /// Makes its node arrays resident now (see `ReplayBuffer::prefault`); changes nothing.
+    pub fn prefault(&mut self) {
+        crate::buffer::touch(&mut self.sum);
+        crate::buffer::touch(&mut self.max);
+    }
+
     /// Sets leaf `i` to `value` and updates its ancestors, O(log n).
     ///
     /// # Panics

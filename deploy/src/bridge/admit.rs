@@ -54,6 +54,15 @@ pub struct HostRefusals {
     pub invalid: u64,
 }
 
+/// `bridge-refusals.json` (`RunDir::bridge_refusals`): what the hub refused.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RefusalsFile {
+    /// TLS handshakes refused (peers without a certificate of the run's CA; not TLS at all).
+    pub tls_handshakes: u64,
+    /// What each joined host sent that was refused, by host number.
+    pub hosts: std::collections::BTreeMap<u32, HostRefusals>,
+}
+
 impl HostRefusals {
     /// Counts `r`.
     pub fn note(&mut self, r: &Refusal) {

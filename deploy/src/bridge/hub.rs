@@ -26,7 +26,7 @@ use zenoh::Wait;
 use super::admit::{self, HostRefusals, Refusal};
 use super::reorder::Reorder;
 use super::wire::{self, Frame};
-use super::{Hosts, JoinReply, JoinRequest, keys, now_ns, session};
+use super::{Hosts, JoinReply, JoinRequest, Link, keys, now_ns, session};
 
 /// The most records held back per stream waiting for a hole to fill; beyond it (or after
 /// [`HOLD_LIMIT`]) they go on and the replay counts the hole.
@@ -122,7 +122,8 @@ struct Counts {
 /// Runs the hub of the run in `run_dir` (prefix `prefix`, `local_actors` actors on this host)
 /// listening at `endpoint`, until SIGTERM; then it asks every joined host to stop and waits
 /// until they have (or `STOP_HOSTS` passed).
-pub fn serve(run_dir: &Path, prefix: &RunPrefix, endpoint: &str, local_actors: u32) -> Result<()> {
+pub fn serve(run_dir: &Path, prefix: &RunPrefix, link: &Link, local_actors: u32) -> Result<()> {
+    let endpoint = &link.endpoint;
     let config_text = std::fs::read_to_string(pour_common::RunDir::new(run_dir).config())
         .context("reading the run's config.toml")?;
     let run_config = pour_common::RunConfig::load_run(run_dir)?;
@@ -154,7 +155,17 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, endpoint: &str, local_actors: u
     let mut stats = stats_service.publisher()?;
     let mut weights: WeightsSubscriber = iox::weights_service(&node, 0)?.subscriber()?;
 
-    let session = session::listen(endpoint)?;
+    // Over TLS, handshakes zenoh refused (peers without a certificate of the run's CA) are
+    // counted; over plain TCP there is nothing to refuse, and the hub says so.
+    let tls_refusals = match &link.tls {
+        Some(_) => Some(super::tls::count_refusals()),
+        None => {
+            eprintln!("bridge hub: {}", super::TCP_WARNING);
+            None
+        }
+    };
+    let tls_refused = || tls_refusals.as_ref().map_or(0, super::tls::Refusals::count);
+    let session = session::listen(link)?;
     let join = session
         .declare_queryable(keys::JOIN)
         .wait()
@@ -388,9 +399,9 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, endpoint: &str, local_actors: u
         if last_stats.elapsed() >= Duration::from_millis(500) {
             last_stats = Instant::now();
             let refused: u64 = refusals.values().map(HostRefusals::total).sum();
-            if refused != refusals_written {
-                refusals_written = refused;
-                write_refusals(run_dir, &refusals);
+            if refused + tls_refused() != refusals_written {
+                refusals_written = refused + tls_refused();
+                write_refusals(run_dir, &refusals, tls_refused());
             }
             stats.publish(StatsRecord {
                 transitions_received: counts.received,
@@ -415,7 +426,7 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, endpoint: &str, local_actors: u
                     eprintln!("bridge hub: hosts {waiting:?} did not stop within {STOP_HOSTS:?}");
                 }
                 let refused: u64 = refusals.values().map(HostRefusals::total).sum();
-                write_refusals(run_dir, &refusals);
+                write_refusals(run_dir, &refusals, tls_refused());
                 stats.publish(StatsRecord {
                     transitions_received: counts.received,
                     transitions_published: counts.forwarded,
@@ -423,18 +434,26 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, endpoint: &str, local_actors: u
                     transitions_refused: counts.malformed + refused,
                     ..StatsRecord::new(Role::Bridge, 0, ProcessState::Stopped)
                 })?;
-                eprintln!("bridge hub: stopped; {counts:?}; refused by host {refusals:?}");
+                eprintln!(
+                    "bridge hub: stopped; {counts:?}; refused by host {refusals:?}; TLS \
+                     handshakes refused: {}",
+                    tls_refused()
+                );
                 return Ok(());
             }
         }
     }
 }
 
-/// Writes what was refused of each joined host to `bridge-refusals.json` (a warning when it
-/// cannot: the counts are in the hub's log and stats too).
-fn write_refusals(run_dir: &Path, refusals: &BTreeMap<u32, HostRefusals>) {
+/// Writes what was refused of each joined host, and the TLS handshakes refused, to
+/// `bridge-refusals.json` (a warning when it cannot: the counts are in the hub's log too).
+fn write_refusals(run_dir: &Path, refusals: &BTreeMap<u32, HostRefusals>, tls_handshakes: u64) {
     let path = pour_common::RunDir::new(run_dir).bridge_refusals();
-    let text = serde_json::to_string(refusals).unwrap_or_default();
+    let file = admit::RefusalsFile {
+        tls_handshakes,
+        hosts: refusals.clone(),
+    };
+    let text = serde_json::to_string(&file).unwrap_or_default();
     if let Err(e) = super::write_atomic(&path, &text) {
         eprintln!("bridge hub: could not write {}: {e}", path.display());
     }

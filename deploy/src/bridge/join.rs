@@ -15,7 +15,7 @@ use pour_common::iox::{self, ProcessState, Role, RunPrefix, StatsRecord, Weights
 use zenoh::Wait;
 
 use super::wire::{self, Frame};
-use super::{JoinReply, JoinRequest, keys, now_ns, session};
+use super::{JoinReply, JoinRequest, Link, keys, now_ns, session};
 
 /// How long a joined host waits for the hub's answer to its join request.
 pub const JOIN_TIMEOUT: Duration = Duration::from_secs(30);
@@ -28,9 +28,10 @@ pub const EXIT_HUB_RESTARTED: u8 = 3;
 /// Most records in one upward message.
 pub const MAX_FRAMES: usize = 256;
 
-/// Asks the run at `endpoint` to let this host join with `actors` actors.
-pub fn request(endpoint: &str, name: &str, actors: u32) -> Result<JoinReply> {
-    let session = session::connect(endpoint)?;
+/// Asks the run at `link` to let this host join with `actors` actors.
+pub fn request(link: &Link, name: &str, actors: u32) -> Result<JoinReply> {
+    let endpoint = &link.endpoint;
+    let session = session::connect(link)?;
     let body = serde_json::to_vec(&JoinRequest {
         name: name.to_owned(),
         actors,
@@ -90,7 +91,8 @@ impl Incarnation {
 /// Runs the bridge of joined host `host` (prefix `prefix`, run directory `run_dir`) to the
 /// run at `endpoint` until SIGTERM (or a stop request from the main host, which it hands to
 /// its supervisor as the run directory's `stop` file). Returns the exit code.
-pub fn serve(run_dir: &Path, prefix: &RunPrefix, endpoint: &str, host: u32) -> Result<u8> {
+pub fn serve(run_dir: &Path, prefix: &RunPrefix, link: &Link, host: u32) -> Result<u8> {
+    let endpoint = &link.endpoint;
     let node = iox::node(prefix, "bridge")?;
     let _ = node.wait(Duration::ZERO);
     let transitions = run::transitions(&node)?.receiver()?;
@@ -101,7 +103,7 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, endpoint: &str, host: u32) -> R
     let mut stats = stats_service.publisher()?;
     let mut weights: Option<WeightsPublisher> = None;
 
-    let session = session::connect(endpoint)?;
+    let session = session::connect(link)?;
     let up = session::publisher(&session, &keys::up(host))?;
     let down = session
         .declare_subscriber(keys::down(host))

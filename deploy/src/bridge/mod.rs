@@ -24,6 +24,7 @@ pub mod hub;
 pub mod join;
 pub mod reorder;
 pub mod session;
+pub mod tls;
 pub mod wire;
 
 use std::path::Path;
@@ -65,22 +66,73 @@ pub fn now_ns() -> u64 {
         .max(1)
 }
 
-/// Checks an endpoint given on the command line: `tcp/ADDR:PORT`.
-pub fn check_endpoint(endpoint: &str) -> Result<()> {
-    let Some(addr) = endpoint.strip_prefix("tcp/") else {
-        bail!("endpoint {endpoint:?}: expected tcp/ADDR:PORT (for example tcp/192.168.1.10:7447)");
-    };
-    let Some((host, port)) = addr.rsplit_once(':') else {
-        bail!("endpoint {endpoint:?}: no port (expected tcp/ADDR:PORT)");
-    };
-    if host.is_empty() {
-        bail!("endpoint {endpoint:?}: no address (expected tcp/ADDR:PORT)");
+/// Where a multi-host run's hosts meet, and how: `tls/ADDR:PORT` with a host's certificate
+/// folder (mutual TLS, [`tls`]) or `tcp/ADDR:PORT` (plain, unauthenticated).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Link {
+    /// The zenoh endpoint.
+    pub endpoint: String,
+    /// The host's certificate folder (`--tls`); set exactly when the endpoint is `tls/`.
+    pub tls: Option<tls::TlsDir>,
+}
+
+/// What `tcp/` is told, every time it is used.
+pub const TCP_WARNING: &str = "warning: tcp/ is unauthenticated and unencrypted: anyone who \
+     can reach the endpoint can join the run, read its config and weights and send it \
+     transitions; use tls/ADDR:PORT with `supervisor keys` certificates (--tls DIR)";
+
+impl Link {
+    /// Checks an endpoint and `--tls` given on the command line together.
+    pub fn new(endpoint: &str, tls_dir: Option<&Path>) -> Result<Link> {
+        let (scheme, addr) = endpoint.split_once('/').unwrap_or(("", endpoint));
+        if scheme != "tcp" && scheme != "tls" {
+            bail!(
+                "endpoint {endpoint:?}: expected tls/ADDR:PORT (mutual TLS, with --tls DIR) or \
+                 tcp/ADDR:PORT (for example tls/192.168.1.10:7447)"
+            );
+        }
+        let Some((host, port)) = addr.rsplit_once(':') else {
+            bail!("endpoint {endpoint:?}: no port (expected {scheme}/ADDR:PORT)");
+        };
+        if host.is_empty() {
+            bail!("endpoint {endpoint:?}: no address (expected {scheme}/ADDR:PORT)");
+        }
+        port.parse::<u16>()
+            .ok()
+            .filter(|p| *p > 0)
+            .with_context(|| format!("endpoint {endpoint:?}: {port:?} is not a port number"))?;
+        let tls = match (scheme, tls_dir) {
+            ("tls", Some(dir)) => Some(tls::TlsDir::open(dir)?),
+            ("tls", None) => bail!(
+                "endpoint {endpoint:?} needs --tls DIR: this host's folder of certificates \
+                 (`supervisor keys --out DIR` makes them)"
+            ),
+            (_, Some(_)) => {
+                bail!("--tls is for a tls/ endpoint, not {endpoint:?} (use tls/{addr})")
+            }
+            (_, None) => None,
+        };
+        Ok(Link {
+            endpoint: endpoint.to_owned(),
+            tls,
+        })
     }
-    port.parse::<u16>()
-        .ok()
-        .filter(|p| *p > 0)
-        .with_context(|| format!("endpoint {endpoint:?}: {port:?} is not a port number"))?;
-    Ok(())
+
+    /// The arguments that give this link to a child process (`--endpoint E [--tls DIR]`).
+    pub fn args(&self) -> Vec<String> {
+        let mut v = vec!["--endpoint".to_owned(), self.endpoint.clone()];
+        if let Some(t) = &self.tls {
+            v.push("--tls".to_owned());
+            v.push(t.dir.display().to_string());
+        }
+        v
+    }
+}
+
+impl std::fmt::Display for Link {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.endpoint)
+    }
 }
 
 /// A host's request to join a run.
@@ -261,8 +313,8 @@ mod tests {
 
     #[test]
     fn endpoints_are_checked() {
-        assert!(check_endpoint("tcp/127.0.0.1:7447").is_ok());
-        assert!(check_endpoint("tcp/[::1]:7447").is_ok());
+        assert!(Link::new("tcp/127.0.0.1:7447", None).is_ok());
+        assert!(Link::new("tcp/[::1]:7447", None).is_ok());
         for bad in [
             "127.0.0.1:7447",
             "udp/1.2.3.4:5",
@@ -270,9 +322,24 @@ mod tests {
             "tcp/:80",
             "tcp/h:0",
             "tcp/h:x",
+            "tls/h:0",
         ] {
-            assert!(check_endpoint(bad).is_err(), "{bad}");
+            assert!(Link::new(bad, None).is_err(), "{bad}");
         }
+        // tls/ needs a host's folder, and only tls/ takes one.
+        let keys = tempfile::tempdir().unwrap();
+        tls::make_keys(keys.path(), &["main".into()]).unwrap();
+        let main = keys.path().join("main");
+        let l = Link::new("tls/127.0.0.1:7447", Some(&main)).unwrap();
+        assert_eq!(
+            l.args()[2..],
+            ["--tls".to_owned(), main.display().to_string()]
+        );
+        let e = Link::new("tls/127.0.0.1:7447", None).unwrap_err();
+        assert!(e.to_string().contains("needs --tls"), "{e}");
+        let e = Link::new("tcp/127.0.0.1:7447", Some(&main)).unwrap_err();
+        assert!(e.to_string().contains("use tls/127.0.0.1:7447"), "{e}");
+        assert!(Link::new("tls/127.0.0.1:7447", Some(keys.path())).is_err());
     }
 
     #[test]

@@ -39,6 +39,15 @@ pub struct Common {
     /// The main host's endpoint.
     #[arg(long)]
     endpoint: String,
+    /// This host's certificate folder, over tls/.
+    #[arg(long)]
+    tls: Option<PathBuf>,
+}
+
+impl Common {
+    fn link(&self) -> anyhow::Result<pour_deploy::bridge::Link> {
+        pour_deploy::bridge::Link::new(&self.endpoint, self.tls.as_deref())
+    }
 }
 
 /// Runs one end until it is stopped.
@@ -50,13 +59,13 @@ pub fn run(c: BridgeCommand) -> ExitCode {
         } => RunPrefix::new(&common.prefix)
             .map_err(anyhow::Error::from)
             .and_then(|p| {
-                pour_deploy::bridge::hub::serve(&common.run_dir, &p, &common.endpoint, local_actors)
+                pour_deploy::bridge::hub::serve(&common.run_dir, &p, &common.link()?, local_actors)
             })
             .map(|()| 0),
         BridgeCommand::Join { common, host } => RunPrefix::new(&common.prefix)
             .map_err(anyhow::Error::from)
             .and_then(|p| {
-                pour_deploy::bridge::join::serve(&common.run_dir, &p, &common.endpoint, host)
+                pour_deploy::bridge::join::serve(&common.run_dir, &p, &common.link()?, host)
             }),
     };
     match result {

@@ -1,5 +1,6 @@
-//! `supervisor join tcp/ADDR:PORT --actors N [--run-dir DIR]`: this host joins a run started
-//! elsewhere with `supervisor start --listen tcp/ADDR:PORT`. It gets the run's config and its
+//! `supervisor join tls/ADDR:PORT --tls DIR --actors N [--run-dir DIR]`: this host joins a run
+//! started elsewhere with `supervisor start --listen tls/ADDR:PORT --tls DIR` (or over plain
+//! `tcp/`, warned about). It gets the run's config and its
 //! actor ids from the main host, then runs its actors and the bridge to the main host under a
 //! supervisor of its own (restarts with backoff, in-order stop) until the main host stops the
 //! run, or Ctrl-C here.
@@ -15,8 +16,12 @@ use pour_deploy::runtime::{HostMode, Joined, StartOptions};
 #[derive(Args)]
 pub struct JoinArgs {
     /// The main host's endpoint, as its `supervisor start --listen` names it.
-    #[arg(value_name = "tcp/ADDR:PORT")]
+    #[arg(value_name = "tls/ADDR:PORT")]
     endpoint: String,
+    /// This host's certificate folder for a tls/ endpoint (from the same `supervisor keys`
+    /// run as the main host's).
+    #[arg(long, value_name = "DIR")]
+    tls: Option<PathBuf>,
     /// Actor processes to run on this host.
     #[arg(long, default_value_t = 1)]
     actors: u32,
@@ -43,7 +48,10 @@ fn hostname() -> String {
 /// Runs `join`.
 pub fn run(a: &JoinArgs) -> ExitCode {
     let outcome = || -> Result<(pour_deploy::runtime::Outcome, u32)> {
-        bridge::check_endpoint(&a.endpoint)?;
+        let link = bridge::Link::new(&a.endpoint, a.tls.as_deref())?;
+        if link.tls.is_none() {
+            eprintln!("{}", bridge::TCP_WARNING);
+        }
         if a.actors == 0 {
             anyhow::bail!("--actors must be at least 1");
         }
@@ -52,7 +60,7 @@ pub fn run(a: &JoinArgs) -> ExitCode {
             "joining the run at {} as {name} with {} actors",
             a.endpoint, a.actors
         );
-        let reply = bridge::join::request(&a.endpoint, &name, a.actors)?;
+        let reply = bridge::join::request(&link, &name, a.actors)?;
         let config =
             pour_common::RunConfig::parse(&reply.config, std::path::Path::new("<main host>"))
                 .context("the main host's config")?;
@@ -81,7 +89,7 @@ pub fn run(a: &JoinArgs) -> ExitCode {
             max_crashes: 5,
             progress: true,
             hosts: HostMode::Joined(Joined {
-                endpoint: a.endpoint.clone(),
+                link,
                 host: reply.host,
                 first_id: reply.first_id,
                 actors_total: reply.actors_total,

@@ -12,6 +12,7 @@ pub mod bridge;
 pub mod curves;
 pub mod dump;
 pub mod join;
+pub mod keys;
 pub mod profiles;
 pub mod resources;
 pub mod selfcheck;

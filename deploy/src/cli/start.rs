@@ -56,9 +56,14 @@ pub struct StartArgs {
     #[arg(long, value_name = "CHECKPOINT")]
     init_from: Option<PathBuf>,
     /// Let other hosts join the run (`supervisor join ENDPOINT`) over zenoh at this endpoint
-    /// only, `tcp/ADDR:PORT` (for example tcp/0.0.0.0:7447).
-    #[arg(long, value_name = "tcp/ADDR:PORT")]
+    /// only: `tls/ADDR:PORT` with --tls (mutual TLS, for example tls/0.0.0.0:7447), or
+    /// `tcp/ADDR:PORT` (plain: unauthenticated, warned about).
+    #[arg(long, value_name = "tls/ADDR:PORT")]
     listen: Option<String>,
+    /// This host's certificate folder for a tls/ endpoint (`supervisor keys --out DIR` makes
+    /// one per host: DIR/main here).
+    #[arg(long, value_name = "DIR", requires = "listen")]
+    tls: Option<PathBuf>,
 }
 
 /// The config `start` uses: the file (or the defaults) with the command line's overrides.
@@ -286,8 +291,11 @@ pub fn distributed(a: &StartArgs) -> ExitCode {
             .map(|n| n - resumed.unwrap_or(0));
         let hosts = match &a.listen {
             Some(endpoint) => {
-                pour_deploy::bridge::check_endpoint(endpoint)?;
-                pour_deploy::runtime::HostMode::Listen(endpoint.clone())
+                let link = pour_deploy::bridge::Link::new(endpoint, a.tls.as_deref())?;
+                if link.tls.is_none() {
+                    eprintln!("{}", pour_deploy::bridge::TCP_WARNING);
+                }
+                pour_deploy::runtime::HostMode::Listen(link)
             }
             None => pour_deploy::runtime::HostMode::Single,
         };

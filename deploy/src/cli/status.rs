@@ -46,6 +46,12 @@ pub fn run(a: StatusArgs) -> Result<bool> {
                 None => String::new(),
             }
         );
+        if let Some(n) = v["bridge_refusals"]["tls_handshakes"]
+            .as_u64()
+            .filter(|n| *n > 0)
+        {
+            println!("  bridge hub: {n} TLS connections refused (not a host of this run)");
+        }
         // A multi-host run: one line per host.
         for h in v["hosts"].as_array().into_iter().flatten() {
             println!(

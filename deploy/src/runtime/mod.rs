@@ -70,7 +70,7 @@ pub enum HostMode {
     Single,
     /// The main host (replay, learner, its actors), reachable at the endpoint by joined hosts
     /// (`supervisor start --listen`): a bridge hub runs beside the replay.
-    Listen(String),
+    Listen(crate::bridge::Link),
     /// A joined host (`supervisor join`): its actors and the bridge to the main host.
     Joined(Joined),
 }
@@ -78,8 +78,8 @@ pub enum HostMode {
 /// What a joined host was given when it joined.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Joined {
-    /// The main host's endpoint.
-    pub endpoint: String,
+    /// The main host's endpoint (and this host's certificates, over TLS).
+    pub link: crate::bridge::Link,
     /// The host's number in the run.
     pub host: u32,
     /// Its first actor id.

@@ -214,7 +214,7 @@ impl<'a> Supervisor<'a> {
             let services = match &self.opts.hosts {
                 HostMode::Single => "replay, learner".to_owned(),
                 HostMode::Listen(e) => format!("replay, learner, bridge hub at {e}"),
-                HostMode::Joined(j) => format!("bridge to {} (host {})", j.endpoint, j.host),
+                HostMode::Joined(j) => format!("bridge to {} (host {})", j.link, j.host),
             };
             eprintln!(
                 "run {} started: {services} and {} actors ready in {:.1} s (prefix {})",
@@ -683,11 +683,13 @@ fn launch(opts: &StartOptions, prefix: &RunPrefix, p: &mut Proc) -> Result<()> {
             let mut c = Command::new(opts.bin_dir.join("supervisor"));
             c.arg("bridge");
             match &opts.hosts {
-                HostMode::Listen(endpoint) => c
-                    .args(["hub", "--endpoint", endpoint])
+                HostMode::Listen(link) => c
+                    .arg("hub")
+                    .args(link.args())
                     .args(["--local-actors", &opts.actors.to_string()]),
                 HostMode::Joined(j) => c
-                    .args(["join", "--endpoint", &j.endpoint])
+                    .arg("join")
+                    .args(j.link.args())
                     .args(["--host", &j.host.to_string()]),
                 HostMode::Single => bail!("a bridge in a run of one host"),
             };
