@@ -112,7 +112,7 @@ fn two_hosts(hub_crash: bool) {
     let outside = tempfile::tempdir_in(env!("CARGO_TARGET_TMPDIR")).unwrap();
     let inside = |p: &Path| Path::new("/mnt/pour").join(p.strip_prefix(&root).unwrap());
     let keys = outside.path().join("keys");
-    let over_tls = !hub_crash;
+    let over_tls = !hub_crash && std::env::var("POUR_TEST_TCP").is_err();
     let scheme = if over_tls { "tls" } else { "tcp" };
     let endpoint = format!("{scheme}/127.0.0.1:{}", free_port());
     let mut args = vec!["--actors", "1", "--duration", "600", "--listen", &endpoint];
@@ -249,7 +249,13 @@ fn two_hosts(hub_crash: bool) {
             assert!((0..=bound).contains(&lost), "lost {lost} > {bound}: {h}");
             assert_eq!(n(h, "transitions_dropped"), 0, "{h}");
         } else {
-            assert_eq!((lost, n(h, "transitions_dropped")), (0, 0), "{h}");
+            assert_eq!(
+                (lost, n(h, "transitions_dropped")),
+                (0, 0),
+                "{h}{}{}",
+                log_tails(&run_dir),
+                log_tails(&joined_dir)
+            );
         }
     }
     let sum: u64 = hosts.iter().map(|h| n(h, "transitions_received")).sum();

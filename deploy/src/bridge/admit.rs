@@ -152,7 +152,7 @@ pub fn frame(
             totals.keys().try_for_each(|&id| own(id))
         }
         Frame::Hello(_) | Frame::Alive | Frame::Stopped => Ok(()),
-        Frame::Ack(_) | Frame::Heartbeat(_) | Frame::Stop => {
+        Frame::Ack(_) | Frame::Heartbeat(_) | Frame::Stop | Frame::Resend => {
             invalid("a frame only the hub sends".into())
         }
     }
@@ -202,10 +202,12 @@ mod tests {
         ));
         // A host that never joined, and frames only the hub sends.
         assert_eq!(frame(&ok, None, 6, 2), Err(Refusal::Unknown));
-        assert!(matches!(
-            frame(&Frame::Stop, ids.clone(), 6, 2),
-            Err(Refusal::Invalid(_))
-        ));
+        for hub_only in [Frame::Stop, Frame::Resend] {
+            assert!(matches!(
+                frame(&hub_only, ids.clone(), 6, 2),
+                Err(Refusal::Invalid(_))
+            ));
+        }
         // Stats and totals of ids not its own.
         let stats = pour_common::iox::StatsRecord::new(
             Role::Actor,

@@ -33,6 +33,8 @@ use super::{Hosts, JoinReply, JoinRequest, Link, keys, now_ns, session};
 const MAX_HELD: usize = 4096;
 /// The longest a record waits for a hole before it.
 const HOLD_LIMIT: Duration = Duration::from_secs(20);
+/// A hole waited this long: the host is asked to send again (at most this often per host).
+const RESEND_AFTER: Duration = Duration::from_secs(1);
 /// A joined host not heard from for this long is not waited for at shutdown.
 const HOST_SILENT: Duration = Duration::from_secs(10);
 /// How long the hub waits for the joined hosts to stop in order.
@@ -113,6 +115,8 @@ struct Counts {
     held: u64,
     /// Holes given up on (the replay counts them as gaps).
     holes: u64,
+    /// Times a host was asked to send again (a hole waited [`RESEND_AFTER`]).
+    resends_asked: u64,
     /// Messages that did not decode.
     malformed: u64,
     /// Weight versions sent.
@@ -191,6 +195,7 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, link: &Link, local_actors: u32)
     let mut last_beat = Instant::now() - Duration::from_secs(10);
     let mut last_stats = Instant::now() - Duration::from_secs(10);
     let mut stopping: Option<Instant> = None;
+    let mut resend_asked: HashMap<u32, Instant> = HashMap::new();
     eprintln!(
         "bridge hub: listening at {endpoint} for hosts joining the run (prefix {})",
         prefix.as_str()
@@ -333,11 +338,31 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, link: &Link, local_actors: u32)
                 }
             }
         }
+        // A hole that does not fill soon is a message lost on the way (zenoh loses what it had
+        // queued when it replaces a broken link): the host is asked to send again what the
+        // replay has not made durable, which the hole is (the replay has seen nothing past it
+        // of that stream).
+        let mut out: HashMap<u32, Vec<u8>> = HashMap::new();
+        let now = Instant::now();
         for s in streams.values_mut() {
             s.release_overdue(&mut counts);
+            if s.order.waiting_for(now).is_some_and(|w| w >= RESEND_AFTER)
+                && resend_asked
+                    .get(&s.host)
+                    .is_none_or(|t| now.duration_since(*t) >= RESEND_AFTER)
+            {
+                resend_asked.insert(s.host, now);
+                counts.resends_asked += 1;
+                eprintln!(
+                    "bridge hub: host {} stream {:x}: records before {} have not come for {RESEND_AFTER:?}; asking the host to send again",
+                    s.host,
+                    s.remote,
+                    s.order.next()
+                );
+                Frame::Resend.write(out.entry(s.host).or_default());
+            }
         }
         // The replay's acks back to the hosts (heartbeats to all of them).
-        let mut out: HashMap<u32, Vec<u8>> = HashMap::new();
         acks.drain(|a| {
             if a.is_heartbeat() {
                 for h in hosts.ids() {

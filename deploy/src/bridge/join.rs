@@ -114,6 +114,22 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, link: &Link, host: u32) -> Resu
         .wait()
         .map_err(session::err)?;
 
+    // zenoh sends a publication only to subscribers it knows of: until the hub's subscriber
+    // declaration has reached this new session, a put goes nowhere (silently). The actors'
+    // resends come the moment they see this incarnation, so wait for the hub first.
+    let since = Instant::now();
+    while !up
+        .matching_status()
+        .wait()
+        .map_err(session::err)?
+        .matching()
+    {
+        if since.elapsed() > HUB_SILENT {
+            bail!("the main host's hub did not subscribe within {HUB_SILENT:?} of connecting");
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+
     let mut inc = Incarnation {
         base: now_ns(),
         epoch: 0,
@@ -135,6 +151,7 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, link: &Link, host: u32) -> Resu
     let mut last_beat = Instant::now();
     let mut last_stats = Instant::now() - Duration::from_secs(10);
     let (mut forwarded, mut weight_versions, mut malformed) = (0u64, 0u64, 0u64);
+    let mut resends = 0u64;
     let mut latencies_us: Vec<u64> = Vec::new();
     eprintln!("bridge: host {host} connected to the run at {endpoint}");
 
@@ -223,6 +240,21 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, link: &Link, host: u32) -> Resu
                             return Ok(EXIT_HUB_RESTARTED);
                         }
                         hub_incarnation = h;
+                    }
+                    Frame::Resend => {
+                        // A new incarnation: the actors send again what is not durable.
+                        inc.epoch += 1;
+                        resends += 1;
+                        if resends <= 10 || resends.is_power_of_two() {
+                            eprintln!(
+                                "bridge: the hub misses records of this host; the actors send again what the replay has not made durable ({resends} times so far)"
+                            );
+                        }
+                        if let Err(e) = acks.send(Ack::heartbeat(inc.current())) {
+                            eprintln!(
+                                "bridge: the new incarnation was not handed to the actors: {e}"
+                            );
+                        }
                     }
                     Frame::Stop => {
                         if !pour_common::RunDir::new(run_dir).stop_request().exists() {

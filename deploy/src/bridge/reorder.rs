@@ -75,6 +75,14 @@ impl<T> Reorder<T> {
         if overdue { self.skip_hole(out) } else { 0 }
     }
 
+    /// How long the oldest record waiting has waited (none waits: `None`).
+    pub fn waiting_for(&self, now: Instant) -> Option<Duration> {
+        self.held
+            .values()
+            .map(|(_, t)| now.duration_since(*t))
+            .max()
+    }
+
     /// The next sequence number it waits for.
     pub fn next(&self) -> u64 {
         self.next
@@ -124,11 +132,15 @@ mod tests {
         // resends from what was durable (1) on.
         let (out, holes) = feed(&mut r, &[5], now);
         assert_eq!((out, holes, r.held()), (vec![], 0, 1));
+        // How long the hole has kept 5 waiting (the hub asks for resends after a while).
+        let later = now + Duration::from_secs(3);
+        assert_eq!(r.waiting_for(later), Some(Duration::from_secs(3)));
         let (out, holes) = feed(&mut r, &[1, 2, 3, 4, 5, 6], now);
         // 1 and 2 are resends the replay already has (it counts them as duplicates); 5 once
         // from the hold and once resent.
         assert_eq!(out, vec![1, 2, 3, 4, 5, 5, 6]);
         assert_eq!((holes, r.held(), r.next()), (0, 0, 7));
+        assert_eq!(r.waiting_for(later), None);
     }
 
     #[test]

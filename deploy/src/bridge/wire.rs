@@ -91,6 +91,10 @@ pub enum Frame {
     Heartbeat(u64),
     /// Main → joined: stop in order.
     Stop,
+    /// Main → joined: records of the host's did not come (a message lost on the way, e.g. when
+    /// zenoh replaced a broken link): its bridge shows its actors a new incarnation, and they
+    /// send again everything the replay has not made durable.
+    Resend,
 }
 
 const HELLO: u8 = 1;
@@ -103,6 +107,7 @@ const TOTALS: u8 = 7;
 const ACK: u8 = 10;
 const HEARTBEAT: u8 = 11;
 const STOP: u8 = 12;
+const RESEND: u8 = 13;
 
 fn put(out: &mut Vec<u8>, tag: u8, parts: &[&[u8]]) {
     let len: usize = parts.iter().map(|p| p.len()).sum();
@@ -132,6 +137,7 @@ impl Frame {
             Frame::Ack(a) => put(out, ACK, &[bytes_of(a)]),
             Frame::Heartbeat(i) => put(out, HEARTBEAT, &[&i.to_le_bytes()]),
             Frame::Stop => put(out, STOP, &[]),
+            Frame::Resend => put(out, RESEND, &[]),
         }
     }
 
@@ -201,6 +207,7 @@ impl Frame {
             ACK => Frame::Ack(pod(tag, body)?),
             HEARTBEAT => Frame::Heartbeat(word(tag, body)?),
             STOP => empty(tag, body, Frame::Stop)?,
+            RESEND => empty(tag, body, Frame::Resend)?,
             other => return Err(WireError::Tag(other)),
         })
     }
@@ -358,6 +365,7 @@ mod tests {
             }),
             Frame::Heartbeat(11),
             Frame::Stop,
+            Frame::Resend,
         ];
         let mut msg = Vec::new();
         for f in &frames {

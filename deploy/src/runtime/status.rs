@@ -31,7 +31,16 @@ pub(super) fn write_status(
     v["running"] = running.into();
     v["elapsed_s"] = started.elapsed().as_secs_f64().into();
     v["supervisor_pid"] = std::process::id().into();
-    crate::bridge::write_atomic(&RunDir::new(dir).status(), &v.to_string())?;
+    let run = RunDir::new(dir);
+    // A listening run: what its bridge hub refused (TLS handshakes; each joined host's
+    // messages and frames, by kind).
+    if let Some(r) = fs::read_to_string(run.bridge_refusals())
+        .ok()
+        .and_then(|t| serde_json::from_str::<crate::bridge::admit::RefusalsFile>(&t).ok())
+    {
+        v["bridge_refusals"] = serde_json::to_value(r)?;
+    }
+    crate::bridge::write_atomic(&run.status(), &v.to_string())?;
     Ok(())
 }
 
@@ -49,14 +58,6 @@ pub fn status(dir: &Path) -> Result<serde_json::Value> {
     v["running"] = (v["running"].as_bool().unwrap_or(false) && alive).into();
     // Who holds the run's lock now (null when nobody: the run has ended).
     v["owner_pid"] = run.owner().map(|o| o.pid).into();
-    // A listening run: what its bridge hub refused (TLS handshakes; each joined host's
-    // messages and frames, by kind).
-    if let Some(r) = fs::read_to_string(run.bridge_refusals())
-        .ok()
-        .and_then(|t| serde_json::from_str::<crate::bridge::admit::RefusalsFile>(&t).ok())
-    {
-        v["bridge_refusals"] = serde_json::to_value(r)?;
-    }
     Ok(v)
 }
 
