@@ -2,8 +2,9 @@
 //! (`supervisor keys`, `start --listen tls/… --tls`):
 //!
 //! - a host with a certificate from another `supervisor keys` run is refused at the TLS
-//!   handshake (its `supervisor join` fails saying so) and a join over plain `tcp/` fails
-//!   clearly; the main host counts both refusals (`status`, `bridge-refusals.json`);
+//!   handshake (its `supervisor join` fails saying so), also when it holds the run's CA
+//!   certificate (no secret), and a join over plain `tcp/` fails clearly; the main host counts
+//!   the three refusals (`status`, `bridge-refusals.json`);
 //! - a host of the run (its certificate is good) that then publishes a transition for the main
 //!   host's actor, a record with a non-finite value, or a message over the size limit, and a
 //!   host that never joined, are refused by the bridge hub and counted per host; nothing of it
@@ -96,6 +97,20 @@ fn strangers_are_refused_and_what_a_joined_host_may_not_send_is_never_trained_on
         said.contains("refused this host's certificate") && said.contains("supervisor keys"),
         "{said}"
     );
+    // The run's CA certificate is no secret (every host's folder holds it): with it, and a
+    // certificate of its own, a stranger is still refused (the hub checks who signed it).
+    let mixed = dir.path().join("mixed");
+    std::fs::create_dir(&mixed).unwrap();
+    std::fs::copy(ours.join("rogue/ca.pem"), mixed.join("ca.pem")).unwrap();
+    for f in ["cert.pem", "key.pem"] {
+        std::fs::copy(other.join(f), mixed.join(f)).unwrap();
+    }
+    let (code, said) = join_cli(
+        &[&endpoint, "--tls", mixed.to_str().unwrap()],
+        &dir.path().join("j3"),
+    );
+    assert_eq!(code, Some(1), "{said}");
+    assert!(said.contains("refused this host's certificate"), "{said}");
     // Plain TCP to the TLS endpoint: fails, naming the way that works.
     let (code, said) = join_cli(&[&format!("tcp/{addr}")], &dir.path().join("j2"));
     assert_eq!(code, Some(1), "{said}");
@@ -187,5 +202,5 @@ fn strangers_are_refused_and_what_a_joined_host_may_not_send_is_never_trained_on
     assert!(hub_log.contains("not one of its actors"), "{hub_log}");
     // The refusals are still there once the run has ended.
     let after = status(&run_dir).unwrap();
-    assert_eq!(after["bridge_refusals"]["tls_handshakes"], 2, "{after}");
+    assert_eq!(after["bridge_refusals"]["tls_handshakes"], 3, "{after}");
 }

@@ -171,9 +171,12 @@ pub fn make_keys(out: &Path, hosts: &[String]) -> Result<Made> {
     }
     let ca_dir = out.join(CA_DIR);
     let mut ca_params = CertificateParams::new(Vec::<String>::new())?;
+    // A name of its own per `supervisor keys` run: a certificate of another run's CA is then
+    // refused as of an unknown issuer, not as a bad signature of a namesake.
+    let tag: u64 = rand::random();
     ca_params
         .distinguished_name
-        .push(DnType::CommonName, "pour run CA");
+        .push(DnType::CommonName, format!("pour run CA {tag:016x}"));
     ca_params.is_ca = IsCa::Ca(BasicConstraints::Constrained(0));
     ca_params.key_usages = vec![
         KeyUsagePurpose::KeyCertSign,
