@@ -67,21 +67,8 @@ verify() {
   done
 }
 
-if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$stamp_text" ]; then
-  if verify "$dest"; then
-    say "$stamp_text already installed in $dest (nothing downloaded)"
-    exit 0
-  fi
-  say "the install in $dest is damaged; reinstalling"
-fi
-
-need_tools
-
-work="$(mktemp -d "${TMPDIR:-/tmp}/pour-libtorch.XXXXXX")"
-trap 'rm -rf "$work"' EXIT
-
-stage="$work/libtorch"
-mkdir -p "$stage"
+exit_if_installed
+begin_install libtorch
 
 if [ "$flavour" = cpu ]; then
   fetch_wheel "torch==$TORCH_VERSION" manylinux_2_28_x86_64

@@ -30,20 +30,8 @@ verify() {
   [ -z "$missing" ] || { say "$lib has unresolved dependencies:"; say "$missing"; return 1; }
 }
 
-if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$stamp_text" ]; then
-  if verify "$dest"; then
-    say "$stamp_text already installed in $dest (nothing downloaded)"
-    exit 0
-  fi
-  say "the install in $dest is damaged; reinstalling"
-fi
-
-need_tools
-work="$(mktemp -d "${TMPDIR:-/tmp}/pour-onnxruntime.XXXXXX")"
-trap 'rm -rf "$work"' EXIT
-
-stage="$work/onnxruntime"
-mkdir -p "$stage"
+exit_if_installed
+begin_install onnxruntime
 fetch_wheel "onnxruntime==$ORT_VERSION" manylinux_2_28_x86_64
 extract "$(ls "$work"/wheels/onnxruntime-*.whl)" "$stage" \
   "onnxruntime/capi/libonnxruntime.so.$ORT_VERSION=lib/libonnxruntime.so"
