@@ -160,24 +160,55 @@ impl IoxSink<'_> {
             base
         );
         for record in &self.retained {
-            send(self.sender, record, self.id, &mut self.waits)?;
+            send(
+                self.node,
+                self.sender,
+                record,
+                self.id,
+                &mut self.waits,
+                &mut self.stopping,
+            )?;
             self.resent += 1;
         }
         Ok(())
     }
 }
 
-/// Sends `record`, waiting (and reporting) while the replay does not take it.
+/// How long a stopping actor keeps trying to hand over a transition: as long as it waits at
+/// the end for the replay to take what it sent.
+const STOP_HANDOVER: Duration = Duration::from_secs(30);
+
+/// Sends `record`, waiting (and reporting) while the replay does not take it. Once the actor
+/// is told to stop (`stopping`, which this sets when the signal comes while it waits: iceoryx2
+/// reports a termination request once) it gives up after [`STOP_HANDOVER`]: a replay that
+/// takes nothing for that long while the run stops is gone (the supervisor died and every
+/// process got SIGTERM), and an actor blocked on it forever would outlive the run.
 fn send(
+    node: &iceoryx2::prelude::Node<iox::Ipc>,
     sender: &Sender<TransitionRecord>,
     record: &TransitionRecord,
     id: u32,
     waits: &mut u64,
+    stopping: &mut bool,
 ) -> Result<(), SinkError> {
+    let mut stopping_since: Option<Instant> = None;
     loop {
         match sender.send(*record) {
             Ok(()) => return Ok(()),
             Err(e) => {
+                if !*stopping && node.wait(Duration::ZERO).is_err() {
+                    *stopping = true;
+                }
+                if *stopping {
+                    let since = *stopping_since.get_or_insert_with(Instant::now);
+                    if since.elapsed() >= STOP_HANDOVER {
+                        eprintln!(
+                            "actor {id}: stopping, and the replay has taken nothing for {STOP_HANDOVER:?}: giving up transition {} and what follows",
+                            record.seq
+                        );
+                        return Err(SinkError::Timeout);
+                    }
+                }
                 *waits += 1;
                 eprintln!(
                     "actor {id}: the replay has not taken transition {} for {:?} ({e}); still waiting",
@@ -223,7 +254,14 @@ impl TransitionSink for IoxSink<'_> {
         self.stats
             .publish(self.snapshot)
             .map_err(|_| SinkError::Disconnected)?;
-        send(self.sender, &record, t.actor, &mut self.waits)?;
+        send(
+            self.node,
+            self.sender,
+            &record,
+            t.actor,
+            &mut self.waits,
+            &mut self.stopping,
+        )?;
         self.seq += 1;
         self.retained.push_back(record);
         Ok(())

@@ -137,3 +137,43 @@ fn the_replay_the_learner_and_an_actor_are_killed_and_nothing_is_lost() {
     let learner_log = std::fs::read_to_string(run_dir.join("logs/learner.log")).unwrap();
     assert!(learner_log.contains("resumed from"), "{learner_log}");
 }
+
+#[test]
+fn the_supervisors_death_stops_its_processes() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = small_config(dir.path(), 1 << 16);
+    let run_dir = dir.path().join("run");
+    let child = start(&run_dir, &config, &["--actors", "1", "--duration", "600"]);
+    let s = wait(&run_dir, "a running run", |s| n(s, "episodes") > 0);
+    let pids: Vec<i32> = s["pids"]
+        .as_object()
+        .expect("pids")
+        .values()
+        .map(|p| p.as_u64().unwrap() as i32)
+        .collect();
+    assert!(pids.len() >= 3, "{s}");
+    // SAFETY: SIGKILL to the supervisor we started.
+    unsafe { libc::kill(child.id() as i32, libc::SIGKILL) };
+    let out = finish(child, LIMIT);
+    assert_eq!(
+        std::os::unix::process::ExitStatusExt::signal(&out.status),
+        Some(9)
+    );
+    // Each of its processes gets SIGTERM and stops (a zombie no longer counts: it has ended).
+    let alive = |pid: i32| {
+        std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|st| {
+            st.rsplit(')')
+                .next()
+                .is_some_and(|r| !r.trim_start().starts_with('Z'))
+        })
+    };
+    let since = std::time::Instant::now();
+    while pids.iter().any(|&p| alive(p)) {
+        assert!(
+            since.elapsed() < LIMIT,
+            "watchdog: processes {:?} still alive after the supervisor's death",
+            pids.iter().filter(|&&p| alive(p)).collect::<Vec<_>>()
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}

@@ -118,14 +118,14 @@ fn strangers_are_refused_and_what_a_joined_host_may_not_send_is_never_trained_on
         said.contains("unauthenticated") && said.contains(&format!("join tls/{addr} --tls DIR")),
         "{said}"
     );
-    // The main host counted both.
+    // The main host counted all three.
     let s = wait_status(
         &run_dir,
         Duration::from_secs(60),
         "the TLS refusals counted",
-        |s| s["bridge_refusals"]["tls_handshakes"].as_u64() >= Some(2),
+        |s| s["bridge_refusals"]["tls_handshakes"].as_u64() >= Some(3),
     );
-    assert_eq!(s["bridge_refusals"]["tls_handshakes"], 2, "{s}");
+    assert_eq!(s["bridge_refusals"]["tls_handshakes"], 3, "{s}");
     let hub_log = std::fs::read_to_string(run_dir.join("logs/bridge.log")).unwrap();
     assert!(hub_log.contains("refused a TLS connection"), "{hub_log}");
 

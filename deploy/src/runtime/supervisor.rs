@@ -4,6 +4,7 @@
 //! shuts them down in order.
 use std::collections::BTreeMap;
 use std::fs;
+use std::os::unix::process::CommandExt;
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
@@ -715,6 +716,21 @@ fn launch(opts: &StartOptions, prefix: &RunPrefix, p: &mut Proc) -> Result<()> {
         .stdin(Stdio::null())
         .stdout(log.try_clone()?)
         .stderr(log);
+    // A child outlives no supervisor: when the supervisor dies (SIGKILL, a crash), each child
+    // gets SIGTERM and stops in order, instead of running on with nobody to restart it, stop
+    // it or free the run (the next `start --resume` would find it holding the run).
+    let supervisor = std::process::id() as libc::pid_t;
+    // SAFETY: between fork and exec only async-signal-safe calls (prctl, getppid, kill).
+    unsafe {
+        cmd.pre_exec(move || {
+            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
+            // The supervisor may have died before prctl: then the parent is another process.
+            if libc::getppid() != supervisor {
+                libc::kill(libc::getpid(), libc::SIGTERM);
+            }
+            Ok(())
+        });
+    }
     let child = cmd
         .spawn()
         .with_context(|| format!("starting {name} ({})", opts.bin_dir.display()))?;
