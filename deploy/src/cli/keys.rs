@@ -9,11 +9,11 @@ use clap::Args;
 /// What `keys` is given.
 #[derive(Args)]
 pub struct KeysArgs {
-    /// Where to write: DIR/ca (the CA; its key stays here) and DIR/<host> for each host. Run
+    /// Where to write: `DIR/ca` (the CA; its key stays here) and `DIR/<host>` for each host. Run
     /// again with new names to add hosts, signed by the same CA.
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
-    /// The hosts' names (letters, digits, '-'), comma-separated: each gets DIR/<name>.
+    /// The hosts' names (letters, digits, '-'), comma-separated: each gets `DIR/<name>`.
     #[arg(long, value_delimiter = ',', default_value = "main,joined")]
     hosts: Vec<String>,
 }
