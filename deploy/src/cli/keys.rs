@@ -33,12 +33,16 @@ pub fn run(a: KeysArgs) -> Result<()> {
     for dir in &made.hosts {
         println!("  {}: ca.pem, cert.pem, key.pem", dir.display());
     }
-    let first = made.hosts.first().map(|d| d.display().to_string());
-    let last = made.hosts.last().map(|d| d.display().to_string());
-    if let (Some(first), Some(last)) = (first, last) {
-        println!(
-            "copy each host its folder; then, e.g.:\n  supervisor start --listen tls/0.0.0.0:7447 --tls {first}\n  supervisor join tls/MAIN_HOST:7447 --tls {last} --actors N"
-        );
+    // The first host of a new CA is taken for the main host; hosts added later join.
+    let mut hosts = made.hosts.iter().map(|d| d.display().to_string());
+    println!("copy each host its folder; then, e.g.:");
+    if made.new_ca
+        && let Some(main) = hosts.next()
+    {
+        println!("  supervisor start --listen tls/0.0.0.0:7447 --tls {main}");
+    }
+    for far in hosts {
+        println!("  supervisor join tls/MAIN_HOST:7447 --tls {far} --actors N");
     }
     Ok(())
 }
