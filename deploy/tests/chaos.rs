@@ -160,13 +160,7 @@ fn the_supervisors_death_stops_its_processes() {
         Some(9)
     );
     // Each of its processes gets SIGTERM and stops (a zombie no longer counts: it has ended).
-    let alive = |pid: i32| {
-        std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|st| {
-            st.rsplit(')')
-                .next()
-                .is_some_and(|r| !r.trim_start().starts_with('Z'))
-        })
-    };
+    let alive = |pid: i32| pour_deploy::runtime::pid_alive(pid as u32);
     let since = std::time::Instant::now();
     while pids.iter().any(|&p| alive(p)) {
         assert!(

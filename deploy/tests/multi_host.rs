@@ -112,7 +112,7 @@ fn two_hosts(hub_crash: bool) {
     let outside = tempfile::tempdir_in(env!("CARGO_TARGET_TMPDIR")).unwrap();
     let inside = |p: &Path| Path::new("/mnt/pour").join(p.strip_prefix(&root).unwrap());
     let keys = outside.path().join("keys");
-    let over_tls = !hub_crash && std::env::var("POUR_TEST_TCP").is_err();
+    let over_tls = !hub_crash;
     let scheme = if over_tls { "tls" } else { "tcp" };
     let endpoint = format!("{scheme}/127.0.0.1:{}", free_port());
     let mut args = vec!["--actors", "1", "--duration", "600", "--listen", &endpoint];

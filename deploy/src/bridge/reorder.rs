@@ -75,12 +75,12 @@ impl<T> Reorder<T> {
         if overdue { self.skip_hole(out) } else { 0 }
     }
 
-    /// How long the oldest record waiting has waited (none waits: `None`).
+    /// How long the record right after the hole has waited (none waits: `None`): the hole's
+    /// age, the clock [`Self::release_overdue`] goes by too.
     pub fn waiting_for(&self, now: Instant) -> Option<Duration> {
         self.held
-            .values()
-            .map(|(_, t)| now.duration_since(*t))
-            .max()
+            .first_key_value()
+            .map(|(_, (_, t))| now.duration_since(*t))
     }
 
     /// The next sequence number it waits for.
