@@ -45,15 +45,21 @@ impl RunPrefix {
 
     /// Removes what iceoryx2 leaves in `/dev/shm` for this prefix after all its nodes are gone
     /// (a small management file per prefix survives even a clean exit). Only call it once no
-    /// process of the run is alive; returns how many files were removed.
+    /// process of the run is alive; returns how many files this call removed.
+    ///
+    /// Several processes may clean the same dead run at once (parallel `supervisor start`s each
+    /// clean every stale run first): a file another one removed first is not an error.
     pub fn remove_leftovers(&self) -> std::io::Result<usize> {
         let start = format!("pour_{}_", self.0);
         let mut removed = 0;
         for entry in std::fs::read_dir("/dev/shm")? {
             let entry = entry?;
             if entry.file_name().to_string_lossy().starts_with(&start) {
-                std::fs::remove_file(entry.path())?;
-                removed += 1;
+                match std::fs::remove_file(entry.path()) {
+                    Ok(()) => removed += 1,
+                    Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                    Err(e) => return Err(e),
+                }
             }
         }
         Ok(removed)
@@ -87,8 +93,15 @@ impl RunPrefix {
                 let mode = meta.permissions().mode();
                 if mode & 0o077 != 0 {
                     let owner = if meta.is_dir() { 0o700 } else { mode & 0o700 };
-                    std::fs::set_permissions(entry.path(), std::fs::Permissions::from_mode(owner))?;
-                    changed += 1;
+                    // A file its process removed since it was listed has nothing left to restrict.
+                    match std::fs::set_permissions(
+                        entry.path(),
+                        std::fs::Permissions::from_mode(owner),
+                    ) {
+                        Ok(()) => changed += 1,
+                        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                        Err(e) => return Err(e),
+                    }
                 }
             }
         }
@@ -151,5 +164,28 @@ mod tests {
         let u = RunPrefix::unique("t/e s");
         assert!(RunPrefix::new(u.as_str()).is_ok(), "{u:?}");
         assert_ne!(RunPrefix::unique("t"), RunPrefix::unique("t"));
+    }
+
+    /// Parallel `supervisor start`s each clean the same dead run (the CI failure of stop 43:
+    /// one of three starts failed with a bare "No such file or directory").
+    #[test]
+    fn several_cleaners_of_one_dead_run_all_succeed_and_remove_each_file_once() {
+        let prefix = RunPrefix::unique("clean");
+        let files = 400;
+        for i in 0..files {
+            std::fs::write(format!("/dev/shm/pour_{}_f{i}", prefix.as_str()), b"x").unwrap();
+        }
+        let removed: Vec<std::io::Result<usize>> = std::thread::scope(|s| {
+            let handles: Vec<_> = (0..4)
+                .map(|_| s.spawn(|| prefix.remove_leftovers()))
+                .collect();
+            handles.into_iter().map(|h| h.join().unwrap()).collect()
+        });
+        let mut total = 0;
+        for r in removed {
+            total += r.expect("a cleaner failed");
+        }
+        assert_eq!(total, files);
+        assert_eq!(prefix.remove_leftovers().unwrap(), 0);
     }
 }

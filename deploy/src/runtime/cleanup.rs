@@ -61,7 +61,9 @@ pub fn clean_stale_runs() -> Result<usize> {
             CallbackProgression::Continue
         });
         if !alive {
-            prefix.remove_leftovers()?;
+            prefix
+                .remove_leftovers()
+                .with_context(|| format!("removing the shared memory of dead run {run}"))?;
             cleaned += 1;
         }
     }
