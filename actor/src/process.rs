@@ -300,6 +300,47 @@ pub struct Resume {
 /// How long an actor waits for the learner's first weights.
 pub const FIRST_WEIGHTS_TIMEOUT: Duration = Duration::from_secs(120);
 
+/// Heap an actor makes resident at start and keeps: room for the largest episode's physics.
+///
+/// Each episode builds its rapier world anew, and the reset's fill (the pile dropped into the
+/// cup, every object against every neighbour) is its busiest part: the solver's and the narrow
+/// phase's buffers reach ~7 MiB there (heaptrack of `actor bench --objects 44`; a one-hour soak
+/// saw single samples 7–16 MiB above an actor's median). glibc gave that memory back to the
+/// system when the world was dropped and took it again at the next fill, so an actor's resident
+/// set rose and fell with its episodes. With the heap kept (no trimming, nothing above
+/// [`MMAP_ABOVE`] mapped apart) and this much of it resident from the start, the episodes
+/// reuse the same memory and the resident set stays flat (issue 37's soak).
+pub const HEAP_RESERVE: usize = 28 << 20;
+
+/// Allocations at least this large get a mapping of their own, returned to the system on free
+/// (glibc's largest setting; its default starts at 128 KiB and moves up on its own). Above
+/// [`HEAP_RESERVE`], or the reserve itself would be such a mapping.
+const MMAP_ABOVE: usize = 32 << 20;
+const _: () = assert!(HEAP_RESERVE < MMAP_ABOVE);
+
+/// Keeps freed memory in the actor's heap instead of returning it to the system, and makes
+/// [`HEAP_RESERVE`] of it resident now (see there). Only the actor process does this: its
+/// working set rises and falls every episode, the other processes' do not.
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+pub fn keep_heap() {
+    // SAFETY: mallopt(3) only changes glibc's allocator settings; both values are in range.
+    unsafe {
+        libc::mallopt(libc::M_MMAP_THRESHOLD, MMAP_ABOVE as i32);
+        libc::mallopt(libc::M_TRIM_THRESHOLD, (4 * HEAP_RESERVE) as i32);
+    }
+    // Written page by page: memory fresh from the system is known to be zero, so a zeroed
+    // allocation alone would leave it untouched (not resident). Freed, it stays in the heap.
+    let mut block = vec![0u8; HEAP_RESERVE];
+    for page in block.chunks_mut(4096) {
+        page[0] = 1;
+    }
+    std::hint::black_box(&block);
+}
+
+/// Other systems' allocators keep their own policy.
+#[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+pub fn keep_heap() {}
+
 /// Runs actor `id` of `prefix` until a termination signal.
 pub fn serve(
     run_dir: &Path,
@@ -310,6 +351,7 @@ pub fn serve(
 ) -> Result<Counters, ProcessError> {
     let config = RunConfig::load_run(run_dir)?;
     tch::set_num_threads(1);
+    keep_heap();
     let mut worker = ActorWorker::of(id, actors, &config)?;
     if resume.episodes > 0 || resume.steps > 0 {
         worker.resume_at(resume.episodes, resume.steps);

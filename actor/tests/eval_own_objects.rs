@@ -43,9 +43,11 @@ fn the_shipped_policy_pours_forty_cubes_of_22_mm_when_asked() {
     assert_eq!(episodes.len(), 2);
     for e in episodes {
         assert_eq!(e["objects"], 40);
-        assert!((e["side"].as_f64().unwrap() - 0.022).abs() < 1e-6, "{e}");
+        assert_eq!(e["side"], serde_json::json!(0.022), "{e}");
     }
     assert_eq!(summary[0]["amounts"], serde_json::json!([40]));
+    // The side as given, not the f32's widening (0.02199999988079071).
+    assert_eq!(summary[0]["sides"], serde_json::json!([0.022]));
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("amounts [40], sides [22.0] mm"), "{stderr}");
 }

@@ -166,7 +166,7 @@ pub fn run(a: BaselineArgs) -> Result<()> {
                 for r in &results {
                     println!(
                         "{}",
-                        serde_json::json!({"seed": r.seed, "objects": r.objects, "side": r.side,
+                        serde_json::json!({"seed": r.seed, "objects": r.objects, "side": super::metres(r.side),
                             "request": r.request, "in_box": r.in_box, "outliers": r.outliers,
                             "in_cup": r.in_cup, "steps": r.steps})
                     );

@@ -195,7 +195,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
         amounts_v,
         sides_v
             .iter()
-            .map(|s| (s * 1000.0).round())
+            .map(|s| (s * 10_000.0).round() / 10.0)
             .collect::<Vec<_>>(),
         shape_names.join(",")
     );
@@ -240,7 +240,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
     };
     let mut progress = |i: usize, r: &Episode| {
         let line = serde_json::json!({
-            "episode": i, "seed": r.seed, "objects": r.objects, "side": r.side, "in_box": r.in_box,
+            "episode": i, "seed": r.seed, "objects": r.objects, "side": super::metres(r.side), "in_box": r.in_box,
             "in_cup": r.in_cup, "outliers": r.outliers, "reward": r.reward, "steps": r.steps,
             "truncated": r.truncated, "end_dy": r.end[0], "end_dz": r.end[1],
             "end_omega": r.end_omega,
@@ -297,7 +297,11 @@ pub fn run(a: EvalArgs) -> Result<()> {
         v["seed"] = seed.into();
         v["task"] = if amount_agent { "amount" } else { "everything" }.into();
         v["amounts"] = amounts_v.into();
-        v["sides"] = sides_v.into();
+        v["sides"] = sides_v
+            .iter()
+            .map(|s| super::metres(*s))
+            .collect::<Vec<_>>()
+            .into();
         v["request"] = request.into();
         v["checkpoint"] = checkpoint.display().to_string().into();
         println!("{v}");

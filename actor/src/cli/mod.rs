@@ -195,6 +195,12 @@ fn config_with(setting: &str, square: &Square, objects: &Objects) -> Result<EnvC
     Ok(config)
 }
 
+/// A length in metres as given (0.018, not the f32's widening 0.017999999225139618): its
+/// shortest decimal form, for JSON.
+fn metres(x: f32) -> f64 {
+    x.to_string().parse().unwrap_or(f64::from(x))
+}
+
 fn summary_json(s: &Summary) -> serde_json::Value {
     let mut v = serde_json::json!({
         "episodes": s.episodes,
