@@ -14,7 +14,8 @@ pub struct ResourcesArgs {
     /// Growth is measured from this many seconds into the run (the soak's 5 minutes).
     #[arg(long, default_value_t = 300.0)]
     warmup_s: f64,
-    /// Growth (%) above which a column counts as not flat.
+    /// Growth (%) above which a process's memory, or the shared memory's reservation, counts as
+    /// not flat (the shared memory's allocated pages count against that reservation).
     #[arg(long, default_value_t = 5.0)]
     limit_percent: f64,
     /// Print one JSON object.
@@ -25,7 +26,7 @@ pub struct ResourcesArgs {
 /// `supervisor resources`; false when a column grew past the limit.
 pub fn run(a: ResourcesArgs) -> Result<bool> {
     let growth = pour_deploy::runtime::resources_report(&a.run_dir, a.warmup_s)?;
-    let flat = growth.iter().all(|g| g.percent() <= a.limit_percent);
+    let flat = pour_deploy::runtime::resources_flat(&growth, a.limit_percent);
     if a.json {
         let rows: Vec<serde_json::Value> = growth
             .iter()

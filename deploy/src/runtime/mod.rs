@@ -28,7 +28,7 @@ mod supervisor;
 
 pub use cleanup::{clean_stale_runs, pid_alive};
 pub use procs::Figures;
-pub use resources::{Growth, SAMPLE_EVERY, report as resources_report};
+pub use resources::{Growth, SAMPLE_EVERY, flat as resources_flat, report as resources_report};
 pub use status::{dump, status, stop};
 
 use cleanup::new_prefix;
