@@ -73,6 +73,11 @@ struct IoxSink<'a> {
     retain: u64,
     /// The replay process the acks come from (0 before the first).
     incarnation: u64,
+    /// Where the resends to that replay began (0 for the first replay): its `durable` counts
+    /// only once it has received this far down ([`durable_claim`]).
+    resent_from: u64,
+    /// The replay process the records were last sent again to (0: none).
+    resent_to: u64,
     /// Times the replay restarted (seen by its heartbeat).
     replay_restarts: u64,
     /// Records sent again after replay restarts.
@@ -121,20 +126,32 @@ impl IoxSink<'_> {
             })
             .map_err(|_| SinkError::Disconnected)?;
         for a in acks {
-            // Incarnations are start times: a newer one is a restarted replay. A dead one's
-            // acks can still arrive after its successor's first; they only say what was
-            // durable, which stays true.
+            // Incarnations are start times: a newer one is a restarted replay.
             if a.incarnation > self.incarnation {
                 let first = self.incarnation == 0;
                 self.incarnation = a.incarnation;
                 if !first {
-                    self.replay_restarted()?;
+                    self.replay_restarts += 1;
+                    self.resend("the replay (or the bridge to it) restarted")?;
                 }
             }
-            if !a.is_heartbeat() {
-                self.taken = self.taken.max(a.taken);
-                self.admitted = self.admitted.max(a.admitted);
-                self.durable = self.durable.max(a.durable);
+            // Only the replay process sent to now counts: a dead one's acks can still arrive
+            // after its successor's first, and say nothing of what the successor holds.
+            if a.is_heartbeat() || a.incarnation != self.incarnation {
+                continue;
+            }
+            self.taken = self.taken.max(a.taken);
+            self.admitted = self.admitted.max(a.admitted);
+            match durable_claim(&a, self.incarnation, self.resent_from) {
+                Some(d) => self.durable = self.durable.max(d),
+                // The first replay this actor sees has not received the stream's start, and
+                // nothing was sent again that could still come: what the actor sent before
+                // that replay was there (started while the replay was down) went nowhere.
+                None if self.resent_to != self.incarnation => {
+                    self.resend("the replay has not received this stream's first records")?;
+                }
+                // The resends are on their way.
+                None => {}
             }
         }
         let forget = self
@@ -145,16 +162,18 @@ impl IoxSink<'_> {
         Ok(())
     }
 
-    /// A new replay: what it has taken and admitted starts at what was durable; everything
-    /// kept goes to it again, oldest first.
-    fn replay_restarted(&mut self) -> Result<(), SinkError> {
-        self.replay_restarts += 1;
+    /// Sends every record not yet durable again, oldest first, to the replay process the
+    /// actor sends to now (a new one: what it has taken and admitted starts at what was
+    /// durable).
+    fn resend(&mut self, why: &str) -> Result<(), SinkError> {
         let base = self.seq - self.retained.len() as u64;
         self.taken = base;
         self.admitted = base;
         self.durable = base;
+        self.resent_from = base;
+        self.resent_to = self.incarnation;
         eprintln!(
-            "actor {}: the replay (or the bridge to it) restarted; sending again the {} transitions it had not made durable (from {})",
+            "actor {}: {why}; sending again the {} transitions it had not made durable (from {})",
             self.id,
             self.retained.len(),
             base
@@ -172,6 +191,21 @@ impl IoxSink<'_> {
         }
         Ok(())
     }
+}
+
+/// What an ack lets an actor forget: `Some(durable)` when it comes from the replay process
+/// the actor sends to now (`incarnation`) and that replay has received the stream down to
+/// where the resends began (`resent_from`); `None` otherwise.
+///
+/// A restarted replay counts everything below a stream's first record as in its recovered
+/// log. That first record is where the actor's resends begin, unless records the actor sent
+/// before it noticed the restart arrived first: then the replay's early acks called records
+/// durable that only the dead replay had received, and the actor forgot them (a chaos run
+/// under load lost 34 that way, the second replay crash right after the first). Acks of an
+/// earlier replay process say nothing about what the current one holds.
+fn durable_claim(a: &Ack, incarnation: u64, resent_from: u64) -> Option<u64> {
+    (!a.is_heartbeat() && a.incarnation == incarnation && a.lowest <= resent_from)
+        .then_some(a.durable)
 }
 
 /// How long a stopping actor keeps trying to hand over a transition: as long as it waits at
@@ -315,7 +349,7 @@ pub const HEAP_RESERVE: usize = 28 << 20;
 /// Allocations at least this large get a mapping of their own, returned to the system on free
 /// (glibc's largest setting; its default starts at 128 KiB and moves up on its own). Above
 /// [`HEAP_RESERVE`], or the reserve itself would be such a mapping.
-const MMAP_ABOVE: usize = 32 << 20;
+pub const MMAP_ABOVE: usize = 32 << 20;
 const _: () = assert!(HEAP_RESERVE < MMAP_ABOVE);
 
 /// Keeps freed memory in the actor's heap instead of returning it to the system, and makes
@@ -387,6 +421,8 @@ pub fn serve(
         retained: VecDeque::new(),
         retain: config.limiter.actor_retain.max(1),
         incarnation: 0,
+        resent_from: 0,
+        resent_to: 0,
         replay_restarts: 0,
         resent: 0,
         resumed: (resume.episodes, resume.steps),
@@ -455,5 +491,31 @@ pub fn serve(
                 resent: sink.resent,
             });
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_ack_lets_an_actor_forget_only_what_the_current_replay_holds() {
+        let ack = |incarnation, lowest, durable| Ack {
+            stream: 7,
+            incarnation,
+            lowest,
+            durable,
+            ..Ack::default()
+        };
+        // The first replay, seen from the stream's start.
+        assert_eq!(durable_claim(&ack(5, 0, 40), 5, 0), Some(40));
+        // A restarted replay (6) whose first record was 93, sent before the actor saw it;
+        // the actor's resends begin at 58: nothing until the replay has received 58.
+        assert_eq!(durable_claim(&ack(6, 93, 94), 6, 58), None);
+        assert_eq!(durable_claim(&ack(6, 58, 58), 6, 58), Some(58));
+        assert_eq!(durable_claim(&ack(6, 40, 95), 6, 58), Some(95));
+        // The dead replay's late ack, and a heartbeat: nothing.
+        assert_eq!(durable_claim(&ack(5, 0, 92), 6, 58), None);
+        assert_eq!(durable_claim(&Ack::heartbeat(6), 6, 58), None);
     }
 }

@@ -396,7 +396,8 @@ pub fn serve(
             let ack = Ack {
                 stream: from.0,
                 actor: s.actor,
-                _pad: [0; 3],
+                _pad: 0,
+                lowest: s.lowest,
                 taken: s.next_seq,
                 admitted: s.next_seq.saturating_sub(s.queued),
                 durable: s.durable(),
@@ -613,6 +614,12 @@ struct Stream {
     /// After a restart: the stream's first record here, and the records taken (the recent
     /// ones), since resent records may come after newer ones.
     recovering: Option<(u64, std::collections::BTreeSet<u64>)>,
+    /// The lowest record received (taken or a duplicate); 0 for a stream seen from its start.
+    /// Acks carry it: a restarted replay's first record of a stream may be one its actor sent
+    /// before it noticed the restart, not the first it sends again, and `durable` (which
+    /// counts everything below the stream's first record as logged) holds only once the
+    /// resends have begun to come ([`Ack::lowest`]).
+    lowest: u64,
 }
 
 /// Records a recovering stream remembers having taken (beyond what an actor resends).
@@ -629,6 +636,7 @@ impl Stream {
             queued: 0,
             outstanding: Default::default(),
             recovering: recover.then(|| (first, Default::default())),
+            lowest: if recover { first } else { 0 },
         }
     }
 
@@ -636,6 +644,7 @@ impl Stream {
     /// duplicate; counts skipped sequence numbers in `gaps` (and takes back those a resend
     /// fills in).
     fn take(&mut self, seq: u64, in_log: bool, gaps: &mut u64) -> bool {
+        self.lowest = self.lowest.min(seq);
         let Some((first, seen)) = self.recovering.as_mut() else {
             if seq < self.next_seq {
                 return false;
@@ -679,6 +688,30 @@ impl Stream {
 
 #[cfg(test)]
 mod tests {
+    /// A restarted replay's first record of a stream can be one its actor sent before it
+    /// noticed the restart (93), before the resends (58…): until they come, its acks must not
+    /// pass for "everything below 93 is logged" (`lowest` says how far down it has received).
+    #[test]
+    fn a_restarted_replay_says_how_far_down_it_has_received_a_stream() {
+        use super::Stream;
+        let mut gaps = 0;
+        let mut s = Stream::new(0, 93, true);
+        assert!(s.take(93, false, &mut gaps) && s.take(94, false, &mut gaps));
+        assert_eq!((s.lowest, s.durable()), (93, 93));
+        for seq in 58..93 {
+            assert!(s.take(seq, false, &mut gaps), "{seq}");
+        }
+        assert_eq!((s.lowest, s.durable(), gaps), (58, 58, 0));
+        // A resend the log holds already (a duplicate) counts as received too.
+        let mut s = Stream::new(0, 70, true);
+        assert!(!s.take(57, true, &mut gaps));
+        assert_eq!(s.lowest, 57);
+        // A stream seen from its start.
+        let mut s = Stream::new(0, 0, false);
+        assert!(s.take(0, false, &mut gaps) && s.take(1, false, &mut gaps));
+        assert_eq!(s.lowest, 0);
+    }
+
     #[test]
     fn a_logged_key_is_known_exactly_near_the_end_of_the_log() {
         use super::LoggedKeys;

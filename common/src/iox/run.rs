@@ -144,11 +144,13 @@ pub fn decode_batch(h: &BatchHeader, data: &[f32], batch: &mut Batch) -> Result<
 /// are the replay's (a stopping actor waits for all of them). `admitted`: records the rate
 /// limiter has let into the buffer (an actor keeps at most its window beyond this).
 /// `durable`: records written to the replay's log and flushed (or refused), which the actor
-/// may forget; it sends the others again when the replay restarts. `incarnation` tells one
-/// replay process from the next. A [`Ack::heartbeat`] (no stream) carries only that: the
-/// replay sends one every half second, so its clients notice a restart.
+/// may forget; it sends the others again when the replay restarts. `lowest`: the lowest record
+/// of the stream this replay process has received, which says whether `durable` can be
+/// trusted yet (see the field). `incarnation` tells one replay process from the next. A
+/// [`Ack::heartbeat`] (no stream) carries only that: the replay sends one every half second,
+/// so its clients notice a restart.
 #[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("pour::Ack.v4")]
+#[type_name("pour::Ack.v5")]
 #[repr(C)]
 pub struct Ack {
     /// The stream: the [`super::SenderId`] of the actor's transitions sender; 0 in a heartbeat.
@@ -156,7 +158,14 @@ pub struct Ack {
     /// The actor.
     pub actor: u32,
     /// Explicit padding.
-    pub _pad: [u32; 3],
+    pub _pad: u32,
+    /// The lowest `seq` of the stream this replay process has received (0 for a stream it saw
+    /// from its start). A restarted replay's `durable` says "everything below is in the log",
+    /// which holds only from the record its actor sent again first: records sent before the
+    /// actor noticed the restart can arrive first, and the replay cannot tell them from that
+    /// first resend. An actor takes `durable` only once `lowest` is at or below where its
+    /// resends began.
+    pub lowest: u64,
     /// Records taken so far from the stream (its next expected `seq`).
     pub taken: u64,
     /// Records of the stream admitted into the buffer (or refused) so far.
