@@ -84,9 +84,23 @@ fn wait_main(
     }
 }
 
+/// Over plain TCP in the suite. Over mutual TLS it is opt-in (the next test): zenoh 1.10.2's
+/// TLS link reads and writes one rustls connection from two tasks at once through an
+/// `UnsafeCell` (eclipse-zenoh/zenoh#2557, open), and under this test's load the hub or the
+/// joined bridge died of it now and then (SIGSEGV in `rustls::Error::clone` inside
+/// `ConnectionCommon::write`, from a core dump: 4 of 13 runs here), which the supervisors
+/// restart, but a hub's death loses what the joined actors held.
 #[test]
 fn actors_on_a_joined_host_learn_through_the_bridge_and_survive_its_crash() {
-    two_hosts(false);
+    two_hosts(false, false);
+}
+
+/// The same over mutual TLS (`supervisor keys` certificates). Opt-in until zenoh's TLS link is
+/// sound (see above): `cargo test -p pour-deploy --test multi_host -- --ignored over_tls`.
+#[test]
+#[ignore = "zenoh 1.10.2's TLS link can SIGSEGV under load (eclipse-zenoh/zenoh#2557): cargo test -p pour-deploy --test multi_host -- --ignored over_tls"]
+fn over_tls_actors_on_a_joined_host_learn_through_the_bridge_and_survive_its_crash() {
+    two_hosts(false, true);
 }
 
 /// The same, and then the main host's bridge hub SIGKILLed too: its supervisor restarts it, the
@@ -97,11 +111,12 @@ fn actors_on_a_joined_host_learn_through_the_bridge_and_survive_its_crash() {
 #[test]
 #[ignore = "opt-in, about a minute: cargo test -p pour-deploy --test multi_host -- --ignored"]
 fn the_bridge_hub_crashes_too_and_the_counts_reconcile() {
-    two_hosts(true);
+    two_hosts(true, false);
 }
 
-/// Two hosts, the joined bridge SIGKILLed mid-run, and with `hub_crash` the hub after it.
-fn two_hosts(hub_crash: bool) {
+/// Two hosts, the joined bridge SIGKILLed mid-run, and with `hub_crash` the hub after it;
+/// over mutual TLS with `over_tls`, plain TCP otherwise.
+fn two_hosts(hub_crash: bool, over_tls: bool) {
     let dir = tempfile::tempdir().unwrap();
     let config = small_config(dir.path(), 1 << 16);
     let run_dir = dir.path().join("main");
@@ -112,7 +127,6 @@ fn two_hosts(hub_crash: bool) {
     let outside = tempfile::tempdir_in(env!("CARGO_TARGET_TMPDIR")).unwrap();
     let inside = |p: &Path| Path::new("/mnt/pour").join(p.strip_prefix(&root).unwrap());
     let keys = outside.path().join("keys");
-    let over_tls = !hub_crash;
     let scheme = if over_tls { "tls" } else { "tcp" };
     let endpoint = format!("{scheme}/127.0.0.1:{}", free_port());
     let mut args = vec!["--actors", "1", "--duration", "600", "--listen", &endpoint];
@@ -274,7 +288,12 @@ fn two_hosts(hub_crash: bool) {
         assert_eq!(n(&s, "bridge_restarts"), 1, "{s}");
         assert!(n(&j, "bridge_restarts") >= 1, "{j}");
     } else {
-        assert_eq!(n(&j, "bridge_restarts"), 1, "{j}");
+        assert_eq!(
+            n(&j, "bridge_restarts"),
+            1,
+            "{j}\njoined supervisor:\n{joined_err}{}",
+            log_tails(&joined_dir)
+        );
     }
 
     // In order on both sides, and nothing left in either side's shared memory.

@@ -56,6 +56,11 @@ pub fn run(a: ResourcesArgs) -> Result<bool> {
             );
         }
         println!(
+            "{} (every process within {} %, the shared memory within its reservation)",
+            if flat { "flat" } else { "NOT flat" },
+            a.limit_percent
+        );
+        println!(
             "plot: {}",
             pour_common::RunDir::new(&a.run_dir)
                 .resources_plot()

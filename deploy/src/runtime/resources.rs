@@ -189,8 +189,17 @@ pub fn report(run_dir: &Path, warmup_s: f64) -> Result<Vec<Growth>> {
             });
         }
     }
-    let (shm, rss): (Vec<Series>, Vec<Series>) =
-        series.into_iter().partition(|s| s.label.starts_with("shm"));
+    // The shared memory's reservation (~95 MiB) drawn beside its allocated pages (~2 MiB)
+    // would flatten them: it goes into the title.
+    let reserved = series
+        .iter()
+        .find(|s| s.label == "shm_reserved")
+        .and_then(|s| s.points.last())
+        .map(|p| p.1);
+    let (shm, rss): (Vec<Series>, Vec<Series>) = series
+        .into_iter()
+        .filter(|s| s.label != "shm_reserved")
+        .partition(|s| s.label == "shm");
     plot::write_png(
         &pour_common::RunDir::new(run_dir).resources_plot(),
         &[
@@ -201,7 +210,12 @@ pub fn report(run_dir: &Path, warmup_s: f64) -> Result<Vec<Growth>> {
                 rules: Vec::new(),
             },
             Chart {
-                title: "the run's shared memory: allocated and reserved (MiB)".into(),
+                title: match reserved {
+                    Some(r) => {
+                        format!("the run's shared memory, allocated (MiB; {r:.0} MiB reserved)")
+                    }
+                    None => "the run's shared memory, allocated (MiB)".into(),
+                },
                 x_label: "seconds".into(),
                 series: shm,
                 rules: Vec::new(),
