@@ -24,4 +24,6 @@ stage clippy cargo clippy --workspace --all-targets --locked -- -D warnings
 # The library crates warn on missing docs (`#![warn(missing_docs)]`); clippy above makes that an
 # error, and rustdoc must build every crate's docs without a warning (broken links included).
 stage doc env RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked
-stage tests cargo test --workspace --locked
+# Every test binary `cargo test --workspace` runs, two at a time (deploy/run_tests.py: the long
+# ones mostly wait on child processes); then the doc tests.
+stage tests deploy/run_tests.py

@@ -1,6 +1,7 @@
 //! Two hosts on one machine, kept apart: the main host runs the replay, the learner, one actor
 //! and the bridge hub (`supervisor start --listen tls/127.0.0.1:PORT --tls keys/main`, mutual
-//! TLS with `supervisor keys` certificates; plain `tcp/` in the opt-in hub-crash case); the joined host runs two
+//! TLS over zenoh's QUIC link with `supervisor keys` certificates; plain `tcp/` in the opt-in
+//! hub-crash case); the joined host runs two
 //! actors and its bridge (`supervisor join`) inside its own mount namespace with private
 //! tmpfs mounts on `/dev/shm` and `/tmp`, so no shared memory can cross: everything between
 //! the two goes over loopback (zenoh). (The build tree, binaries and libtorch, is bound
@@ -84,22 +85,13 @@ fn wait_main(
     }
 }
 
-/// Over plain TCP in the suite. Over mutual TLS it is opt-in (the next test): zenoh 1.10.2's
-/// TLS link reads and writes one rustls connection from two tasks at once through an
+/// Over mutual TLS (`supervisor keys` certificates, zenoh's QUIC link). Not zenoh's TLS-over-TCP link: in
+/// zenoh 1.10.2 it reads and writes one rustls connection from two tasks at once through an
 /// `UnsafeCell` (eclipse-zenoh/zenoh#2557, open), and under this test's load the hub or the
-/// joined bridge died of it now and then (SIGSEGV in `rustls::Error::clone` inside
-/// `ConnectionCommon::write`, from a core dump: 4 of 13 runs here), which the supervisors
-/// restart, but a hub's death loses what the joined actors held.
+/// joined bridge died of it in 4 of 13 runs (SIGSEGV in `rustls::Error::clone` inside
+/// `ConnectionCommon::write`, from a core dump).
 #[test]
 fn actors_on_a_joined_host_learn_through_the_bridge_and_survive_its_crash() {
-    two_hosts(false, false);
-}
-
-/// The same over mutual TLS (`supervisor keys` certificates). Opt-in until zenoh's TLS link is
-/// sound (see above): `cargo test -p pour-deploy --test multi_host -- --ignored over_tls`.
-#[test]
-#[ignore = "zenoh 1.10.2's TLS link can SIGSEGV under load (eclipse-zenoh/zenoh#2557): cargo test -p pour-deploy --test multi_host -- --ignored over_tls"]
-fn over_tls_actors_on_a_joined_host_learn_through_the_bridge_and_survive_its_crash() {
     two_hosts(false, true);
 }
 
@@ -115,7 +107,7 @@ fn the_bridge_hub_crashes_too_and_the_counts_reconcile() {
 }
 
 /// Two hosts, the joined bridge SIGKILLed mid-run, and with `hub_crash` the hub after it;
-/// over mutual TLS with `over_tls`, plain TCP otherwise.
+/// over mutual TLS (QUIC) with `over_tls`, plain TCP otherwise.
 fn two_hosts(hub_crash: bool, over_tls: bool) {
     let dir = tempfile::tempdir().unwrap();
     let config = small_config(dir.path(), 1 << 16);

@@ -1,10 +1,11 @@
 //! Only the run's hosts, and only what they may send. On a run listening over mutual TLS
-//! (`supervisor keys`, `start --listen tls/… --tls`):
+//! (`supervisor keys`, `start --listen tls/… --tls`; TLS 1.3 over zenoh's QUIC link):
 //!
 //! - a host with a certificate from another `supervisor keys` run is refused at the TLS
 //!   handshake (its `supervisor join` fails saying so), also when it holds the run's CA
-//!   certificate (no secret), and a join over plain `tcp/` fails clearly; the main host counts
-//!   the three refusals (`status`, `bridge-refusals.json`);
+//!   certificate (no secret); the main host counts the two refusals (`status`,
+//!   `bridge-refusals.json`); a join over plain `tcp/` fails clearly (on the port's TCP side
+//!   nothing listens, so the hub never sees it);
 //! - a host of the run (its certificate is good) that then publishes a transition for the main
 //!   host's actor, a record with a non-finite value, or a message over the size limit, and a
 //!   host that never joined, are refused by the bridge hub and counted per host; nothing of it
@@ -111,21 +112,21 @@ fn strangers_are_refused_and_what_a_joined_host_may_not_send_is_never_trained_on
     );
     assert_eq!(code, Some(1), "{said}");
     assert!(said.contains("refused this host's certificate"), "{said}");
-    // Plain TCP to the TLS endpoint: fails, naming the way that works.
+    // Plain TCP to the TLS endpoint (a UDP port): fails, naming the way that works.
     let (code, said) = join_cli(&[&format!("tcp/{addr}")], &dir.path().join("j2"));
     assert_eq!(code, Some(1), "{said}");
     assert!(
         said.contains("unauthenticated") && said.contains(&format!("join tls/{addr} --tls DIR")),
         "{said}"
     );
-    // The main host counted all three.
+    // The main host counted both handshakes.
     let s = wait_status(
         &run_dir,
         Duration::from_secs(60),
         "the TLS refusals counted",
-        |s| s["bridge_refusals"]["tls_handshakes"].as_u64() >= Some(3),
+        |s| s["bridge_refusals"]["tls_handshakes"].as_u64() >= Some(2),
     );
-    assert_eq!(s["bridge_refusals"]["tls_handshakes"], 3, "{s}");
+    assert_eq!(s["bridge_refusals"]["tls_handshakes"], 2, "{s}");
     let hub_log = std::fs::read_to_string(run_dir.join("logs/bridge.log")).unwrap();
     assert!(hub_log.contains("refused a TLS connection"), "{hub_log}");
 
@@ -202,5 +203,5 @@ fn strangers_are_refused_and_what_a_joined_host_may_not_send_is_never_trained_on
     assert!(hub_log.contains("not one of its actors"), "{hub_log}");
     // The refusals are still there once the run has ended.
     let after = status(&run_dir).unwrap();
-    assert_eq!(after["bridge_refusals"]["tls_handshakes"], 3, "{after}");
+    assert_eq!(after["bridge_refusals"]["tls_handshakes"], 2, "{after}");
 }

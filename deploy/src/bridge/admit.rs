@@ -152,7 +152,7 @@ pub fn frame(
             totals.keys().try_for_each(|&id| own(id))
         }
         Frame::Hello(_) | Frame::Alive | Frame::Stopped => Ok(()),
-        Frame::Ack(_) | Frame::Heartbeat(_) | Frame::Stop | Frame::Resend => {
+        Frame::Ack(_) | Frame::Heartbeat(_) | Frame::Stop | Frame::Resend | Frame::Bye => {
             invalid("a frame only the hub sends".into())
         }
     }
@@ -202,7 +202,7 @@ mod tests {
         ));
         // A host that never joined, and frames only the hub sends.
         assert_eq!(frame(&ok, None, 6, 2), Err(Refusal::Unknown));
-        for hub_only in [Frame::Stop, Frame::Resend] {
+        for hub_only in [Frame::Stop, Frame::Resend, Frame::Bye] {
             assert!(matches!(
                 frame(&hub_only, ids.clone(), 6, 2),
                 Err(Refusal::Invalid(_))

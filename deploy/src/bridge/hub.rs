@@ -37,6 +37,10 @@ const HOLD_LIMIT: Duration = Duration::from_secs(20);
 const RESEND_AFTER: Duration = Duration::from_secs(1);
 /// A joined host not heard from for this long is not waited for at shutdown.
 const HOST_SILENT: Duration = Duration::from_secs(10);
+/// How long the hub, every joined host stopped, still answers their `Stopped` (sent again until
+/// it answers) with [`Frame::Bye`] before it ends: its own close, over QUIC, drops what it has
+/// not sent yet.
+const BYE_LINGER: Duration = Duration::from_secs(1);
 /// How long the hub waits for the joined hosts to stop in order.
 const STOP_HOSTS: Duration = Duration::from_secs(90);
 /// The shortest time between two weight messages to the joined hosts. The learner publishes
@@ -56,39 +60,73 @@ struct Stream {
 
 impl Stream {
     /// Takes a record: hands it, and the held ones it lets through, to the replay in order.
-    fn take(&mut self, record: Box<TransitionRecord>, counts: &mut Counts) {
+    fn take(
+        &mut self,
+        record: Box<TransitionRecord>,
+        counts: &mut Counts,
+        stop: &dyn Fn() -> bool,
+    ) {
         let mut out = Vec::new();
         let taken = self
             .order
             .take(record.seq, record, Instant::now(), &mut out);
         counts.held += u64::from(taken.held);
-        self.went_on(&out, taken.holes, counts);
+        self.went_on(&out, taken.holes, counts, stop);
     }
 
     /// Gives up on a hole whose next record has waited too long.
-    fn release_overdue(&mut self, counts: &mut Counts) {
+    fn release_overdue(&mut self, counts: &mut Counts, stop: &dyn Fn() -> bool) {
         let mut out = Vec::new();
         let holes = self.order.release_overdue(Instant::now(), &mut out);
-        self.went_on(&out, holes, counts);
+        self.went_on(&out, holes, counts, stop);
     }
 
     /// Hands `record` to the replay.
-    fn hand_over(&mut self, record: &TransitionRecord, counts: &mut Counts) {
-        // Lossless: a full replay makes this wait (backpressure reaches the joined host through
-        // the acks it then does not get, and through zenoh's blocking congestion control).
-        loop {
+    ///
+    /// Lossless: a full replay makes this wait (backpressure reaches the joined host through the
+    /// acks it then does not get, and through zenoh's blocking congestion control). Only once
+    /// the hub has been asked to stop (`stop`) and the replay has still not taken a record for
+    /// the backpressure timeout, it and all later ones are not handed over (`abandoned`): the
+    /// replay is gone (the supervisor died and took it along, SIGTERM to each), and waiting on
+    /// it kept the hub alive for ever. Their actors were never told they were durable, so the
+    /// run's reconciliation counts them lost.
+    fn hand_over(
+        &mut self,
+        record: &TransitionRecord,
+        counts: &mut Counts,
+        stop: &dyn Fn() -> bool,
+    ) {
+        while !counts.replay_gone {
             match self.sender.send(*record) {
-                Ok(()) => break,
+                Ok(()) => {
+                    counts.forwarded += 1;
+                    return;
+                }
+                Err(e) if stop() => {
+                    counts.replay_gone = true;
+                    eprintln!(
+                        "bridge hub: stopping, and the replay has not taken a record of host {} \
+                         ({e}): handing no more over (their actors still hold them; lost if the \
+                         run ends now)",
+                        self.host
+                    );
+                }
                 Err(e) => eprintln!(
                     "bridge hub: the replay has not taken a record of host {} for a while ({e}); still waiting",
                     self.host
                 ),
             }
         }
-        counts.forwarded += 1;
+        counts.abandoned += 1;
     }
 
-    fn went_on(&mut self, out: &[Box<TransitionRecord>], holes: u64, counts: &mut Counts) {
+    fn went_on(
+        &mut self,
+        out: &[Box<TransitionRecord>],
+        holes: u64,
+        counts: &mut Counts,
+        stop: &dyn Fn() -> bool,
+    ) {
         if holes > 0 {
             counts.holes += holes;
             eprintln!(
@@ -99,7 +137,7 @@ impl Stream {
             );
         }
         for r in out {
-            self.hand_over(r, counts);
+            self.hand_over(r, counts, stop);
         }
     }
 }
@@ -111,6 +149,10 @@ struct Counts {
     received: u64,
     /// Handed to the replay.
     forwarded: u64,
+    /// Not handed over: asked to stop, the hub found the replay gone ([`Stream::hand_over`]).
+    abandoned: u64,
+    /// Whether it did.
+    replay_gone: bool,
     /// Records that came ahead of their stream and waited.
     held: u64,
     /// Holes given up on (the replay counts them as gaps).
@@ -180,7 +222,8 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, link: &Link, local_actors: u32)
         .wait()
         .map_err(session::err)
         .context("subscribing to the joined hosts")?;
-    let weights_out = session::publisher(&session, keys::WEIGHTS)?;
+    // What goes down never blocks the loop on one host's full link (`newest_publisher`).
+    let weights_out = session::newest_publisher(&session, keys::WEIGHTS)?;
     let mut down: HashMap<u32, zenoh::pubsub::Publisher<'static>> = HashMap::new();
 
     let mut hosts = Hosts::load(run_dir)?;
@@ -188,6 +231,9 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, link: &Link, local_actors: u32)
     let mut by_sender: HashMap<SenderId, (u32, u128)> = HashMap::new();
     let mut heard: HashMap<u32, Instant> = HashMap::new();
     let mut stopped_hosts: Vec<u32> = Vec::new();
+    // Hosts whose `Stopped` came since the last send (each gets a `Bye`), and when the last came.
+    let mut bye_due: Vec<u32> = Vec::new();
+    let mut last_stopped = Instant::now();
     let mut counts = Counts::default();
     let mut latest_weights: Option<Vec<u8>> = None;
     let mut resend_weights = false;
@@ -195,6 +241,8 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, link: &Link, local_actors: u32)
     let mut last_beat = Instant::now() - Duration::from_secs(10);
     let mut last_stats = Instant::now() - Duration::from_secs(10);
     let mut stopping: Option<Instant> = None;
+    // A SIGTERM (or SIGINT) has come: iceoryx2's handler keeps the request.
+    let stop_requested = || node.wait(Duration::ZERO).is_err();
     let mut resend_asked: HashMap<u32, Instant> = HashMap::new();
     eprintln!(
         "bridge hub: listening at {endpoint} for hosts joining the run (prefix {})",
@@ -292,7 +340,7 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, link: &Link, local_actors: u32)
                                 })
                             }
                         };
-                        s.take(record, &mut counts);
+                        s.take(record, &mut counts, &stop_requested);
                     }
                     Frame::Episode(e) => send_or_report(|| episodes.send(e), "an episode"),
                     Frame::Stats(r) => {
@@ -324,10 +372,13 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, link: &Link, local_actors: u32)
                         }
                     }
                     Frame::Stopped => {
-                        eprintln!("bridge hub: host {host} has stopped");
                         if !stopped_hosts.contains(&host) {
+                            eprintln!("bridge hub: host {host} has stopped");
                             stopped_hosts.push(host);
                         }
+                        // Its totals came before this in the same message: it may close.
+                        last_stopped = Instant::now();
+                        bye_due.push(host);
                     }
                     other => {
                         counts.malformed += 1;
@@ -345,7 +396,7 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, link: &Link, local_actors: u32)
         let mut out: HashMap<u32, Vec<u8>> = HashMap::new();
         let now = Instant::now();
         for s in streams.values_mut() {
-            s.release_overdue(&mut counts);
+            s.release_overdue(&mut counts, &stop_requested);
             if s.order.waiting_for(now).is_some_and(|w| w >= RESEND_AFTER)
                 && resend_asked
                     .get(&s.host)
@@ -386,12 +437,15 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, link: &Link, local_actors: u32)
                 }
             }
         }
+        for host in bye_due.drain(..) {
+            Frame::Bye.write(out.entry(host).or_default());
+        }
         for (host, msg) in out {
             if msg.is_empty() {
                 continue;
             }
             if let std::collections::hash_map::Entry::Vacant(v) = down.entry(host) {
-                v.insert(session::publisher(&session, &keys::down(host))?);
+                v.insert(session::newest_publisher(&session, &keys::down(host))?);
             }
             if let Err(e) = down[&host].put(msg).wait() {
                 eprintln!("bridge hub: a message to host {host} was not sent: {e}");
@@ -446,7 +500,8 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, link: &Link, local_actors: u32)
                 })
                 .collect();
             let held: usize = streams.values().map(|s| s.order.held()).sum();
-            if (waiting.is_empty() && held == 0) || since.elapsed() > STOP_HOSTS {
+            let lingered = stopped_hosts.is_empty() || last_stopped.elapsed() >= BYE_LINGER;
+            if (waiting.is_empty() && held == 0 && lingered) || since.elapsed() > STOP_HOSTS {
                 if !waiting.is_empty() {
                     eprintln!("bridge hub: hosts {waiting:?} did not stop within {STOP_HOSTS:?}");
                 }

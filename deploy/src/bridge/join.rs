@@ -27,6 +27,12 @@ pub const HUB_SILENT: Duration = Duration::from_secs(5);
 pub const EXIT_HUB_RESTARTED: u8 = 3;
 /// Most records in one upward message.
 pub const MAX_FRAMES: usize = 256;
+/// How long a stopping bridge sends its last totals and `Stopped` again (every
+/// [`STOPPED_EVERY`]) waiting for the hub's [`Frame::Bye`]: over QUIC a session closed at once
+/// drops what it has not sent. Past it the bridge ends anyway (the hub may have ended first).
+pub const BYE_WAIT: Duration = Duration::from_secs(10);
+/// How often a stopping bridge sends its last totals and `Stopped` again.
+pub const STOPPED_EVERY: Duration = Duration::from_millis(500);
 
 /// Asks the run at `link` to let this host join with `actors` actors.
 pub fn request(link: &Link, name: &str, actors: u32) -> Result<JoinReply> {
@@ -153,10 +159,17 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, link: &Link, host: u32) -> Resu
     let (mut forwarded, mut weight_versions, mut malformed) = (0u64, 0u64, 0u64);
     let mut resends = 0u64;
     let mut latencies_us: Vec<u64> = Vec::new();
+    // Since when this bridge is stopping, when it last sent `Stopped`, and whether the hub has
+    // said it has it.
+    let (mut stopping_since, mut stopped_sent): (Option<Instant>, Option<Instant>) = (None, None);
+    let mut bye = false;
     eprintln!("bridge: host {host} connected to the run at {endpoint}");
 
     loop {
         let stopping = node.wait(Duration::ZERO).is_err();
+        if stopping && stopping_since.is_none() {
+            stopping_since = Some(Instant::now());
+        }
         // Up: what the actors published, in order, in messages of up to MAX_FRAMES records.
         let mut frames = 0;
         loop {
@@ -182,7 +195,8 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, link: &Link, host: u32) -> Resu
                 Frame::Stats(r).write(&mut msg);
             }
         }
-        if last_alive.elapsed() >= Duration::from_secs(1) || stopping {
+        let send_stopped = stopping && stopped_sent.is_none_or(|t| t.elapsed() >= STOPPED_EVERY);
+        if last_alive.elapsed() >= Duration::from_secs(1) || send_stopped {
             last_alive = Instant::now();
             Frame::Alive.write(&mut msg);
             // The supervisor's totals of the actors: the last are written after they stopped.
@@ -191,7 +205,8 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, link: &Link, host: u32) -> Resu
             }
         }
         forwarded += frames as u64;
-        if stopping {
+        if send_stopped {
+            stopped_sent = Some(Instant::now());
             Frame::Stopped.write(&mut msg);
         }
         if !msg.is_empty() {
@@ -199,7 +214,14 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, link: &Link, host: u32) -> Resu
                 .wait()
                 .map_err(session::err)?;
         }
-        if stopping {
+        let waited_for_bye = stopping_since.is_some_and(|t| t.elapsed() > BYE_WAIT);
+        if waited_for_bye && !bye {
+            eprintln!(
+                "bridge: the main host did not confirm within {BYE_WAIT:?} that it has this \
+                 host's last totals (its hub may have ended first); ending"
+            );
+        }
+        if bye || waited_for_bye {
             stats.publish(StatsRecord {
                 transitions_published: forwarded,
                 transitions_refused: malformed,
@@ -256,6 +278,7 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, link: &Link, host: u32) -> Resu
                             );
                         }
                     }
+                    Frame::Bye => bye = true,
                     Frame::Stop => {
                         if !pour_common::RunDir::new(run_dir).stop_request().exists() {
                             eprintln!("bridge: the main host asks this host to stop");
@@ -270,6 +293,8 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, link: &Link, host: u32) -> Resu
             }
         }
         match last_hub {
+            // A stopping bridge waits for the hub's word only as long as `BYE_WAIT`.
+            _ if stopping => {}
             Some(t) if t.elapsed() > HUB_SILENT => {
                 bail!(
                     "nothing from the main host for {HUB_SILENT:?}; exiting so a restart reconnects"

@@ -1,5 +1,5 @@
-//! Actors on other hosts (`supervisor start --listen tcp/ADDR:PORT`, `supervisor join
-//! tcp/ADDR:PORT --actors N`), over zenoh.
+//! Actors on other hosts (`supervisor start --listen tls/ADDR:PORT --tls DIR`, `supervisor
+//! join tls/ADDR:PORT --tls DIR --actors N`; or plain `tcp/`), over zenoh.
 //!
 //! A joined host runs its actors exactly as the main host does: they publish into that host's
 //! own iceoryx2 shared memory under its own prefix. Its bridge ([`join`]) takes what they
@@ -68,9 +68,16 @@ pub fn now_ns() -> u64 {
 
 /// Where a multi-host run's hosts meet, and how: `tls/ADDR:PORT` with a host's certificate
 /// folder (mutual TLS, [`tls`]) or `tcp/ADDR:PORT` (plain, unauthenticated).
+///
+/// `tls/` is mutual TLS 1.3 over zenoh's QUIC link (so its port is a UDP port), not zenoh's
+/// TLS-over-TCP link: in zenoh 1.10.2 that link reads and writes one rustls connection from two
+/// tasks at once through an `UnsafeCell` (eclipse-zenoh/zenoh#2557), and our hub and joined
+/// bridges died of it (SIGSEGV) in 4 of 13 two-host runs. The QUIC link keeps a connection's
+/// sending and receiving streams apart and takes the same certificates and checks. `quic/`,
+/// zenoh's own name for it, is taken as the same.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Link {
-    /// The zenoh endpoint.
+    /// The endpoint as the user gave it (`tls/…`, `quic/…` or `tcp/…`).
     pub endpoint: String,
     /// The host's certificate folder (`--tls`); set exactly when the endpoint is `tls/`.
     pub tls: Option<tls::TlsDir>,
@@ -85,10 +92,11 @@ impl Link {
     /// Checks an endpoint and `--tls` given on the command line together.
     pub fn new(endpoint: &str, tls_dir: Option<&Path>) -> Result<Link> {
         let (scheme, addr) = endpoint.split_once('/').unwrap_or(("", endpoint));
-        if scheme != "tcp" && scheme != "tls" {
+        if scheme != "tcp" && scheme != "tls" && scheme != "quic" {
             bail!(
-                "endpoint {endpoint:?}: expected tls/ADDR:PORT (mutual TLS, with --tls DIR) or \
-                 tcp/ADDR:PORT (for example tls/192.168.1.10:7447)"
+                "endpoint {endpoint:?}: expected tls/ADDR:PORT (mutual TLS over QUIC, a UDP \
+                 port, with --tls DIR) or tcp/ADDR:PORT (plain; for example \
+                 tls/192.168.1.10:7447)"
             );
         }
         let Some((host, port)) = addr.rsplit_once(':') else {
@@ -101,21 +109,29 @@ impl Link {
             .ok()
             .filter(|p| *p > 0)
             .with_context(|| format!("endpoint {endpoint:?}: {port:?} is not a port number"))?;
-        let tls = match (scheme, tls_dir) {
-            ("tls", Some(dir)) => Some(tls::TlsDir::open(dir)?),
-            ("tls", None) => bail!(
+        let tls = match (scheme != "tcp", tls_dir) {
+            (true, Some(dir)) => Some(tls::TlsDir::open(dir)?),
+            (true, None) => bail!(
                 "endpoint {endpoint:?} needs --tls DIR: this host's folder of certificates \
                  (`supervisor keys --out DIR` makes them)"
             ),
-            (_, Some(_)) => {
+            (false, Some(_)) => {
                 bail!("--tls is for a tls/ endpoint, not {endpoint:?} (use tls/{addr})")
             }
-            (_, None) => None,
+            (false, None) => None,
         };
         Ok(Link {
             endpoint: endpoint.to_owned(),
             tls,
         })
+    }
+
+    /// The endpoint zenoh is given: `quic/ADDR:PORT` for mutual TLS, the same `tcp/` otherwise.
+    pub fn zenoh_endpoint(&self) -> String {
+        match (&self.tls, self.endpoint.split_once('/')) {
+            (Some(_), Some((_, addr))) => format!("quic/{addr}"),
+            _ => self.endpoint.clone(),
+        }
     }
 
     /// The arguments that give this link to a child process (`--endpoint E [--tls DIR]`).
@@ -335,7 +351,15 @@ mod tests {
             l.args()[2..],
             ["--tls".to_owned(), main.display().to_string()]
         );
+        // Mutual TLS goes over zenoh's QUIC link; quic/ is the same; tcp/ stays tcp/.
+        assert_eq!(l.zenoh_endpoint(), "quic/127.0.0.1:7447");
+        let q = Link::new("quic/127.0.0.1:7447", Some(&main)).unwrap();
+        assert_eq!(q.zenoh_endpoint(), "quic/127.0.0.1:7447");
+        let t = Link::new("tcp/127.0.0.1:7447", None).unwrap();
+        assert_eq!(t.zenoh_endpoint(), "tcp/127.0.0.1:7447");
         let e = Link::new("tls/127.0.0.1:7447", None).unwrap_err();
+        assert!(e.to_string().contains("needs --tls"), "{e}");
+        let e = Link::new("quic/127.0.0.1:7447", None).unwrap_err();
         assert!(e.to_string().contains("needs --tls"), "{e}");
         let e = Link::new("tcp/127.0.0.1:7447", Some(&main)).unwrap_err();
         assert!(e.to_string().contains("use tls/127.0.0.1:7447"), "{e}");

@@ -1,4 +1,4 @@
-//! Mutual TLS for multi-host runs, over zenoh's own TLS transport (rustls).
+//! Mutual TLS for multi-host runs, over zenoh's own QUIC transport (TLS 1.3 in QUIC, rustls).
 //!
 //! `supervisor keys --out DIR --hosts main,far` makes a certificate authority of the run
 //! (`DIR/ca/`: its certificate and private key; the key never leaves this folder) and, for each
@@ -7,15 +7,21 @@
 //! own folder: `supervisor start --listen tls/ADDR:PORT --tls DIR/main`,
 //! `supervisor join tls/ADDR:PORT --tls DIR/far`.
 //!
+//! The TLS is TLS 1.3 inside zenoh's QUIC link (a UDP port), not zenoh's TLS-over-TCP link: in
+//! zenoh 1.10.2 that link shares one rustls connection between its reading and writing tasks
+//! (eclipse-zenoh/zenoh#2557) and crashed our hosts; the QUIC link reads and writes separate
+//! streams. Both take their settings from zenoh's `transport/link/tls` section, so the
+//! certificates and checks are the same ([`super::Link::zenoh_endpoint`]).
+//!
 //! Both ends verify the other's certificate against the run's CA (`enable_mtls`): a peer
 //! without a certificate from it is refused during the TLS handshake, before any zenoh message,
 //! so it learns nothing of the run (not its config, not its weights). Host names are not
 //! checked against addresses (`verify_name_on_connect` off): the run's CA is what says a peer
 //! is one of the run's hosts, and the hub's address may be any of the machine's.
 //!
-//! The hub counts the handshakes it refused ([`Refusals`]): zenoh logs each failed TLS
-//! accept as a warning of its TLS link (there is no other hook), which the hub's tracing layer
-//! counts and prints.
+//! The hub counts the handshakes it refused ([`Refusals`]): zenoh logs each failed QUIC
+//! accept as a warning (there is no other hook), which the hub's tracing layer counts and
+//! prints.
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -260,15 +266,27 @@ impl tracing::field::Visit for Message {
     }
 }
 
-/// Whether a zenoh TLS-link warning is a refused handshake: zenoh 1.10's accept loop warns
-/// "{error}. Hint: increase the system open file limit." for every connection its TLS listener
-/// did not accept (an unknown CA, no certificate, not TLS at all, a handshake timeout).
+/// Whether a zenoh warning is a refused handshake, and why: zenoh 1.10's QUIC accept loop
+/// (in `zenoh_link_commons::quic`) warns "QUIC acceptor failed: {error} at FILE:LINE. Hint:
+/// increase the system open file limit." for every connection whose handshake it did not
+/// complete (an unknown CA, no certificate, not QUIC at all, a handshake timeout).
 fn is_refusal(target: &str, message: &str) -> Option<String> {
-    if !target.starts_with("zenoh_link_tls") {
+    if !target.starts_with("zenoh_link_commons::quic") && !target.starts_with("zenoh_link_quic") {
         return None;
     }
-    let (why, _) = message.split_once(". Hint: increase the system open file limit")?;
-    Some(why.to_owned())
+    let (why, _) = message.split_once(" Hint: increase the system open file limit")?;
+    let why = why.strip_suffix('.').unwrap_or(why);
+    // zenoh's errors end with where they were made: not the peer's business, nor the user's.
+    let why = why.rsplit_once(" at ").map_or(why, |(w, _)| w);
+    let why = why.strip_prefix("QUIC acceptor failed: ").unwrap_or(why);
+    // A closed handshake carries rustls's words: `... reason: b"invalid peer certificate:
+    // UnknownIssuer" })`; they are the part worth printing.
+    let reason = why
+        .split_once("reason: b\"")
+        .and_then(|(_, r)| r.split_once('"'))
+        .map(|(r, _)| r)
+        .filter(|r| !r.is_empty());
+    Some(reason.unwrap_or(why).to_owned())
 }
 
 impl<S: tracing::Subscriber> tracing_subscriber::Layer<S> for RefusalLayer {
@@ -357,18 +375,23 @@ mod tests {
 
     #[test]
     fn a_refused_handshake_is_told_from_other_warnings() {
-        let w =
-            "invalid peer certificate: UnknownIssuer. Hint: increase the system open file limit.";
+        // As zenoh 1.10.2 warns it (its `Display` of the error, then the hint).
+        let w = "QUIC acceptor failed: ConnectionClosed(ConnectionClose { error_code: \
+                 Code::crypto(30), frame_type: None, reason: b\"invalid peer certificate: \
+                 UnknownIssuer\" }) at /r/zenoh-link-commons-1.10.2/src/quic/unicast.rs:686. \
+                 Hint: increase the system open file limit.";
+        let target = "zenoh_link_commons::quic::unicast";
         assert_eq!(
-            is_refusal("zenoh_link_tls::unicast", w).as_deref(),
+            is_refusal(target, w).as_deref(),
             Some("invalid peer certificate: UnknownIssuer")
         );
+        // Without rustls's reason, zenoh's error less where it was made.
+        let w = "QUIC acceptor failed: TimedOut at /r/unicast.rs:686. Hint: increase the \
+                 system open file limit.";
+        assert_eq!(is_refusal(target, w).as_deref(), Some("TimedOut"));
         assert_eq!(is_refusal("zenoh_link_tcp::unicast", w), None);
         assert_eq!(
-            is_refusal(
-                "zenoh_link_tls::unicast",
-                "Error getting client cert expiration"
-            ),
+            is_refusal(target, "Error getting client cert expiration"),
             None
         );
     }

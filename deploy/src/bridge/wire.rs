@@ -95,6 +95,11 @@ pub enum Frame {
     /// zenoh replaced a broken link): its bridge shows its actors a new incarnation, and they
     /// send again everything the replay has not made durable.
     Resend,
+    /// Main → joined: the hub has the host's [`Frame::Stopped`] (and the totals before it): its
+    /// bridge may close. Over QUIC, closing drops what is still unsent, so a bridge that closed
+    /// right after its last put could lose its final totals; it sends them again until this
+    /// comes.
+    Bye,
 }
 
 const HELLO: u8 = 1;
@@ -108,6 +113,7 @@ const ACK: u8 = 10;
 const HEARTBEAT: u8 = 11;
 const STOP: u8 = 12;
 const RESEND: u8 = 13;
+const BYE: u8 = 14;
 
 fn put(out: &mut Vec<u8>, tag: u8, parts: &[&[u8]]) {
     let len: usize = parts.iter().map(|p| p.len()).sum();
@@ -138,6 +144,7 @@ impl Frame {
             Frame::Heartbeat(i) => put(out, HEARTBEAT, &[&i.to_le_bytes()]),
             Frame::Stop => put(out, STOP, &[]),
             Frame::Resend => put(out, RESEND, &[]),
+            Frame::Bye => put(out, BYE, &[]),
         }
     }
 
@@ -208,6 +215,7 @@ impl Frame {
             HEARTBEAT => Frame::Heartbeat(word(tag, body)?),
             STOP => empty(tag, body, Frame::Stop)?,
             RESEND => empty(tag, body, Frame::Resend)?,
+            BYE => empty(tag, body, Frame::Bye)?,
             other => return Err(WireError::Tag(other)),
         })
     }
@@ -366,6 +374,7 @@ mod tests {
             Frame::Heartbeat(11),
             Frame::Stop,
             Frame::Resend,
+            Frame::Bye,
         ];
         let mut msg = Vec::new();
         for f in &frames {

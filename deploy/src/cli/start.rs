@@ -56,7 +56,8 @@ pub struct StartArgs {
     #[arg(long, value_name = "CHECKPOINT")]
     init_from: Option<PathBuf>,
     /// Let other hosts join the run (`supervisor join ENDPOINT`) over zenoh at this endpoint
-    /// only: `tls/ADDR:PORT` with --tls (mutual TLS, for example tls/0.0.0.0:7447), or
+    /// only: `tls/ADDR:PORT` with --tls (mutual TLS, over zenoh's QUIC link: a UDP port; for
+    /// example tls/0.0.0.0:7447), or
     /// `tcp/ADDR:PORT` (plain: unauthenticated, warned about).
     #[arg(long, value_name = "tls/ADDR:PORT")]
     listen: Option<String>,

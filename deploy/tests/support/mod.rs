@@ -88,11 +88,15 @@ pub fn resume(run_dir: &Path, args: &[&str]) -> Child {
 
 /// A TCP port free on loopback now (for a `--listen` endpoint).
 pub fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
+    // Free for TCP and for UDP (quic/ endpoints listen on UDP): the kernel picks a TCP port,
+    // kept only if no UDP socket has it either.
+    loop {
+        let tcp = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+        let port = tcp.local_addr().unwrap().port();
+        if std::net::UdpSocket::bind(("127.0.0.1", port)).is_ok() {
+            return port;
+        }
+    }
 }
 
 /// Runs `supervisor start` to its end (watchdog 600 s) and asserts it succeeded, showing its
