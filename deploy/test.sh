@@ -5,6 +5,11 @@ set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
 
+# No incremental caches: a build from nothing (a fresh clone, CI) skips writing them, 113 s
+# instead of 161 s for the workspace's own crates here (`cargo test --workspace --no-run`).
+# Set CARGO_INCREMENTAL=1 to keep them when running `make test` again and again.
+export CARGO_INCREMENTAL="${CARGO_INCREMENTAL:-0}"
+
 declare -a report=()
 stage() { # name command...
   local name="$1"

@@ -137,6 +137,8 @@ fn strangers_are_refused_and_what_a_joined_host_may_not_send_is_never_trained_on
     assert_eq!((reply.host, reply.first_id), (1, 1), "{reply:?}");
     let s = session::connect(&link).unwrap();
     let up = session::publisher(&s, &keys::up(reply.host)).unwrap();
+    // As a real bridge does: puts before the hub's subscription is known here go nowhere.
+    session::wait_matched(&up, Duration::from_secs(30)).unwrap();
     let mut msg = Vec::new();
     Frame::Hello(1).write(&mut msg);
     // For the main host's actor 0, and one of its own with a NaN reward.
@@ -146,6 +148,7 @@ fn strangers_are_refused_and_what_a_joined_host_may_not_send_is_never_trained_on
     up.put(vec![0u8; MAX_MESSAGE_BYTES + 1]).wait().unwrap();
     // A host that never joined.
     let stranger = session::publisher(&s, &keys::up(99)).unwrap();
+    session::wait_matched(&stranger, Duration::from_secs(30)).unwrap();
     let mut msg = Vec::new();
     Frame::Transition(3, record(reply.first_id, -1.0)).write(&mut msg);
     stranger.put(msg).wait().unwrap();

@@ -123,18 +123,7 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, link: &Link, host: u32) -> Resu
     // zenoh sends a publication only to subscribers it knows of: until the hub's subscriber
     // declaration has reached this new session, a put goes nowhere (silently). The actors'
     // resends come the moment they see this incarnation, so wait for the hub first.
-    let since = Instant::now();
-    while !up
-        .matching_status()
-        .wait()
-        .map_err(session::err)?
-        .matching()
-    {
-        if since.elapsed() > HUB_SILENT {
-            bail!("the main host's hub did not subscribe within {HUB_SILENT:?} of connecting");
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    }
+    session::wait_matched(&up, HUB_SILENT)?;
 
     let mut inc = Incarnation {
         base: now_ns(),

@@ -96,6 +96,23 @@ pub fn publisher(session: &zenoh::Session, key: &str) -> Result<zenoh::pubsub::P
         .with_context(|| format!("declaring the zenoh publisher {key}"))
 }
 
+/// Waits until `publisher` has a subscriber (the hub's), at most `within`: zenoh sends a
+/// publication only to the subscribers it knows of, so puts made before the hub's declaration
+/// reached this session would go nowhere.
+pub fn wait_matched(
+    publisher: &zenoh::pubsub::Publisher<'static>,
+    within: std::time::Duration,
+) -> Result<()> {
+    let since = std::time::Instant::now();
+    while !publisher.matching_status().wait().map_err(err)?.matching() {
+        if since.elapsed() > within {
+            anyhow::bail!("the main host's hub did not subscribe within {within:?} of connecting");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    Ok(())
+}
+
 /// A publisher of messages each of which the next one supersedes: the hub's to the joined hosts
 /// (the learner's newest weights; cumulative acks; heartbeats; stop and resend requests, which
 /// it repeats until they take effect). Where a link's queue is full, the message is not queued

@@ -280,9 +280,11 @@ fn is_refusal(target: &str, message: &str) -> Option<String> {
     let why = why.rsplit_once(" at ").map_or(why, |(w, _)| w);
     let why = why.strip_prefix("QUIC acceptor failed: ").unwrap_or(why);
     // A closed handshake carries rustls's words: `... reason: b"invalid peer certificate:
-    // UnknownIssuer" })`; they are the part worth printing.
-    let reason = why
-        .split_once("reason: b\"")
+    // UnknownIssuer" })` (the peer closed it) or `reason: "…"` (this end did); they are the part
+    // worth printing.
+    let reason = ["reason: b\"", "reason: \""]
+        .iter()
+        .find_map(|k| why.split_once(k))
         .and_then(|(_, r)| r.split_once('"'))
         .map(|(r, _)| r)
         .filter(|r| !r.is_empty());
@@ -381,6 +383,14 @@ mod tests {
                  UnknownIssuer\" }) at /r/zenoh-link-commons-1.10.2/src/quic/unicast.rs:686. \
                  Hint: increase the system open file limit.";
         let target = "zenoh_link_commons::quic::unicast";
+        assert_eq!(
+            is_refusal(target, w).as_deref(),
+            Some("invalid peer certificate: UnknownIssuer")
+        );
+        // Closed by this end: the reason is a string.
+        let w = "QUIC acceptor failed: TransportError(Error { code: Code::crypto(30), frame: \
+                 None, reason: \"invalid peer certificate: UnknownIssuer\" }) at /r/u.rs:686. \
+                 Hint: increase the system open file limit.";
         assert_eq!(
             is_refusal(target, w).as_deref(),
             Some("invalid peer certificate: UnknownIssuer")
