@@ -544,3 +544,34 @@ fn send_or_report(f: impl FnOnce() -> Result<(), iox::SendError>, what: &str) {
         eprintln!("bridge hub: {what} was not handed over: {e}");
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The supervisor died and took the replay with it (SIGTERM to each): the hub, asked to
+    /// stop, must not wait for ever to hand a record to nobody (it did: two hubs outlived their
+    /// runs). Before the stop request a full or missing replay is waited for (not tested here:
+    /// that wait has no end by design).
+    #[test]
+    fn a_stopping_hub_gives_up_on_a_replay_that_is_gone() {
+        let prefix = RunPrefix::unique("hub-replay-gone");
+        let node = iox::node(&prefix, "bridge-hub").unwrap();
+        let sender = run::transitions(&node).unwrap().sender().unwrap();
+        let mut s = Stream {
+            host: 1,
+            remote: 7,
+            sender,
+            order: Reorder::new(16, Duration::from_secs(1)),
+        };
+        let mut counts = Counts::default();
+        let record = TransitionRecord::zeroed();
+        // No replay subscribes: after the backpressure timeout the record is not handed over.
+        s.hand_over(&record, &mut counts, &|| true);
+        assert!(counts.replay_gone);
+        assert_eq!((counts.forwarded, counts.abandoned), (0, 1));
+        // The next ones are not tried again (each would wait the timeout).
+        s.hand_over(&record, &mut counts, &|| true);
+        assert_eq!((counts.forwarded, counts.abandoned), (0, 2));
+    }
+}

@@ -88,9 +88,17 @@ pub fn connect(link: &Link) -> Result<zenoh::Session> {
 /// A publisher on `key` that never drops: a full network queue blocks the sender
 /// (backpressure) instead of losing the message.
 pub fn publisher(session: &zenoh::Session, key: &str) -> Result<zenoh::pubsub::Publisher<'static>> {
+    declare(session, key, CongestionControl::Block)
+}
+
+fn declare(
+    session: &zenoh::Session,
+    key: &str,
+    congestion: CongestionControl,
+) -> Result<zenoh::pubsub::Publisher<'static>> {
     session
         .declare_publisher(key.to_owned())
-        .congestion_control(CongestionControl::Block)
+        .congestion_control(congestion)
         .wait()
         .map_err(err)
         .with_context(|| format!("declaring the zenoh publisher {key}"))
@@ -127,12 +135,7 @@ pub fn newest_publisher(
     session: &zenoh::Session,
     key: &str,
 ) -> Result<zenoh::pubsub::Publisher<'static>> {
-    session
-        .declare_publisher(key.to_owned())
-        .congestion_control(CongestionControl::Drop)
-        .wait()
-        .map_err(err)
-        .with_context(|| format!("declaring the zenoh publisher {key}"))
+    declare(session, key, CongestionControl::Drop)
 }
 
 #[cfg(test)]
