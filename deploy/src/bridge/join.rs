@@ -210,7 +210,8 @@ pub fn serve(run_dir: &Path, prefix: &RunPrefix, link: &Link, host: u32) -> Resu
                  host's last totals (its hub may have ended first); ending"
             );
         }
-        if bye || waited_for_bye {
+        // (A `Bye` counts only once this bridge is stopping: the hub sends it only then.)
+        if (stopping && bye) || waited_for_bye {
             stats.publish(StatsRecord {
                 transitions_published: forwarded,
                 transitions_refused: malformed,
