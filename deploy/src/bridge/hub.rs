@@ -556,22 +556,26 @@ mod tests {
     #[test]
     fn a_stopping_hub_gives_up_on_a_replay_that_is_gone() {
         let prefix = RunPrefix::unique("hub-replay-gone");
-        let node = iox::node(&prefix, "bridge-hub").unwrap();
-        let sender = run::transitions(&node).unwrap().sender().unwrap();
-        let mut s = Stream {
-            host: 1,
-            remote: 7,
-            sender,
-            order: Reorder::new(16, Duration::from_secs(1)),
-        };
-        let mut counts = Counts::default();
-        let record = TransitionRecord::zeroed();
-        // No replay subscribes: after the backpressure timeout the record is not handed over.
-        s.hand_over(&record, &mut counts, &|| true);
-        assert!(counts.replay_gone);
-        assert_eq!((counts.forwarded, counts.abandoned), (0, 1));
-        // The next ones are not tried again (each would wait the timeout).
-        s.hand_over(&record, &mut counts, &|| true);
-        assert_eq!((counts.forwarded, counts.abandoned), (0, 2));
+        {
+            let node = iox::node(&prefix, "bridge-hub").unwrap();
+            let sender = run::transitions(&node).unwrap().sender().unwrap();
+            let mut s = Stream {
+                host: 1,
+                remote: 7,
+                sender,
+                order: Reorder::new(16, Duration::from_secs(1)),
+            };
+            let mut counts = Counts::default();
+            let record = TransitionRecord::zeroed();
+            // No replay subscribes: after the backpressure timeout the record is not handed
+            // over.
+            s.hand_over(&record, &mut counts, &|| true);
+            assert!(counts.replay_gone);
+            assert_eq!((counts.forwarded, counts.abandoned), (0, 1));
+            // The next ones are not tried again (each would wait the timeout).
+            s.hand_over(&record, &mut counts, &|| true);
+            assert_eq!((counts.forwarded, counts.abandoned), (0, 2));
+        }
+        prefix.remove_leftovers().unwrap();
     }
 }
